@@ -1,0 +1,323 @@
+"""FMCW radar chirp profiles: the radar a tag is designed for and a capture was taken with.
+
+Coordinates are the radar frame used everywhere in tagdesign: x to the right, y along boresight,
+z up, metres, origin at the profile's antenna coordinate origin. All fields are SI.
+
+References
+----------
+DragonFly paper, section 2 (FMCW background, eq. 1-2), section 3.1 (R_MAX), section 5
+("Commercial mmWave Radar", "Sampling time"): 24 GHz, 250 MHz, 8 Rx at λ/2, 2 Tx at 2λ,
+4096 samples at 1.2 Msps per chirp, Tx1-idle-Tx2-idle with a 13.6 ms cycle, Table 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import FirmwareConfigError
+
+C0 = 299_792_458.0
+"""Speed of light in vacuum (m/s)."""
+
+
+@dataclass(frozen=True)
+class RadarProfile:
+    """One FMCW radar configuration (SI units).
+
+    Parameters
+    ----------
+    name : str
+        Profile name.
+    f0_hz : float
+        Chirp start (lowest) frequency (Hz).
+    bandwidth_hz : float
+        Swept RF bandwidth B (Hz).
+    sample_rate_hz : float
+        ADC sample rate f_S (Hz).
+    n_samples : int
+        ADC samples per chirp.
+    chirp_period_s : float
+        Time from one chirp start to the next (s); at least the sampling time n/f_S.
+    complex_sampling : bool
+        True for I/Q sampling, False for the real I channel only (the paper's radar).
+    tx_positions_m : tuple of (x, y, z)
+        Transmit antenna phase centres (m), shape (n_tx, 3).
+    rx_positions_m : tuple of (x, y, z)
+        Receive antenna phase centres (m), shape (n_rx, 3).
+    tx_schedule : tuple of int
+        Repeating sequence of which Tx fires on each chirp slot; -1 is an idle (unsampled) slot.
+    tx_power_dbm : float
+        Transmit power at each Tx antenna port (dBm).
+    tx_gain_dbi, rx_gain_dbi : float
+        Antenna gains (dBi).
+    noise_figure_db : float
+        Receiver noise figure (dB).
+    min_received_power_dbm : float or None
+        Minimum detectable received power if the vendor states one (dBm); Table 2 gives -135 dBm.
+    cross_polarized : bool
+        True if Tx and Rx are orthogonally polarized (suppresses co-polarized clutter).
+    cross_pol_rejection_db : float
+        Suppression of co-polarized clutter by a cross-polarized radar (dB).
+    adc_bits : int
+        ADC resolution (bits).
+    description : str
+        Where the figures come from.
+    """
+
+    name: str
+    f0_hz: float
+    bandwidth_hz: float
+    sample_rate_hz: float
+    n_samples: int
+    chirp_period_s: float
+    complex_sampling: bool
+    tx_positions_m: tuple[tuple[float, float, float], ...]
+    rx_positions_m: tuple[tuple[float, float, float], ...]
+    tx_schedule: tuple[int, ...]
+    tx_power_dbm: float = 10.0
+    tx_gain_dbi: float = 10.0
+    rx_gain_dbi: float = 12.0
+    noise_figure_db: float = 12.0
+    min_received_power_dbm: float | None = None
+    cross_polarized: bool = True
+    cross_pol_rejection_db: float = 30.0
+    adc_bits: int = 12
+    description: str = ""
+    extra: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+
+    # --- derived figures -------------------------------------------------------------------
+    @property
+    def chirp_duration_s(self) -> float:
+        """Sampled chirp duration n/f_S (s)."""
+        return self.n_samples / self.sample_rate_hz
+
+    @property
+    def slope_hz_per_s(self) -> float:
+        """Chirp slope S = B / T (Hz/s)."""
+        return self.bandwidth_hz / self.chirp_duration_s
+
+    @property
+    def wavelength_m(self) -> float:
+        """Wavelength at the lowest chirp frequency λ = c/f0 (m), the paper's λ in eq. 3-11."""
+        return C0 / self.f0_hz
+
+    @property
+    def center_frequency_hz(self) -> float:
+        """Centre of the swept band f0 + B/2 (Hz)."""
+        return self.f0_hz + 0.5 * self.bandwidth_hz
+
+    @property
+    def if_bandwidth_hz(self) -> float:
+        """Highest IF frequency that is unambiguous: f_S/2 for real or complex sampling (Hz)."""
+        return 0.5 * self.sample_rate_hz
+
+    @property
+    def range_resolution_m(self) -> float:
+        """Range resolution ΔR = c / 2B (m) (paper section 2)."""
+        return C0 / (2.0 * self.bandwidth_hz)
+
+    @property
+    def max_range_m(self) -> float:
+        """Unambiguous maximum range R_MAX = T_C f_S c / (4 ΔB) (m) (paper section 3.1)."""
+        return self.chirp_duration_s * self.sample_rate_hz * C0 / (4.0 * self.bandwidth_hz)
+
+    @property
+    def n_tx(self) -> int:
+        """Number of transmit antennas."""
+        return len(self.tx_positions_m)
+
+    @property
+    def n_rx(self) -> int:
+        """Number of receive antennas."""
+        return len(self.rx_positions_m)
+
+    @property
+    def cycle_s(self) -> float:
+        """Duration of one full Tx schedule (s); 13.6 ms for the paper's radar."""
+        return len(self.tx_schedule) * self.chirp_period_s
+
+    @property
+    def tx_to_tx_s(self) -> float:
+        """Time T_C between consecutive sampled chirps (s) (paper eq. 5-11: 6.8 ms)."""
+        active = [i for i, t in enumerate(self.tx_schedule) if t >= 0]
+        if len(active) < 2:
+            return self.cycle_s
+        gaps = np.diff(active + [active[0] + len(self.tx_schedule)])
+        return float(np.min(gaps)) * self.chirp_period_s
+
+    def tx_array(self) -> np.ndarray:
+        """Tx positions as an array of shape (n_tx, 3) (m)."""
+        return np.asarray(self.tx_positions_m, dtype=float).reshape(-1, 3)
+
+    def rx_array(self) -> np.ndarray:
+        """Rx positions as an array of shape (n_rx, 3) (m)."""
+        return np.asarray(self.rx_positions_m, dtype=float).reshape(-1, 3)
+
+    def beat_frequency_hz(self, range_m: float | np.ndarray) -> float | np.ndarray:
+        """Beat frequency f_B = 2 R S / c at a range (Hz) (paper section 2).
+
+        Parameters
+        ----------
+        range_m : float or ndarray
+            One-way range (m).
+
+        Returns
+        -------
+        float or ndarray
+            Beat frequency (Hz).
+        """
+        return 2.0 * np.asarray(range_m) * self.slope_hz_per_s / C0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The profile as a JSON/HDF5-friendly dict of SI values (keys carry units)."""
+        return {
+            "name": self.name,
+            "f0_hz": self.f0_hz,
+            "bandwidth_hz": self.bandwidth_hz,
+            "sample_rate_hz": self.sample_rate_hz,
+            "n_samples": self.n_samples,
+            "chirp_period_s": self.chirp_period_s,
+            "complex_sampling": self.complex_sampling,
+            "tx_positions_m": [list(p) for p in self.tx_positions_m],
+            "rx_positions_m": [list(p) for p in self.rx_positions_m],
+            "tx_schedule": list(self.tx_schedule),
+            "tx_power_dbm": self.tx_power_dbm,
+            "tx_gain_dbi": self.tx_gain_dbi,
+            "rx_gain_dbi": self.rx_gain_dbi,
+            "noise_figure_db": self.noise_figure_db,
+            "min_received_power_dbm": self.min_received_power_dbm,
+            "cross_polarized": self.cross_polarized,
+            "cross_pol_rejection_db": self.cross_pol_rejection_db,
+            "adc_bits": self.adc_bits,
+            "description": self.description,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "RadarProfile":
+        """Inverse of :meth:`to_dict` (SI keys).
+
+        Raises
+        ------
+        FirmwareConfigError
+            If a required key is missing.
+        """
+        required = ["name", "f0_hz", "bandwidth_hz", "sample_rate_hz", "n_samples", "chirp_period_s",
+                    "complex_sampling", "tx_positions_m", "rx_positions_m", "tx_schedule"]
+        missing = [k for k in required if k not in d]
+        if missing:
+            raise FirmwareConfigError(f"radar profile is missing {', '.join(missing)}; required: {', '.join(required)}")
+        kw = {k: d[k] for k in cls.__dataclass_fields__ if k in d and k != "extra"}
+        kw["tx_positions_m"] = tuple(tuple(float(v) for v in p) for p in d["tx_positions_m"])
+        kw["rx_positions_m"] = tuple(tuple(float(v) for v in p) for p in d["rx_positions_m"])
+        kw["tx_schedule"] = tuple(int(t) for t in d["tx_schedule"])
+        kw["n_samples"] = int(kw["n_samples"])
+        kw["complex_sampling"] = bool(kw["complex_sampling"])
+        if kw.get("min_received_power_dbm") is not None and np.isnan(kw["min_received_power_dbm"]):
+            kw["min_received_power_dbm"] = None
+        return cls(**kw)
+
+    def with_changes(self, **changes: Any) -> "RadarProfile":
+        """A copy with some fields replaced (SI values)."""
+        return replace(self, **changes)
+
+
+def uniform_line(n: int, spacing_m: float, axis: int, offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                 ) -> tuple[tuple[float, float, float], ...]:
+    """Positions of ``n`` antennas spaced ``spacing_m`` along ``axis`` (0=x, 2=z) from ``offset_m`` (m)."""
+    out = []
+    for i in range(n):
+        p = list(offset_m)
+        p[axis] += i * spacing_m
+        out.append(tuple(p))
+    return tuple(out)
+
+
+def _dragonfly() -> RadarProfile:
+    f0 = 24.0e9
+    lam = C0 / f0
+    return RadarProfile(
+        name="dragonfly-24ghz",
+        f0_hz=f0,
+        bandwidth_hz=250e6,
+        sample_rate_hz=1.2e6,
+        n_samples=4096,
+        chirp_period_s=4096 / 1.2e6,
+        complex_sampling=False,
+        tx_positions_m=uniform_line(2, 2.0 * lam, axis=2, offset_m=(-2.0 * lam, 0.0, 0.0)),
+        rx_positions_m=uniform_line(8, 0.5 * lam, axis=0),
+        tx_schedule=(0, -1, 1, -1),
+        tx_power_dbm=10.0,
+        tx_gain_dbi=10.0,
+        rx_gain_dbi=12.0,
+        noise_figure_db=12.0,
+        min_received_power_dbm=-135.0,
+        cross_polarized=True,
+        cross_pol_rejection_db=30.0,
+        adc_bits=12,
+        description=(
+            "Atheraxon GreatEye cross-polarized radar of the DragonFly paper (section 5, Table 2): "
+            "24.0-24.25 GHz, 4096 real samples at 1.2 Msps, 8 Rx at λ/2 in azimuth, 2 Tx at 2λ in "
+            "elevation, Tx1-idle-Tx2-idle; Pt, Gt, Gr and P_min from Table 2; noise figure 12 dB assumed "
+            "(ADF5904-class receiver), 30 dB cross-polar clutter rejection from paper Fig. 16."
+        ),
+    )
+
+
+def _tinyrad() -> RadarProfile:
+    f0 = 24.0e9
+    lam = C0 / f0
+    return RadarProfile(
+        name="tinyrad-24ghz",
+        f0_hz=f0,
+        bandwidth_hz=250e6,
+        sample_rate_hz=1.0e6,
+        n_samples=256,
+        chirp_period_s=256e-6,
+        complex_sampling=False,
+        tx_positions_m=uniform_line(2, 2.0 * lam, axis=0, offset_m=(-3.0 * lam, 0.0, 0.0)),
+        rx_positions_m=uniform_line(4, 0.5 * lam, axis=0),
+        tx_schedule=(0,),
+        tx_power_dbm=8.0,
+        tx_gain_dbi=10.0,
+        rx_gain_dbi=10.0,
+        noise_figure_db=12.0,
+        min_received_power_dbm=None,
+        cross_polarized=False,
+        cross_pol_rejection_db=0.0,
+        adc_bits=12,
+        description=(
+            "ADI TinyRad-like co-polarized 24 GHz radar (2 Tx, 4 Rx at λ/2), 256 µs chirps of 256 real "
+            "samples at 1 Msps, as in the paper's Fig. 19 baseline experiment (80 x 256 µs frames)."
+        ),
+    )
+
+
+BUILTIN_PROFILES: dict[str, RadarProfile] = {p.name: p for p in (_dragonfly(), _tinyrad())}
+
+
+def get_profile(name: str) -> RadarProfile:
+    """A built-in radar profile by name.
+
+    Parameters
+    ----------
+    name : str
+        ``dragonfly-24ghz`` (the paper's radar) or ``tinyrad-24ghz``.
+
+    Returns
+    -------
+    RadarProfile
+
+    Raises
+    ------
+    FirmwareConfigError
+        If no built-in profile has that name.
+    """
+    try:
+        return BUILTIN_PROFILES[name]
+    except KeyError:
+        raise FirmwareConfigError(
+            f"radar profile {name!r} is not built in; allowed: {', '.join(BUILTIN_PROFILES)}"
+        ) from None

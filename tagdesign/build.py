@@ -1,0 +1,217 @@
+"""The build pipeline: a design in, every artifact, ``summary.json`` and a report out.
+
+A build is a sequence of steps. Each step lives in its own module in :mod:`tagdesign.steps` and
+exposes ``STEP = BuildStep(name=..., order=..., run=...)``; the pipeline discovers them, runs
+them in ``order``, and gives each the results of the steps before it (the link budget reads the
+beam pattern, the report reads everything).
+
+The build writes into a sibling ``DIR.partial/`` directory and only renames it to ``DIR`` when
+every step has succeeded, so a directory holding ``summary.json`` is always complete. On failure
+``DIR`` is left as it was, and ``DIR.partial/BUILD_FAILED.txt`` says which step failed.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import pkgutil
+import shutil
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from .design import Design
+from .errors import INPUT_ERRORS, BuildError, DesignError
+from .progress import ProgressFn, no_progress
+
+
+@dataclass
+class StepResult:
+    """What one build step produced.
+
+    Parameters
+    ----------
+    summary : dict
+        Key figures for ``summary.json`` under the step's name; keys carry units
+        (``radius_of_curvature_mm``). Values must be JSON-serialisable numbers, strings, lists
+        or dicts.
+    report_md : str
+        The step's section of the report (Markdown, without the top heading); link artifacts by
+        their path relative to the build directory.
+    artifacts : list of str
+        Files the step wrote, relative to the build directory.
+    data : Any
+        In-memory results for later steps (not serialised).
+    title : str
+        Heading of the report section (defaults to the step name).
+    """
+
+    summary: dict[str, Any] = field(default_factory=dict)
+    report_md: str = ""
+    artifacts: list[str] = field(default_factory=list)
+    data: Any = None
+    title: str = ""
+
+
+@dataclass
+class BuildContext:
+    """What a step sees: the design, the directory to write into, progress, earlier results."""
+
+    design: Design
+    out_dir: Path
+    progress: ProgressFn = no_progress
+    results: dict[str, StepResult] = field(default_factory=dict)
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def path(self, rel: str) -> Path:
+        """Absolute path of an artifact ``rel`` (parents created)."""
+        p = self.out_dir / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        return p
+
+
+@dataclass(frozen=True)
+class BuildStep:
+    """One step: ``run(ctx) -> StepResult``; steps run in ascending ``order``."""
+
+    name: str
+    order: int
+    run: Callable[[BuildContext], StepResult]
+    description: str = ""
+
+
+def discover_steps() -> list[BuildStep]:
+    """All build steps in :mod:`tagdesign.steps`, sorted by order."""
+    from . import steps as steps_pkg
+
+    found = []
+    for mod in pkgutil.iter_modules(steps_pkg.__path__):
+        m = importlib.import_module(f"{steps_pkg.__name__}.{mod.name}")
+        step = getattr(m, "STEP", None)
+        if isinstance(step, BuildStep):
+            found.append(step)
+    return sorted(found, key=lambda s: (s.order, s.name))
+
+
+def _jsonable(x: Any) -> Any:
+    """Convert numpy scalars/arrays and paths to JSON types; NaN/inf become None."""
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover
+        np = None
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if np is not None and isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if np is not None and isinstance(x, np.generic):
+        return _jsonable(x.item())
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def run_build(design: Design, out_dir: str | Path, progress: ProgressFn = no_progress,
+              only: list[str] | None = None, options: dict[str, Any] | None = None,
+              log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """Build every artifact of a design into ``out_dir``.
+
+    Parameters
+    ----------
+    design : Design
+        Validated design.
+    out_dir : str or Path
+        Target directory. It must not exist, be empty, or hold an earlier build (a
+        ``summary.json``); an earlier build is replaced only once the new one is complete.
+    progress : callable
+        ``progress(done, total, what)`` for long steps.
+    only : list of str, optional
+        Run only these steps (and nothing else); for debugging.
+    options : dict, optional
+        Free-form options passed to steps (``ctx.options``).
+    log : callable
+        Receives one line per finished step.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
+
+    Raises
+    ------
+    DesignError
+        If ``out_dir`` holds files that are not an earlier build (nothing is overwritten).
+    BuildError
+        If a step fails; ``out_dir`` is left untouched.
+    """
+    out = Path(out_dir).resolve()
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / "summary.json").exists())):
+        raise DesignError("command line", "--out", str(out_dir),
+                          "a new or empty directory, or an earlier tagdesign build (it holds summary.json)",
+                          problem="refusing to overwrite files that are not a tagdesign build")
+    partial = out.with_name(out.name + ".partial")
+    if partial.exists():
+        shutil.rmtree(partial)
+    partial.mkdir(parents=True)
+
+    ctx = BuildContext(design=design, out_dir=partial, progress=progress, options=dict(options or {}))
+    steps = [s for s in discover_steps() if only is None or s.name in only]
+    timings: dict[str, float] = {}
+    for step in steps:
+        t0 = time.perf_counter()
+        try:
+            res = step.run(ctx)
+        except INPUT_ERRORS as exc:
+            _fail(partial, step.name, exc)
+            raise
+        except Exception as exc:  # noqa: BLE001 - reported with the step's name
+            _fail(partial, step.name, exc)
+            raise BuildError(step.name, f"{type(exc).__name__}: {exc}") from exc
+        timings[step.name] = time.perf_counter() - t0
+        ctx.results[step.name] = res
+        log(f"  {step.name:<14s} {timings[step.name]:7.2f} s  {len(res.artifacts)} artifact(s)")
+
+    summary: dict[str, Any] = {
+        "tagdesign_version": _version(),
+        "design_name": design.name,
+        "design_file": design.source_label,
+        "units_note": "SI values carry their unit in the key name; CAD files are in millimetres",
+    }
+    for name, res in ctx.results.items():
+        summary[name] = res.summary
+    summary["build_time_s"] = {k: round(v, 3) for k, v in timings.items()}
+    summary = _jsonable(summary)
+    from .report import write_report
+
+    write_report(ctx, summary)
+    (partial / "summary.json").write_text(json.dumps(summary, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+
+    # Swap in atomically enough: the old build is only removed after the new one is in place.
+    if out.exists():
+        old = out.with_name(out.name + ".old")
+        if old.exists():
+            shutil.rmtree(old)
+        out.rename(old)
+        partial.rename(out)
+        shutil.rmtree(old)
+    else:
+        partial.rename(out)
+    return summary
+
+
+def _fail(partial: Path, step: str, exc: BaseException) -> None:
+    (partial / "BUILD_FAILED.txt").write_text(
+        f"tagdesign build failed in step {step!r}: {type(exc).__name__}: {exc}\n\n"
+        + "".join(traceback.format_exception(exc)), encoding="utf-8")
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__

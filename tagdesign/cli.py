@@ -1,0 +1,92 @@
+"""The ``tagdesign`` command line.
+
+Subcommands live one per module in :mod:`tagdesign.commands`; each module defines
+``register(subparsers)`` which adds its parser and sets ``func`` (returning an exit status).
+
+Exit status: 0 success, 1 internal error (or a failed check, for ``verify``), 2 bad input.
+Bad input prints one ``error:`` line naming the file or option, the value and what is allowed;
+never a traceback (``--debug`` shows one for internal errors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+import warnings
+
+from . import __version__
+from .errors import INPUT_ERRORS, BuildError
+
+
+def _format_warning(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+    return f"warning: {message}\n"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse's own usage errors are bad input too: exit 2
+        self.print_usage(sys.stderr)
+        self.exit(2, f"error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every discovered subcommand."""
+    from . import commands as commands_pkg
+
+    p = _Parser(prog="tagdesign", description="Design, build and verify lens mmWave backscatter tags "
+                "(DragonFly) and localize them with one MIMO FMCW radar.")
+    p.add_argument("--version", action="version", version=f"tagdesign {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    order = []
+    for mod in pkgutil.iter_modules(commands_pkg.__path__):
+        m = importlib.import_module(f"{commands_pkg.__name__}.{mod.name}")
+        if hasattr(m, "register"):
+            order.append((getattr(m, "ORDER", 50), mod.name, m))
+    for _, _, m in sorted(order, key=lambda t: (t[0], t[1])):
+        m.register(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    warnings.formatwarning = _format_warning
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.formatwarning = _format_warning
+            rc = args.func(args)
+        return int(rc or 0)
+    except INPUT_ERRORS as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except BuildError as exc:
+        cause = exc.__cause__
+        print(f"error: {exc}", file=sys.stderr)
+        if args.debug and cause is not None:
+            import traceback
+
+            traceback.print_exception(cause)
+        else:
+            print("(internal error; rerun with --debug for the traceback)", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # noqa: BLE001 - last line of defence: no traceback for users
+        if args.debug:
+            raise
+        print(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of ``tagdesign``: one module each, with ``register(subparsers)`` and an ``ORDER``."""

@@ -1,0 +1,37 @@
+"""``tagdesign build [FILE] --out DIR``: the main job, every artifact of a design, summary and report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..build import discover_steps, run_build
+from ..design import load_design
+from ..progress import stderr_progress
+
+ORDER = 30
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    steps = ", ".join(s.name for s in discover_steps())
+    p = sub.add_parser("build", help="build every artifact of a design (CAD, plots, report, summary.json)",
+                       description="Build every artifact of a design into DIR: CAD (mm), fabrication files, plots, "
+                       f"oscillator settings, link budget, DIR/summary.json and DIR/report.md. Steps: {steps}.")
+    p.add_argument("file", type=Path, nargs="?", help="design file (.toml); default: built-in DragonFly design")
+    p.add_argument("--out", type=Path, default=Path("out"), help="output directory (default: out)")
+    p.add_argument("--only", nargs="+", metavar="STEP", help="run only these steps")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    d = load_design(args.file)
+    t0 = time.perf_counter()
+    print(f"building {d.name!r} from {d.source_label} into {args.out}/", file=sys.stderr)
+    log = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr))
+    prog = (lambda *a: None) if args.quiet else stderr_progress()
+    run_build(d, args.out, progress=prog, only=args.only, log=log)
+    print(f"wrote {args.out / 'summary.json'} and {args.out / 'report.md'} in {time.perf_counter() - t0:.1f} s")
+    return 0

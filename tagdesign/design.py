@@ -1,0 +1,543 @@
+"""The tag design file: TOML in, a validated :class:`Design` of SI values out.
+
+A design file describes one tag: operating frequency, lens, pixel array, board, switch,
+oscillator and the radar it is meant for. Units live in the key names (``focal_length_mm``,
+``f_mod_khz``); inside the toolkit everything is SI (m, Hz, s, rad).
+
+Loading validates every key. Bad input raises :class:`DesignError`, whose message names the
+file, the key, the value and what is allowed; suspicious-but-usable input emits a
+:class:`DesignWarning` that says how to fix it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+from firmware_config.errors import FirmwareConfigError
+from firmware_config.radar import C0, RadarProfile, get_profile, uniform_line
+from lens.errors import LensError
+from lens.materials import Material, get_material
+from pixel_array.errors import ArrayError
+from pixel_array.materials import Substrate, get_substrate
+
+from .errors import DesignError, DesignWarning
+
+DEFAULT_DESIGN_NAME = "dragonfly-24ghz.toml"
+SCHEMA_VERSION = 1
+
+
+def default_design_path() -> Path:
+    """Path of the built-in default design (the paper's 24 GHz tag and its radar)."""
+    return Path(str(resources.files("tagdesign") / "data" / DEFAULT_DESIGN_NAME))
+
+
+def default_design_text() -> str:
+    """Text of the built-in default design file, comments included (used by ``tagdesign init``)."""
+    return default_design_path().read_text(encoding="utf-8")
+
+
+# --------------------------------------------------------------------------------------------
+# Schema
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Key:
+    """One design-file key: its type, whether it is required, and its allowed range.
+
+    ``gt``/``ge``/``lt``/``le`` are bounds in the key's own (file) unit.
+    """
+
+    type: type | tuple[type, ...]
+    required: bool = False
+    default: Any = None
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    choices: tuple[str, ...] | None = None
+    doc: str = ""
+
+
+NUM = (int, float)
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "": {
+        "schema_version": Key(int, default=SCHEMA_VERSION, ge=1, le=SCHEMA_VERSION, doc="design file version"),
+        "name": Key(str, default="tag", doc="design name used in reports"),
+    },
+    "tag": {
+        "frequency_ghz": Key(NUM, required=True, gt=0.0, le=300.0, doc="operating carrier frequency (GHz)"),
+        "f_mod_khz": Key(NUM, required=True, gt=0.0, doc="modulation frequency (kHz)"),
+    },
+    "lens": {
+        "material": Key(str, required=True, doc="lens dielectric"),
+        "focal_length_mm": Key(NUM, required=True, gt=0.0, le=2000.0, doc="focal length F (mm)"),
+        "aperture_mm": Key(NUM, required=True, gt=0.0, le=2000.0, doc="lens diameter D (mm)"),
+        "rim_mm": Key(NUM, default=0.0, ge=0.0, le=100.0, doc="flat clamping rim width (mm)"),
+        "eps_r": Key(NUM, ge=1.0, le=100.0, doc="relative permittivity of a custom material"),
+        "loss_tangent": Key(NUM, ge=0.0, le=1.0, doc="loss tangent of a custom material"),
+        "density_g_cm3": Key(NUM, gt=0.0, le=25.0, doc="density of a custom material (g/cm³)"),
+    },
+    "array": {
+        "pitch_mm": Key(NUM, required=True, gt=0.0, doc="grid pitch (mm)"),
+        "pixel_count": Key(int, ge=1, le=100000, doc="number of pixels"),
+        "field_of_view_deg": Key(NUM, gt=0.0, lt=180.0, doc="target full field of view (deg)"),
+        "distance_mm": Key(NUM, gt=0.0, le=2000.0, doc="patch plane distance behind the lens (mm)"),
+    },
+    "board": {
+        "substrate": Key(str, default="RO4350B", doc="PCB laminate"),
+        "thickness_mm": Key(NUM, required=True, gt=0.0, le=10.0, doc="dielectric thickness (mm)"),
+        "width_mm": Key(NUM, gt=0.0, le=2000.0, doc="board outline width (mm)"),
+        "height_mm": Key(NUM, gt=0.0, le=2000.0, doc="board outline height (mm)"),
+        "eps_r": Key(NUM, ge=1.0, le=100.0, doc="relative permittivity of a custom substrate"),
+        "loss_tangent": Key(NUM, ge=0.0, le=1.0, doc="loss tangent of a custom substrate"),
+    },
+    "switch": {
+        "part": Key(str, default="CE3520K3", choices=("CE3520K3",), doc="switch transistor"),
+        "s2p_on": Key(str, doc="measured Touchstone file of the ON state"),
+        "s2p_off": Key(str, doc="measured Touchstone file of the OFF state"),
+    },
+    "oscillator": {
+        "part": Key(str, default="LTC6906", choices=("LTC6906",), doc="oscillator"),
+        "resistor_series": Key(str, default="E96", choices=("E24", "E48", "E96", "E192"), doc="R_SET series"),
+        "supply_v": Key(NUM, default=1.8, ge=1.0, le=5.5, doc="oscillator supply (V)"),
+    },
+    "radar": {
+        "profile": Key(str, doc="built-in radar profile name"),
+        "f0_ghz": Key(NUM, gt=0.0, le=300.0, doc="chirp start frequency (GHz)"),
+        "bandwidth_mhz": Key(NUM, gt=0.0, le=20000.0, doc="swept bandwidth (MHz)"),
+        "sample_rate_msps": Key(NUM, gt=0.0, le=1000.0, doc="ADC sample rate (Msps)"),
+        "samples_per_chirp": Key(int, ge=8, le=1 << 20, doc="ADC samples per chirp"),
+        "chirp_period_ms": Key(NUM, gt=0.0, le=1000.0, doc="chirp start-to-start time (ms)"),
+        "complex_sampling": Key(bool, doc="I/Q (true) or real I channel (false)"),
+        "n_rx": Key(int, ge=1, le=64, doc="receive antennas along x"),
+        "rx_spacing_wavelengths": Key(NUM, gt=0.0, le=100.0, doc="Rx spacing (λ)"),
+        "n_tx": Key(int, ge=1, le=16, doc="transmit antennas along z"),
+        "tx_spacing_wavelengths": Key(NUM, gt=0.0, le=100.0, doc="Tx spacing (λ)"),
+        "tx_schedule": Key(list, doc="Tx index per chirp slot, -1 for idle"),
+        "tx_power_dbm": Key(NUM, ge=-50.0, le=60.0, doc="transmit power (dBm)"),
+        "tx_gain_dbi": Key(NUM, ge=-20.0, le=60.0, doc="Tx antenna gain (dBi)"),
+        "rx_gain_dbi": Key(NUM, ge=-20.0, le=60.0, doc="Rx antenna gain (dBi)"),
+        "noise_figure_db": Key(NUM, ge=0.0, le=50.0, doc="receiver noise figure (dB)"),
+        "min_received_power_dbm": Key(NUM, ge=-250.0, le=0.0, doc="minimum detectable power (dBm)"),
+        "cross_polarized": Key(bool, doc="Tx and Rx orthogonally polarized"),
+    },
+}
+"""Every key a design file may hold, by section ("" is the top level)."""
+
+REQUIRED_SECTIONS = ("tag", "lens", "array", "board")
+
+
+# --------------------------------------------------------------------------------------------
+# The validated design (SI)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TagSpec:
+    """Operating point. ``frequency_hz``: carrier (Hz); ``f_mod_hz``: modulation frequency (Hz)."""
+
+    frequency_hz: float
+    f_mod_hz: float
+
+    @property
+    def wavelength_m(self) -> float:
+        """Free-space wavelength at the carrier (m)."""
+        return C0 / self.frequency_hz
+
+
+@dataclass(frozen=True)
+class LensSpec:
+    """Lens parameters: material, focal length F (m), aperture diameter D (m), rim width (m)."""
+
+    material: Material
+    focal_length_m: float
+    aperture_m: float
+    rim_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class ArraySpec:
+    """Pixel grid: pitch (m), pixel count or target full field of view (rad), board distance (m)."""
+
+    pitch_m: float
+    pixel_count: int | None = None
+    field_of_view_rad: float | None = None
+    distance_m: float | None = None
+
+
+@dataclass(frozen=True)
+class BoardSpec:
+    """PCB: substrate, dielectric thickness (m), outline width and height (m)."""
+
+    substrate: Substrate
+    thickness_m: float
+    width_m: float
+    height_m: float
+
+
+@dataclass(frozen=True)
+class SwitchSpec:
+    """Switch part and optional measured Touchstone files (absolute paths) for its two states."""
+
+    part: str = "CE3520K3"
+    s2p_on: Path | None = None
+    s2p_off: Path | None = None
+
+
+@dataclass(frozen=True)
+class OscillatorSpec:
+    """Oscillator part, R_SET resistor series, supply voltage (V)."""
+
+    part: str = "LTC6906"
+    resistor_series: str = "E96"
+    supply_v: float = 1.8
+
+
+@dataclass(frozen=True)
+class Design:
+    """A validated tag design, SI units throughout.
+
+    ``raw`` keeps the file's sections as parsed (engineer units) for sections other packages own;
+    ``source`` is the file it came from (None for the built-in default read from memory).
+    """
+
+    name: str
+    tag: TagSpec
+    lens: LensSpec
+    array: ArraySpec
+    board: BoardSpec
+    switch: SwitchSpec
+    oscillator: OscillatorSpec
+    radar: RadarProfile
+    source: Path | None = None
+    raw: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def source_label(self) -> str:
+        """The file name used in messages."""
+        if self.source is None or self.source == default_design_path():
+            return f"built-in default ({DEFAULT_DESIGN_NAME})"
+        return str(self.source)
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------------------------
+def load_design(path: str | Path | None = None) -> Design:
+    """Load and validate a design file.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        TOML design file. ``None`` loads the built-in default (``examples/dragonfly-24ghz.toml``).
+
+    Returns
+    -------
+    Design
+        Validated design in SI units.
+
+    Raises
+    ------
+    DesignError
+        If the file is missing or unreadable, is not valid TOML, or any key is missing, of the
+        wrong type, unknown, or outside its allowed range.
+    """
+    p = Path(path) if path is not None else default_design_path()
+    if not p.exists():
+        raise DesignError(str(p), None, None, "an existing TOML design file (tagdesign init FILE writes one)",
+                          problem="file not found")
+    if p.is_dir():
+        raise DesignError(str(p), None, None, "a TOML design file, not a directory", problem="is a directory")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DesignError(str(p), None, None, "a readable UTF-8 TOML file", problem=f"cannot read ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DesignError(str(p), None, None, "valid TOML", problem=f"not valid TOML: {exc}") from None
+    return parse_design(data, source=p)
+
+
+def parse_design(data: Mapping[str, Any], source: Path | str | None = None) -> Design:
+    """Validate an already-parsed design mapping (as from :func:`tomllib.loads`).
+
+    Parameters
+    ----------
+    data : mapping
+        Sections and keys in file units.
+    source : Path or str, optional
+        File the data came from, for messages; relative Touchstone paths resolve against it.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    DesignError
+        On any invalid key (see :func:`load_design`).
+    """
+    src = str(source) if source is not None else "<design>"
+    base_dir = Path(source).parent if source is not None else Path.cwd()
+    sections: dict[str, dict[str, Any]] = {"": {}}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            if k not in SCHEMA or k == "":
+                _unknown(src, k, None, list(s for s in SCHEMA if s))
+            sections[k] = dict(v)
+        else:
+            sections[""][k] = v
+
+    for sec in REQUIRED_SECTIONS:
+        if sec not in sections:
+            raise DesignError(src, f"[{sec}]", None, f"a [{sec}] section", problem="section missing")
+
+    checked: dict[str, dict[str, Any]] = {}
+    for sec, keys in SCHEMA.items():
+        given = sections.get(sec, {})
+        out: dict[str, Any] = {}
+        for k, v in given.items():
+            if k not in keys:
+                _unknown(src, k, sec, list(keys))
+            out[k] = _check_value(src, sec, k, v, keys[k])
+        for k, spec in keys.items():
+            if k not in out:
+                if spec.required:
+                    raise DesignError(src, _label(sec, k), None, f"{spec.doc}, {_range_text(spec)}",
+                                      problem="missing")
+                if spec.default is not None:
+                    out[k] = spec.default
+        checked[sec] = out
+
+    if checked[""].get("schema_version", SCHEMA_VERSION) != SCHEMA_VERSION:
+        raise DesignError(src, "schema_version", checked[""]["schema_version"], f"{SCHEMA_VERSION}")
+
+    tag = TagSpec(frequency_hz=checked["tag"]["frequency_ghz"] * 1e9, f_mod_hz=checked["tag"]["f_mod_khz"] * 1e3)
+    lens = _lens(src, checked["lens"])
+    array = _array(src, checked["array"], lens)
+    board = _board(src, checked["board"])
+    switch = _switch(src, checked["switch"], base_dir)
+    osc = OscillatorSpec(**checked["oscillator"])
+    radar = _radar(src, checked["radar"])
+    _check_radar_sees_tag(src, tag, radar)
+    if board.width_m < lens.aperture_m or board.height_m < lens.aperture_m * 0.999:
+        warnings.warn(
+            f"{src}: [board] {board.width_m * 1e3:g} x {board.height_m * 1e3:g} mm is smaller than the "
+            f"{lens.aperture_m * 1e3:g} mm lens aperture; the holder will overhang the board. "
+            "Enlarge width_mm/height_mm or reduce [lens] aperture_mm.", DesignWarning, stacklevel=2)
+    return Design(
+        name=checked[""].get("name", "tag"), tag=tag, lens=lens, array=array, board=board, switch=switch,
+        oscillator=osc, radar=radar, source=Path(source) if source is not None else None,
+        raw={k: v for k, v in checked.items()},
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------------
+def _label(sec: str, key: str) -> str:
+    return f"[{sec}] {key}" if sec else key
+
+
+def _unknown(src: str, key: str, sec: str | None, allowed: list[str]) -> None:
+    close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    where = _label(sec, key) if sec is not None else f"[{key}]"
+    raise DesignError(src, where, None, f"{hint}known {'keys' if sec is not None else 'sections'}: "
+                      f"{', '.join(a for a in allowed if a)}", problem="unknown key" if sec is not None else "unknown section")
+
+
+def _range_text(spec: Key) -> str:
+    parts = []
+    if spec.choices:
+        return "one of " + ", ".join(spec.choices)
+    if spec.gt is not None:
+        parts.append(f"> {spec.gt:g}")
+    if spec.ge is not None:
+        parts.append(f">= {spec.ge:g}")
+    if spec.lt is not None:
+        parts.append(f"< {spec.lt:g}")
+    if spec.le is not None:
+        parts.append(f"<= {spec.le:g}")
+    return " and ".join(parts) if parts else "any value"
+
+
+def _type_name(t: type | tuple[type, ...]) -> str:
+    if t == NUM:
+        return "a number"
+    return {int: "an integer", str: "a string", bool: "true or false", list: "a list"}.get(t, str(t))
+
+
+def _check_value(src: str, sec: str, key: str, value: Any, spec: Key) -> Any:
+    label = _label(sec, key)
+    ok_type = isinstance(value, spec.type) and not (isinstance(value, bool) and spec.type in (NUM, int))
+    if not ok_type:
+        raise DesignError(src, label, value, f"{_type_name(spec.type)} ({spec.doc})", problem="wrong type")
+    if spec.choices is not None and value not in spec.choices:
+        close = difflib.get_close_matches(str(value), spec.choices, n=1, cutoff=0.5)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise DesignError(src, label, value, f"{hint}one of {', '.join(spec.choices)}")
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not math.isfinite(value):
+            raise DesignError(src, label, value, f"a finite number, {_range_text(spec)}")
+        bad = ((spec.gt is not None and not value > spec.gt) or (spec.ge is not None and not value >= spec.ge)
+               or (spec.lt is not None and not value < spec.lt) or (spec.le is not None and not value <= spec.le))
+        if bad:
+            raise DesignError(src, label, value, f"{_range_text(spec)} ({spec.doc})", problem="out of range")
+        if spec.type == NUM:
+            value = float(value)
+    return value
+
+
+def _lens(src: str, d: dict[str, Any]) -> LensSpec:
+    name = d["material"]
+    if name.lower() == "custom":
+        for k in ("eps_r", "loss_tangent", "density_g_cm3"):
+            if k not in d:
+                raise DesignError(src, f"[lens] {k}", None, "a value when material = \"custom\"", problem="missing")
+        mat = Material("custom", d["eps_r"], d["loss_tangent"], d["density_g_cm3"] * 1000.0, f"design file {src}")
+    else:
+        try:
+            mat = get_material(name)
+        except LensError as exc:
+            raise DesignError(src, "[lens] material", name, str(exc).split("; allowed: ")[-1]) from None
+        extra = [k for k in ("eps_r", "loss_tangent", "density_g_cm3") if k in d]
+        if extra:
+            mat = Material(mat.name + " (modified)", d.get("eps_r", mat.eps_r), d.get("loss_tangent", mat.loss_tangent),
+                           d.get("density_g_cm3", mat.density_kg_m3 / 1000.0) * 1000.0, mat.source + "; overridden in " + src)
+    return LensSpec(material=mat, focal_length_m=d["focal_length_mm"] * 1e-3, aperture_m=d["aperture_mm"] * 1e-3,
+                    rim_m=d.get("rim_mm", 0.0) * 1e-3)
+
+
+def _array(src: str, d: dict[str, Any], lens: LensSpec) -> ArraySpec:
+    has_n, has_fov = "pixel_count" in d, "field_of_view_deg" in d
+    if has_n == has_fov:
+        raise DesignError(src, "[array] pixel_count / field_of_view_deg",
+                          f"{'both' if has_n else 'neither'} given", "exactly one of the two")
+    pitch = d["pitch_mm"] * 1e-3
+    if pitch >= lens.aperture_m:
+        raise DesignError(src, "[array] pitch_mm", d["pitch_mm"],
+                          f"smaller than the lens aperture ([lens] aperture_mm = {lens.aperture_m * 1e3:g})",
+                          problem="out of range")
+    return ArraySpec(pitch_m=pitch, pixel_count=d.get("pixel_count"),
+                     field_of_view_rad=math.radians(d["field_of_view_deg"]) if has_fov else None,
+                     distance_m=d["distance_mm"] * 1e-3 if "distance_mm" in d else None)
+
+
+def _board(src: str, d: dict[str, Any]) -> BoardSpec:
+    name = d.get("substrate", "RO4350B")
+    if name.lower() == "custom":
+        for k in ("eps_r", "loss_tangent"):
+            if k not in d:
+                raise DesignError(src, f"[board] {k}", None, "a value when substrate = \"custom\"", problem="missing")
+        sub = Substrate("custom", d["eps_r"], d["loss_tangent"], f"design file {src}")
+    else:
+        try:
+            sub = get_substrate(name)
+        except ArrayError as exc:
+            raise DesignError(src, "[board] substrate", name, str(exc).split("; allowed: ")[-1]) from None
+        if "eps_r" in d or "loss_tangent" in d:
+            sub = Substrate(sub.name + " (modified)", d.get("eps_r", sub.eps_r), d.get("loss_tangent", sub.loss_tangent),
+                            sub.source + "; overridden in " + src)
+    return BoardSpec(substrate=sub, thickness_m=d["thickness_mm"] * 1e-3,
+                     width_m=d.get("width_mm", 74.6) * 1e-3, height_m=d.get("height_mm", 60.0) * 1e-3)
+
+
+def _switch(src: str, d: dict[str, Any], base_dir: Path) -> SwitchSpec:
+    paths = {}
+    for k in ("s2p_on", "s2p_off"):
+        if k in d:
+            p = Path(d[k])
+            p = p if p.is_absolute() else (base_dir / p)
+            if not p.is_file():
+                raise DesignError(src, f"[switch] {k}", d[k], "an existing Touchstone (.s2p) file", problem="file not found")
+            paths[k] = p
+    if ("s2p_on" in paths) != ("s2p_off" in paths):
+        raise DesignError(src, "[switch] s2p_on / s2p_off", "only one given", "both states, or neither (built-in data)")
+    return SwitchSpec(part=d.get("part", "CE3520K3"), s2p_on=paths.get("s2p_on"), s2p_off=paths.get("s2p_off"))
+
+
+_INLINE_REQUIRED = ("f0_ghz", "bandwidth_mhz", "sample_rate_msps", "samples_per_chirp")
+
+
+def _radar(src: str, d: dict[str, Any]) -> RadarProfile:
+    if "profile" in d:
+        try:
+            base = get_profile(d["profile"])
+        except FirmwareConfigError as exc:
+            raise DesignError(src, "[radar] profile", d["profile"], str(exc).split("; allowed: ")[-1]) from None
+    elif not d:
+        base = get_profile("dragonfly-24ghz")
+    else:
+        missing = [k for k in _INLINE_REQUIRED if k not in d]
+        if missing:
+            raise DesignError(src, f"[radar] {missing[0]}", None,
+                              "a value: give profile = \"NAME\" or all of " + ", ".join(_INLINE_REQUIRED), problem="missing")
+        base = get_profile("dragonfly-24ghz").with_changes(name="inline", description=f"inline profile from {src}")
+    ch: dict[str, Any] = {}
+    if "f0_ghz" in d:
+        ch["f0_hz"] = d["f0_ghz"] * 1e9
+    if "bandwidth_mhz" in d:
+        ch["bandwidth_hz"] = d["bandwidth_mhz"] * 1e6
+    if "sample_rate_msps" in d:
+        ch["sample_rate_hz"] = d["sample_rate_msps"] * 1e6
+    if "samples_per_chirp" in d:
+        ch["n_samples"] = d["samples_per_chirp"]
+    for k in ("complex_sampling", "tx_power_dbm", "tx_gain_dbi", "rx_gain_dbi", "noise_figure_db",
+              "min_received_power_dbm", "cross_polarized"):
+        if k in d:
+            ch[k] = d[k]
+    prof = base.with_changes(**ch)
+    n_s, fs = prof.n_samples, prof.sample_rate_hz
+    period = d["chirp_period_ms"] * 1e-3 if "chirp_period_ms" in d else max(prof.chirp_period_s, n_s / fs)
+    if period < n_s / fs * (1 - 1e-9):
+        raise DesignError(src, "[radar] chirp_period_ms", d.get("chirp_period_ms"),
+                          f">= the sampling time samples_per_chirp / sample_rate = {n_s / fs * 1e3:.4g} ms")
+    ch2: dict[str, Any] = {"chirp_period_s": period}
+    lam = C0 / prof.f0_hz
+    if any(k in d for k in ("n_rx", "rx_spacing_wavelengths", "f0_ghz")):
+        n_rx = d.get("n_rx", prof.n_rx)
+        ch2["rx_positions_m"] = uniform_line(n_rx, d.get("rx_spacing_wavelengths", 0.5) * lam, axis=0)
+    if any(k in d for k in ("n_tx", "tx_spacing_wavelengths", "f0_ghz")):
+        n_tx = d.get("n_tx", prof.n_tx)
+        ch2["tx_positions_m"] = uniform_line(n_tx, d.get("tx_spacing_wavelengths", 2.0) * lam, axis=2,
+                                             offset_m=(-2.0 * lam, 0.0, 0.0))
+    n_tx = len(ch2.get("tx_positions_m", prof.tx_positions_m))
+    if "tx_schedule" in d:
+        sched = d["tx_schedule"]
+        if not sched or not all(isinstance(t, int) and not isinstance(t, bool) and -1 <= t < n_tx for t in sched):
+            raise DesignError(src, "[radar] tx_schedule", sched, f"a non-empty list of integers from -1 (idle) to {n_tx - 1}")
+        ch2["tx_schedule"] = tuple(sched)
+    elif n_tx != prof.n_tx:
+        ch2["tx_schedule"] = tuple(x for k in range(n_tx) for x in (k, -1))
+    if not any(t >= 0 for t in ch2.get("tx_schedule", prof.tx_schedule)):
+        raise DesignError(src, "[radar] tx_schedule", d.get("tx_schedule"), "at least one active Tx slot")
+    return prof.with_changes(**ch2)
+
+
+def _check_radar_sees_tag(src: str, tag: TagSpec, radar: RadarProfile) -> None:
+    lo, hi = radar.f0_hz, radar.f0_hz + radar.bandwidth_hz
+    if not (lo * 0.9 <= tag.frequency_hz <= hi * 1.1):
+        raise DesignError(src, "[tag] frequency_ghz", tag.frequency_hz / 1e9,
+                          f"within 10 % of the radar's {lo / 1e9:g}-{hi / 1e9:g} GHz sweep ([radar] {radar.name})",
+                          problem="the radar cannot see this tag")
+    if not (lo <= tag.frequency_hz <= hi):
+        warnings.warn(f"{src}: [tag] frequency_ghz = {tag.frequency_hz / 1e9:g} lies outside the radar's "
+                      f"{lo / 1e9:g}-{hi / 1e9:g} GHz sweep; the tag is detuned during the chirp. "
+                      "Set it to the sweep centre.", DesignWarning, stacklevel=3)
+    nyq = radar.if_bandwidth_hz
+    if tag.f_mod_hz >= nyq:
+        raise DesignError(src, "[tag] f_mod_khz", tag.f_mod_hz / 1e3,
+                          f"< {nyq / 1e3:g} kHz, the IF bandwidth (f_S/2) of radar {radar.name}",
+                          problem="the radar cannot see this modulation")
+    f_b10 = float(radar.beat_frequency_hz(10.0))
+    if tag.f_mod_hz + f_b10 >= nyq or tag.f_mod_hz - f_b10 <= 0:
+        warnings.warn(f"{src}: [tag] f_mod_khz = {tag.f_mod_hz / 1e3:g}: a sideband of a tag at 10 m "
+                      f"(beat {f_b10 / 1e3:.1f} kHz) falls outside 0-{nyq / 1e3:g} kHz. "
+                      "Move f_mod towards the middle of the IF band.", DesignWarning, stacklevel=3)

@@ -1,0 +1,1 @@
+"""Build steps: one module each, exposing ``STEP = BuildStep(...)`` (see :mod:`tagdesign.build`)."""
