@@ -318,7 +318,7 @@ class Impairments:
     if_filter: str = "bandlimit"
     if_filter_order: int = 4
     if_filter_cutoff_hz: float | None = None
-    max_harmonics: int = 64
+    max_harmonics: int = 128
 
 
 @dataclass(frozen=True)
@@ -373,15 +373,16 @@ def _profile(radar: str | RadarProfile | None, default: str) -> RadarProfile:
         raise LocalizerError(str(exc)) from None
 
 
-def _room_clutter(rng: np.random.Generator, n: int = 12, floor_z_m: float = -1.5) -> tuple[Reflector, ...]:
-    """Static clutter of an indoor room: ``n`` reflectors of 0.1-10 m^2 at 1.5-12 m, within ±60° azimuth."""
+def _room_clutter(rng: np.random.Generator, n: int = 12, floor_z_m: float = -1.5, range_m: tuple = (1.5, 12.0),
+                  log_rcs: tuple = (-1.0, 1.0)) -> tuple[Reflector, ...]:
+    """Static clutter of a room: ``n`` reflectors of 10^log_rcs m^2 (default 0.1-10) at ``range_m``, ±60° azimuth."""
     out = []
     for _ in range(n):
-        r = rng.uniform(1.5, 12.0)
+        r = rng.uniform(*range_m)
         az = rng.uniform(-60, 60)
         z = rng.uniform(floor_z_m, 1.5)
         el = math.degrees(math.asin(max(-1.0, min(1.0, z / r))))
-        out.append(Reflector(Static(spherical_to_cartesian(r, az, el)), rcs_m2=float(10 ** rng.uniform(-1, 1))))
+        out.append(Reflector(Static(spherical_to_cartesian(r, az, el)), rcs_m2=float(10 ** rng.uniform(*log_rcs))))
     return tuple(out)
 
 
@@ -614,8 +615,10 @@ def baseline_walk_scenario(seed: int, duration_s: float | None = None, *, speed_
     traj: Any = ConstantVelocity(start, tuple(speed_mps * u)) if walking else Static(start)
     tag = Tag(id=0, f_mod_hz=f_mod_hz, trajectory=traj, dc_fraction=1.0, co_polarized=True)
     person = Reflector(Offset(traj, (0.1, 0.25, -0.3)), rcs_m2=1.0)
+    # an atrium (clutter from 3 m out) and 50 dB IF gain: a co-polarized radar sees clutter unattenuated
+    clutter = _room_clutter(rng, range_m=(3.0, 15.0), log_rcs=(-1.0, 0.5)) + (person,)
     return Scenario("baseline-walk" if walking else "baseline-static", prof, (tag,),
-                    clutter=_room_clutter(rng) + (person,), snr_db=snr, duration_s=dur,
+                    clutter=clutter, snr_db=snr, duration_s=dur, impairments=Impairments(if_gain_db=50.0),
                     description=f"TinyRad, co-polarized {f_mod_hz} Hz OOK tag, "
                                 + (f"walked at {speed_mps} m/s" if walking else "static"))
 

@@ -181,6 +181,7 @@ class _IFFilter:
                                      "allowed: cutoff > 0, order >= 1")
             self.b, self.a = signal.butter(int(imp.if_filter_order), 2 * np.pi * fc, analog=True)
             self.fc = fc
+            self.order = int(imp.if_filter_order)
 
     def response(self, f_hz: np.ndarray) -> np.ndarray:
         """Complex response at signed frequencies (H(-f) = conj H(f), a real filter)."""
@@ -239,6 +240,7 @@ class _Synth:
         self.rng_noise = np.random.default_rng([int(seed), 303])
         self.noise_shape = self.filter.noise_shape(self.ns, p.complex_sampling)
         self.static_cache: dict[int, np.ndarray] = {}
+        self._harm_cache: dict[int, np.ndarray | None] = {}
         self.static_clutter = [c for c in sc.clutter if _is_static(c.trajectory)]
         self.moving_clutter = [c for c in sc.clutter if not _is_static(c.trajectory)]
         self.lsb = imp.adc_full_scale_v / 2 ** (p.adc_bits - 1)
@@ -360,15 +362,30 @@ class _Synth:
         return out
 
     def _harmonics(self, tag: Tag, fm: float, f_b: float) -> np.ndarray | None:
-        """Harmonic indices k (signed) whose components k fm + f_b pass the IF filter; None if too many."""
-        lim = 0.5 * self.fs if self.filter.kind == "bandlimit" else 20 * self.filter.fc
-        kmax = int((lim + abs(f_b)) / fm) + 1
-        if kmax > self.imp.max_harmonics:
-            return None
-        ks = np.arange(-kmax, kmax + 1)
-        c = square_wave_coefficients(ks, tag.duty) + np.where(ks == 0, tag.dc_fraction, 0.0)
-        keep = (np.abs(c) > 1e-12) & self.filter.significant(ks * fm + f_b)
-        return ks[keep]
+        """Harmonic indices k (signed) whose components k fm + f_b matter after the IF filter.
+
+        Kept: |c_k H(k fm + f_b)| > 1e-5 |c_1| (-100 dB re the fundamental). None if more than
+        ``max_harmonics`` positive harmonics are needed (the caller then samples the square wave in
+        time). Cached per tag: the beat frequency (kHz) barely moves a -100 dB threshold.
+        """
+        key = id(tag)
+        if key in self._harm_cache:
+            return self._harm_cache[key]
+        if self.filter.kind == "bandlimit":
+            kmax = int((0.5 * self.fs + abs(f_b)) / fm) + 1
+        else:
+            kmax = int(20 * self.filter.fc / fm) + 1
+        if kmax > 4 * self.imp.max_harmonics:
+            ks = None
+        else:
+            ks = np.arange(-kmax, kmax + 1)
+            c = square_wave_coefficients(ks, tag.duty) + np.where(ks == 0, tag.dc_fraction, 0.0)
+            c1 = abs(square_wave_coefficients(np.array([1]), tag.duty)[0])
+            ks = ks[np.abs(c * self.filter.response(ks * fm + f_b)) > 1e-5 * c1]
+            if np.abs(ks).max(initial=0) > self.imp.max_harmonics:
+                ks = None
+        self._harm_cache[key] = ks
+        return ks
 
     def clutter_signal(self, refl: Any, t: np.ndarray, k: int) -> np.ndarray:
         """Complex baseband of one unmodulated reflector for one chirp (n_rx, n_s)."""
