@@ -190,8 +190,9 @@ class Tag:
     trajectory : Trajectory
         Position and velocity vs time.
     rcs_m2 : float
-        Modulated RCS sigma_m (m^2): the RCS whose radar-equation power is that of the zero-mean
-        ±1 square-wave component of the backscattered field (Table 2: 0.01 m^2).
+        Modulated RCS of one fundamental sideband (m^2): the RCS whose radar-equation power is
+        that of the tone at f_mod + f_b (the same again at f_mod - f_b; tagdesign.link's
+        convention, ``predicted_rcs_m2``); Table 2: 0.01 m^2.
     osc_offset_hz : float
         Oscillator frequency error: the tag really switches at f_mod_hz + osc_offset_hz (Hz).
     duty : float

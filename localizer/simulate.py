@@ -14,9 +14,11 @@ and every sample instant t the simulator computes
   2π (f_mod + offset) t + ψ0 running on continuously from chirp to chirp (also through idle slots),
   expanded in harmonics k of coefficients c_k = (1 - e^{-i 2π k D}) / (iπk) (duty D);
 * the complex baseband g_n g_k A a(t) e^{iθ} of Rx n and Tx k (complex channel gains g, the capture's
-  true calibration), amplitude A = sqrt(2 P_r G R) from the radar equation
-  P_r = Pt Gt Gr λ² σ / ((4π)³ d_tx² d_rx²) (or from an explicit SNR);
-  the I channel is its real part (real sampling, the paper's radar), I + jQ for complex sampling;
+  true calibration); the I channel is its real part (real sampling, the paper's radar), I + jQ for
+  complex sampling. The tag's RCS σ is the modulated RCS of ONE fundamental sideband (the
+  convention of tagdesign.link): the radar equation P_r = Pt Gt Gr λ² σ / ((4π)³ d_tx² d_rx²)
+  gives the power of the tone at f_mod + f_b, and A = sqrt(2 P_r G R) / |c_1| (real sampling;
+  sqrt(P_r G R) / |c_1| per I/Q path) — or A from an explicit SNR;
 * the IF anti-alias filter: either band-limiting (harmonic components at or above f_S/2 are dropped:
   an ideal brick-wall filter) or an analog Butterworth response applied to every component's
   frequency k f_mod ± f_b (magnitude and phase), with whatever it passes above f_S/2 aliasing as
@@ -24,13 +26,15 @@ and every sample instant t the simulator computes
 * clutter from static and moving point reflectors (same physics, unmodulated, 1/R⁴ power,
   co-polarized reflectors attenuated by a cross-polarized profile's rejection), multipath copies of
   each tag by the image method (out and back via a floor or wall: 3 extra paths per plane),
-* receiver noise of power k T0 NF (f_S / 2) per real channel at the ADC (the IF gain G and load R
-  included), and ADC quantization to the profile's adc_bits over ±full scale (int16 codes).
+* receiver noise k T0 NF B at the ADC (IF gain G and load R included), B = f_S for real sampling
+  (the image band folds in) and f_S/2 per I and Q for complex sampling; ADC quantization to the
+  profile's adc_bits over ±full scale (int16 codes).
 
 Power/SNR conventions: an IF tone of amplitude V has power V² / (2R); per-chirp "SNR" means the
 post-fast-time-FFT SNR (rectangular window, one Rx channel, one chirp) of the tag's upper
 fundamental peak at f_mod + f_b: SNR = a² N / (4 σ²) for a real tone of amplitude a in real noise
-of variance σ², SNR = a² N / (2 σ²) for complex sampling (σ² per I and Q).
+of variance σ², SNR = a² N / (2 σ²) for complex sampling (σ² per I and Q). From the link budget
+this is SNR = P_r T / (k T0 NF) for complex and half that for real sampling.
 
 References
 ----------
@@ -123,7 +127,12 @@ def channel_errors(scenario: Scenario, seed: int) -> ChannelErrors:
 
 
 def noise_sigma_v(profile: RadarProfile, imp: Impairments) -> float:
-    """RMS thermal noise voltage per real ADC channel (V): sqrt(k T0 NF (f_S/2) G R).
+    """RMS thermal noise voltage per real ADC channel (V): sqrt(k T0 NF B G R).
+
+    Real (I-only) sampling: B = f_S, the IF band [0, f_S/2] plus the image band the real mixer
+    folds onto it. Complex sampling: B = f_S/2 per I and per Q (an I/Q mixer splits the received
+    power between its two paths and sees no image noise), so the complex receiver is 3 dB better
+    and reaches the matched-filter SNR E/N0 = P T / (k T0 NF).
 
     Parameters
     ----------
@@ -137,7 +146,8 @@ def noise_sigma_v(profile: RadarProfile, imp: Impairments) -> float:
     float
         σ (V) of each real sample (of I and of Q for complex sampling).
     """
-    p_n = K_BOLTZMANN * imp.temperature_k * _db(profile.noise_figure_db) * 0.5 * profile.sample_rate_hz
+    b = 0.5 * profile.sample_rate_hz if profile.complex_sampling else profile.sample_rate_hz
+    p_n = K_BOLTZMANN * imp.temperature_k * _db(profile.noise_figure_db) * b
     return math.sqrt(p_n * _db(imp.if_gain_db) * imp.load_ohm)
 
 
@@ -232,7 +242,9 @@ class _Synth:
         self.cal = channel_errors(sc, seed)
         self.sigma = noise_sigma_v(p, imp) if imp.noise else 0.0
         self.sigma_ref = noise_sigma_v(p, imp)        # for SNR overrides even without noise
-        self.amp_scale = math.sqrt(2.0 * _db(imp.if_gain_db) * imp.load_ohm)
+        # a received tone of power P gives an ADC tone of power P G (V^2 / 2R) on a real channel, P G / 2 on
+        # each of I and Q of an I/Q mixer (a complex tone of amplitude sqrt(P G R))
+        self.amp_scale = math.sqrt((1.0 if p.complex_sampling else 2.0) * _db(imp.if_gain_db) * imp.load_ohm)
         self.xpol = 10 ** (-p.cross_pol_rejection_db / 20) if p.cross_polarized else 1.0
         rng_phase = np.random.default_rng([int(seed), 202])
         self.psi0 = np.array([t.phase0_rad if t.phase0_rad is not None else rng_phase.uniform(0, 2 * np.pi)
@@ -314,8 +326,10 @@ class _Synth:
             denom = 4.0 if not self.p.complex_sampling else 2.0
             a_tone = math.sqrt(denom * self.sigma_ref ** 2 * snr / self.ns)
             return np.full(self.p.n_rx, a_tone / (c1 * h))
+        # rcs_m2 is the RCS of one fundamental sideband: the square wave's amplitude is 1/|c_1| larger
+        c1 = abs(square_wave_coefficients(np.array([1]), tag.duty)[0])
         pr = received_power_w(self.p, tag.rcs_m2, d_tx_mid, d_rx_mid)
-        a = self.amp_scale * np.sqrt(pr)
+        a = self.amp_scale * np.sqrt(pr) / c1
         return a * (self.xpol if tag.co_polarized else 1.0)
 
     def tag_signal(self, i: int, tag: Tag, t: np.ndarray, k: int) -> np.ndarray:

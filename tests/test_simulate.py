@@ -186,32 +186,46 @@ def test_noise_power_matches_kTB_NF_and_snr_override():
     imp = Impairments(adc_quantize=False)
     sc = Scenario("n", DF, (Tag(0, 250e3, Static((0.0, 7.0, 0.0)), rcs_m2=0.0),), impairments=imp)
     x = np.stack([c[0] for c in _chirps(sc, 2, seed=9)])
-    expected = K_BOLTZMANN * 290.0 * 10 ** (DF.noise_figure_db / 10) * 0.5 * DF.sample_rate_hz * 1e6 * 50.0
+    # real sampling: IF band f_S/2 plus the folded image band = k T0 F f_S, times G = 60 dB, R = 50 Ohm
+    expected = K_BOLTZMANN * 290.0 * 10 ** (DF.noise_figure_db / 10) * DF.sample_rate_hz * 1e6 * 50.0
     assert noise_sigma_v(DF, imp) ** 2 == pytest.approx(expected)
     assert x.var() == pytest.approx(expected, rel=0.03)
     # explicit SNR: post-FFT (rect window) SNR of the upper fundamental per chirp per channel
     sc = Scenario("s", DF, (Tag(0, 250e3, Static((0.0, 7.0, 0.0))),), impairments=imp, snr_db=20.0)
     assert expected_snr_db(sc) == pytest.approx(20.0, abs=1e-9)
-    xs = np.stack([c[0] for c in _chirps(sc, 3, seed=2)])
-    X = np.fft.rfft(xs, axis=-1)
-    fb = DF.beat_frequency_hz(7.0)
-    b = int(round((250e3 + fb) / (DF.sample_rate_hz / DF.n_samples)))
-    # the tone sits near, not on, a bin: measure its energy by the exact-frequency DTFT (rect window)
-    n = np.arange(DF.n_samples)
+    assert _measured_snr_db(_chirps(sc, 3, seed=2), 250e3 + DF.beat_frequency_hz(7.0)) == pytest.approx(20.0, abs=0.6)
+    # link budget at 7 m with Table 2 (0.01 m^2 per sideband, -92.8 dBm received): SNR = P_r T / (k T0 F),
+    # less 3 dB for real sampling; the I/Q profile gets the 3 dB back
+    sc = Scenario("l", DF, (Tag(0, 250e3, Static((0.0, 7.0, 0.0))),), impairments=imp)
+    pr_dbm = 10 * np.log10(received_power_w(DF, 0.01, 7.0, 7.0) / 1e-3)
+    assert pr_dbm == pytest.approx(-92.8, abs=0.2)
+    kt_dbm = 10 * np.log10(K_BOLTZMANN * 290 / 1e-3) + DF.noise_figure_db + 10 * np.log10(DF.sample_rate_hz / DF.n_samples)
+    assert expected_snr_db(sc) == pytest.approx(pr_dbm - kt_dbm - 10 * np.log10(2), abs=0.05)
+    iq = sc.with_changes(profile=DF.with_changes(complex_sampling=True))
+    assert expected_snr_db(iq) == pytest.approx(pr_dbm - kt_dbm, abs=0.05)
+    # and the simulated I/Q chirps have that SNR, from the link budget alone, at 40 m (~ 14 dB)
+    far = iq.with_changes(tags=(Tag(0, 250e3, Static((0.0, 40.0, 0.0))),))
+    want = 10 * np.log10(received_power_w(DF, 0.01, 40.0, 40.0) / 1e-3) - kt_dbm
+    ch = _chirps(far, 3, seed=6)
+    assert ch[0][0].dtype == np.complex128
+    assert np.var(ch[0][0].real) == pytest.approx(expected / 2, rel=0.1)   # k T0 F f_S/2 per I and Q
+    assert _measured_snr_db(ch, 250e3 + DF.beat_frequency_hz(40.0)) == pytest.approx(want, abs=0.6)
+
+
+def _measured_snr_db(chirps, f_tone):
+    """Post-FFT SNR (rect window) of a tone: exact-frequency DTFT power over the mean noise-bin power."""
+    xs = np.stack([c[0] for c in chirps])
+    fs, n = DF.sample_rate_hz, np.arange(DF.n_samples)
     peak = []
     for c in range(xs.shape[0]):
         for r in range(DF.n_rx):
-            f = minimize_scalar(lambda f: -abs((xs[c, r] * np.exp(-2j * np.pi * f * n / DF.sample_rate_hz)).sum()),
-                                bounds=((b - 1.5) * 292.97, (b + 1.5) * 292.97), method="bounded").x
-            peak.append(abs((xs[c, r] * np.exp(-2j * np.pi * f * n / DF.sample_rate_hz)).sum()) ** 2)
-    noise_bins = np.abs(X[..., 1000:1500]) ** 2
-    snr = 10 * np.log10(np.mean(peak) / noise_bins.mean())
-    assert snr == pytest.approx(20.0, abs=0.6)
-    # link budget at 7 m with Table 2 (0.01 m^2): ~40 dB per channel (-92.8 dBm received)
-    sc = Scenario("l", DF, (Tag(0, 250e3, Static((0.0, 7.0, 0.0))),), impairments=imp)
-    pr_dbm = 10 * np.log10(received_power_w(DF, 0.01, 7.0, 7.0) / 1e-3)
-    kt_dbm = 10 * np.log10(K_BOLTZMANN * 290 / 1e-3) + DF.noise_figure_db + 10 * np.log10(DF.sample_rate_hz / DF.n_samples)
-    assert expected_snr_db(sc) == pytest.approx(pr_dbm - kt_dbm + 20 * np.log10(2 / np.pi), abs=0.05)
+            x = xs[c, r]
+            dt = lambda f: abs((x * np.exp(-2j * np.pi * f * n / fs)).sum())  # noqa: E731
+            f = minimize_scalar(lambda f: -dt(f), bounds=(f_tone - 400, f_tone + 400), method="bounded").x
+            peak.append(dt(f) ** 2)
+    X = np.fft.fft(xs, axis=-1)
+    noise = np.abs(X[..., 1000:1500]) ** 2      # 293-440 kHz: no tone there
+    return 10 * np.log10(np.mean(peak) / noise.mean())
 
 
 def test_quantization_in_range_and_close_to_volts():
