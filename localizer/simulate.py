@@ -593,7 +593,6 @@ def simulate_to_capture(scenario: Scenario, path: str | Path, seed: int = 0, dur
     vpl = adc_volts_per_lsb(scenario) if imp.adc_quantize else None
     buf: list = []
     done = 0
-    progress(0, total, f"simulate {scenario.name}")
     with CaptureWriter(path, p, plan=scenario.plan(), sample_format=fmt, volts_per_lsb=vpl,
                        calibration=cal.rx_stored, tx_calibration=cal.tx_stored, meta=meta,
                        truth_tag_ids=[t.id for t in scenario.tags]) as w:

@@ -1,0 +1,99 @@
+"""``tagdesign simulate --scenario NAME --out FILE.h5``: simulate a radar capture from first principles."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+from ..errors import DesignError
+from ..progress import stderr_progress
+
+ORDER = 60
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="simulate a radar capture (HDF5) of a scenario",
+                       description="Synthesize the raw IF samples a MIMO FMCW radar records for a scenario (tags, "
+                       "clutter, multipath, receiver noise, ADC) and write them, with the radar profile, the "
+                       "frequency plan and the ground truth, to a capture file (docs/capture-format.md).")
+    p.add_argument("--scenario", metavar="NAME", help="scenario name (see --list)")
+    p.add_argument("--out", type=Path, metavar="FILE.h5", help="capture file to write")
+    p.add_argument("--duration-s", type=float, default=None, help="capture duration (s); default: the scenario's")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the scenario and the simulation (default 0)")
+    p.add_argument("--snr-db", type=float, default=None,
+                   help="per-chirp SNR of every tag (dB; post-FFT, one Rx, upper fundamental peak) instead of the "
+                        "link budget")
+    p.add_argument("--radar", metavar="NAME", default=None, help="radar profile (dragonfly-24ghz, tinyrad-24ghz)")
+    p.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
+                   help="scenario option, e.g. --set distance_m=3 --set azimuth_deg=20 (Python literals)")
+    p.add_argument("--design", type=Path, default=None,
+                   help="design file: set every tag's RCS to the design's predicted modulated RCS (needs tagdesign.link)")
+    p.add_argument("--list", action="store_true", help="list the scenarios and exit")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def _parse_options(items: list[str]) -> dict:
+    out = {}
+    for it in items:
+        key, sep, val = it.partition("=")
+        if not sep or not key.strip().isidentifier():
+            raise DesignError("command line", "--set", it, "KEY=VALUE with a Python identifier as KEY",
+                              problem="malformed option")
+        try:
+            out[key.strip()] = ast.literal_eval(val.strip())
+        except (ValueError, SyntaxError):
+            out[key.strip()] = val.strip()     # a bare word is a string
+    return out
+
+
+def _design_rcs_m2(path: Path) -> float:
+    if importlib.util.find_spec("tagdesign.link") is None:
+        raise DesignError("command line", "--design", str(path), "omit --design (this build has no tagdesign.link)",
+                          problem="the link budget is not available")
+    from ..design import load_design
+    from ..link import predicted_rcs_m2
+
+    return float(predicted_rcs_m2(load_design(path)))
+
+
+def run(args: argparse.Namespace) -> int:
+    from localizer.scenarios import SCENARIO_HELP, SCENARIOS, make_scenario
+    from localizer.simulate import count_chirps, expected_snr_db, simulate_to_capture
+
+    if args.list:
+        w = max(map(len, SCENARIOS))
+        for name in SCENARIOS:
+            print(f"{name:<{w}}  {SCENARIO_HELP.get(name, '')}")
+        return 0
+    if not args.scenario or not args.out:
+        raise DesignError("command line", "--scenario/--out", None, "--scenario NAME --out FILE.h5 (or --list)",
+                          problem="missing option")
+    opts = _parse_options(args.options)
+    if args.radar:
+        opts["radar"] = args.radar
+    if args.snr_db is not None:
+        opts["snr_db"] = args.snr_db
+    sc = make_scenario(args.scenario, seed=args.seed, duration_s=args.duration_s, **opts)
+    if args.design is not None:
+        rcs = _design_rcs_m2(args.design)
+        sc = sc.with_changes(tags=tuple(dataclasses.replace(t, rcs_m2=rcs) for t in sc.tags))
+        print(f"tag RCS from {args.design}: {rcs:.4g} m^2 per sideband", file=sys.stderr)
+    p = sc.profile
+    n = count_chirps(p, sc.duration_s)
+    print(f"scenario {sc.name!r}: {sc.description}; radar {p.name}; {len(sc.tags)} tag(s); "
+          f"{sc.duration_s:g} s = {n} sampled chirps of {p.n_rx} x {p.n_samples}", file=sys.stderr)
+    t0 = time.perf_counter()
+    prog = (lambda *a: None) if args.quiet else stderr_progress()
+    simulate_to_capture(sc, args.out, seed=args.seed, progress=prog)
+    dt = time.perf_counter() - t0
+    for i, t in enumerate(sc.tags):
+        print(f"  tag {t.id!r}: f_mod {t.f_mod_hz / 1e3:.3f} kHz, per-chirp SNR at start {expected_snr_db(sc, i):.1f} dB")
+    size_mb = args.out.stat().st_size / 1e6
+    print(f"wrote {args.out} ({n} chirps, {size_mb:.1f} MB) in {dt:.1f} s ({n / max(dt, 1e-9):.0f} chirps/s)")
+    return 0
