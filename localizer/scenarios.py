@@ -132,8 +132,8 @@ class SumOfSines:
             w = 2 * np.pi * np.asarray(self.freqs_hz[ax], float)
             ph = np.asarray(self.phases_rad[ax], float)
             arg = np.outer(t, w) + ph
-            p[:, ax] = self.center_m[ax] + np.sin(arg) @ a
-            v[:, ax] = np.cos(arg) @ (a * w)
+            p[:, ax] = self.center_m[ax] + np.einsum("tk,k->t", np.sin(arg), a)   # einsum: no BLAS threads
+            v[:, ax] = np.einsum("tk,k->t", np.cos(arg), a * w)
         return p, v
 
     def acceleration(self, t_s: np.ndarray) -> np.ndarray:
@@ -143,7 +143,7 @@ class SumOfSines:
         for ax in range(3):
             a = np.asarray(self.amplitudes_m[ax], float)
             w = 2 * np.pi * np.asarray(self.freqs_hz[ax], float)
-            acc[:, ax] = -np.sin(np.outer(t, w) + np.asarray(self.phases_rad[ax], float)) @ (a * w * w)
+            acc[:, ax] = -np.einsum("tk,k->t", np.sin(np.outer(t, w) + np.asarray(self.phases_rad[ax], float)), a * w * w)
         return acc
 
 
@@ -262,7 +262,7 @@ class Plane:
         """Mirror images of points ``pts`` (..., 3) in the plane (m)."""
         n = np.asarray(self.normal, float)
         n = n / np.linalg.norm(n)
-        d = (np.asarray(pts, float) - np.asarray(self.point_m, float)) @ n
+        d = np.einsum("...j,j->...", np.asarray(pts, float) - np.asarray(self.point_m, float), n)
         return pts - 2.0 * d[..., None] * n
 
 

@@ -253,6 +253,7 @@ class _Synth:
         self.noise_shape = self.filter.noise_shape(self.ns, p.complex_sampling)
         self.static_cache: dict[int, np.ndarray] = {}
         self._harm_cache: dict[int, np.ndarray | None] = {}
+        self._memo: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.static_clutter = [c for c in sc.clutter if _is_static(c.trajectory)]
         self.moving_clutter = [c for c in sc.clutter if not _is_static(c.trajectory)]
         self.lsb = imp.adc_full_scale_v / 2 ** (p.adc_bits - 1)
@@ -279,9 +280,12 @@ class _Synth:
         if plane is not None and img_rx:
             rx = plane.mirror(rx)
         pp = np.einsum("ij,ij->i", pos, pos)
-        d0 = np.sqrt(np.maximum(pp[None, :] - 2.0 * (rx @ pos.T) + np.einsum("ij,ij->i", rx, rx)[:, None], 0.0))
+        # explicit 3-term sums, not BLAS: tiny products where BLAS threads only contend for the cores
+        rp = rx[:, 0, None] * pos[None, :, 0] + rx[:, 1, None] * pos[None, :, 1] + rx[:, 2, None] * pos[None, :, 2]
+        d0 = np.sqrt(np.maximum(pp[None, :] - 2.0 * rp + np.einsum("ij,ij->i", rx, rx)[:, None], 0.0))
         vp = np.einsum("ij,ij->i", vel, pos)
-        d_rx = d0 - (vp[None, :] - rx @ vel.T) / C0
+        rv = rx[:, 0, None] * vel[None, :, 0] + rx[:, 1, None] * vel[None, :, 1] + rx[:, 2, None] * vel[None, :, 2]
+        d_rx = d0 - (vp[None, :] - rv) / C0
         rel_tx = pos - tx
         dt0 = np.sqrt(np.einsum("ij,ij->i", rel_tx, rel_tx))
         d_tx = dt0[None, :] - (np.einsum("ij,ij->i", vel, rel_tx) / dt0)[None, :] * (d0 / C0)
@@ -342,7 +346,7 @@ class _Synth:
         out = np.zeros((self.p.n_rx, self.ns), dtype=np.complex128)
         fm = tag.f_mod_hz + tag.osc_offset_hz
         mid = self.ns // 2
-        pos, vel = tag.trajectory.state(t)
+        pos, vel = self._state(tag.trajectory, t)
         # oscillator phase (cycles) at the sample instants, reduced early to keep precision
         cyc_t = (fm * t[0]) % 1.0 + fm * (t - t[0]) + self.psi0[i] / (2 * np.pi)
         a_direct = ref_d = None
@@ -372,7 +376,11 @@ class _Synth:
             coef = (ck * hk)[None, :] * np.exp(-2j * np.pi * np.outer(delay_cyc, ks))
             frac_t = cyc_t - np.floor(cyc_t)
             basis = np.exp(2j * np.pi * np.outer(ks, frac_t).astype(np.float32))
-            out += (amp[:, None] * (coef.astype(np.complex64) @ basis)) * e_th
+            coef = (amp[:, None] * coef).astype(np.complex64)
+            acc = coef[:, :1] * basis[0]
+            for j in range(1, len(ks)):
+                acc += coef[:, j:j + 1] * basis[j]
+            out += acc * e_th
         return out
 
     def _harmonics(self, tag: Tag, fm: float, f_b: float) -> np.ndarray | None:
@@ -403,7 +411,7 @@ class _Synth:
 
     def clutter_signal(self, refl: Any, t: np.ndarray, k: int) -> np.ndarray:
         """Complex baseband of one unmodulated reflector for one chirp (n_rx, n_s)."""
-        pos, vel = refl.trajectory.state(t)
+        pos, vel = self._state(refl.trajectory, t)
         d_tx, d_rx = self._paths(pos, vel, k, None, False, False)
         e_th, tau = self._beat(d_tx, d_rx)
         mid = self.ns // 2
@@ -413,9 +421,22 @@ class _Synth:
         h = self.filter.response(np.array([self.S * tau[:, mid].mean()]))[0]
         return (a * h)[:, None] * e_th
 
+    def _state(self, traj: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Trajectory state at this chirp's sample times, memoised per chirp (a drone body shares its tag's path)."""
+        key = id(traj)
+        if key not in self._memo:
+            from .scenarios import Offset
+            if isinstance(traj, Offset):
+                p, v = self._state(traj.base, t)
+                self._memo[key] = (p + np.asarray(traj.offset_m, float), v)
+            else:
+                self._memo[key] = traj.state(t)
+        return self._memo[key]
+
     def chirp(self, t_start: float, k: int) -> np.ndarray:
         """IF samples of one chirp from Tx ``k`` starting at ``t_start`` (s): volts, (n_rx, n_s)."""
         t = t_start + self.u
+        self._memo: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         z = np.zeros((self.p.n_rx, self.ns), dtype=np.complex128)
         for i, tag in enumerate(self.sc.tags):
             z += self.tag_signal(i, tag, t, k)
