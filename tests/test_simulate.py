@@ -307,7 +307,7 @@ def test_capture_from_simulation_streams_what_the_generator_yields(tmp_path):
         np.testing.assert_allclose(c.truth_pos_m[:, 0], sc.tags[0].trajectory.state(c.t_s + half)[0])
         assert r.meta["scenario"] == "bench" and r.meta["seed"] == 3
         np.testing.assert_allclose(r.calibration, channel_errors(sc, 3).rx_stored)
-    assert calls[0] == (0, 7) and calls[-1] == (7, 7)
+    assert calls == [(3, 7), (6, 7), (7, 7)]
     assert count_chirps(DF, 1.0) == 146        # even slots 0..290: slot 292 would end at 1.0001 s
 
 
