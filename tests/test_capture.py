@@ -192,6 +192,12 @@ def test_missing_foreign_old_and_malformed_files_give_clear_errors(tmp_path, sma
         h.attrs["format_version"] = FORMAT_VERSION + 1
     with pytest.raises(LocalizerError, match=rf"newer\.h5.*format_version {FORMAT_VERSION + 1}.*versions 1\.\.{FORMAT_VERSION}"):
         CaptureReader(newer)
+    old = tmp_path / "old.h5"
+    old.write_bytes(good.read_bytes())
+    with h5py.File(old, "a") as h:
+        h.attrs["format_version"] = 0
+    with pytest.raises(LocalizerError, match=r"old\.h5.*format_version 0 is not supported"):
+        CaptureReader(old)
     broken = tmp_path / "broken.h5"
     broken.write_bytes(good.read_bytes())
     with h5py.File(broken, "a") as h:
