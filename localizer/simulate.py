@@ -253,7 +253,8 @@ class _Synth:
         self.noise_shape = self.filter.noise_shape(self.ns, p.complex_sampling)
         self.static_cache: dict[int, np.ndarray] = {}
         self._harm_cache: dict[int, np.ndarray | None] = {}
-        self._memo: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._memo: dict[Any, Any] = {}
+        self._mirror_cache: dict[Any, np.ndarray] = {}
         self.static_clutter = [c for c in sc.clutter if _is_static(c.trajectory)]
         self.moving_clutter = [c for c in sc.clutter if not _is_static(c.trajectory)]
         self.lsb = imp.adc_full_scale_v / 2 ** (p.adc_bits - 1)
@@ -273,23 +274,34 @@ class _Synth:
         d_rx = |p - rx| - v·(p - rx) / c and d_tx = |p - tx| - v·(p - tx) / |p - tx| δ.
         Antennas are mirrored in ``plane`` for the bounced legs (image method).
         """
-        tx = self.tx[k]
-        rx = self.rx
-        if plane is not None and img_tx:
-            tx = plane.mirror(tx)
-        if plane is not None and img_rx:
-            rx = plane.mirror(rx)
-        pp = np.einsum("ij,ij->i", pos, pos)
-        # explicit 3-term sums, not BLAS: tiny products where BLAS threads only contend for the cores
-        rp = rx[:, 0, None] * pos[None, :, 0] + rx[:, 1, None] * pos[None, :, 1] + rx[:, 2, None] * pos[None, :, 2]
-        d0 = np.sqrt(np.maximum(pp[None, :] - 2.0 * rp + np.einsum("ij,ij->i", rx, rx)[:, None], 0.0))
-        vp = np.einsum("ij,ij->i", vel, pos)
-        rv = rx[:, 0, None] * vel[None, :, 0] + rx[:, 1, None] * vel[None, :, 1] + rx[:, 2, None] * vel[None, :, 2]
-        d_rx = d0 - (vp[None, :] - rv) / C0
-        rel_tx = pos - tx
-        dt0 = np.sqrt(np.einsum("ij,ij->i", rel_tx, rel_tx))
-        d_tx = dt0[None, :] - (np.einsum("ij,ij->i", vel, rel_tx) / dt0)[None, :] * (d0 / C0)
+        # the Rx legs (direct or mirrored) and Tx legs are shared between the image paths: memoised per chirp
+        rkey = ("rx", id(pos), id(plane) if img_rx else None)
+        if rkey not in self._memo:
+            rx = self._mirrored(plane, "rx") if (plane is not None and img_rx) else self.rx
+            pp = np.einsum("ij,ij->i", pos, pos)
+            # explicit 3-term sums, not BLAS: tiny products where BLAS threads only contend for the cores
+            rp = rx[:, 0, None] * pos[None, :, 0] + rx[:, 1, None] * pos[None, :, 1] + rx[:, 2, None] * pos[None, :, 2]
+            d0 = np.sqrt(np.maximum(pp[None, :] - 2.0 * rp + np.einsum("ij,ij->i", rx, rx)[:, None], 0.0))
+            vp = np.einsum("ij,ij->i", vel, pos)
+            rv = rx[:, 0, None] * vel[None, :, 0] + rx[:, 1, None] * vel[None, :, 1] + rx[:, 2, None] * vel[None, :, 2]
+            self._memo[rkey] = (d0, d0 - (vp[None, :] - rv) / C0)
+        d0, d_rx = self._memo[rkey]
+        tkey = ("tx", id(pos), k, id(plane) if img_tx else None)
+        if tkey not in self._memo:
+            tx = self._mirrored(plane, "tx")[k] if (plane is not None and img_tx) else self.tx[k]
+            rel_tx = pos - tx
+            dt0 = np.sqrt(np.einsum("ij,ij->i", rel_tx, rel_tx))
+            self._memo[tkey] = (dt0, np.einsum("ij,ij->i", vel, rel_tx) / dt0)
+        dt0, v_tx = self._memo[tkey]
+        d_tx = dt0[None, :] - v_tx[None, :] * (d0 / C0)
         return d_tx, d_rx
+
+    def _mirrored(self, plane: Plane, which: str) -> np.ndarray:
+        """The Tx or Rx positions mirrored in ``plane`` (cached)."""
+        key = (id(plane), which)
+        if key not in self._mirror_cache:
+            self._mirror_cache[key] = plane.mirror(self.tx if which == "tx" else self.rx)
+        return self._mirror_cache[key]
 
     def _beat(self, d_tx: np.ndarray, d_rx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """exp(iθ) of the dechirped signal and the delay τ (s), (n_rx, n_s).
@@ -436,7 +448,7 @@ class _Synth:
     def chirp(self, t_start: float, k: int) -> np.ndarray:
         """IF samples of one chirp from Tx ``k`` starting at ``t_start`` (s): volts, (n_rx, n_s)."""
         t = t_start + self.u
-        self._memo: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._memo = {}
         z = np.zeros((self.p.n_rx, self.ns), dtype=np.complex128)
         for i, tag in enumerate(self.sc.tags):
             z += self.tag_signal(i, tag, t, k)
