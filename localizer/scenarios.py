@@ -527,7 +527,8 @@ def random_flight(rng: np.random.Generator, center_m: Vec3 = (0.0, 7.0, 0.0), ma
 
 
 def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: float = 7.0, floor_bounce: bool = True,
-                   phase_error_deg_rms: float = 3.0, vibration: bool = False, f_mod_hz: float = 250e3,
+                   phase_error_deg_rms: float = 3.0, vibration: bool = False, vibration_amplitude_m: float = 2e-4,
+                   vibration_hz: float = 40.0, f_mod_hz: float = 250e3,
                    radar: str | RadarProfile | None = None, snr_db: float | None = None,
                    ideal: bool = False) -> Scenario:
     """A drone-like random 3D flight ~7 m from the radar (paper section 7.1).
@@ -535,10 +536,14 @@ def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: fl
     Speeds up to ~3 m/s, accelerations up to ~5 m/s^2, room clutter, the drone's body as a moving
     co-polarized reflector beside the tag, a floor bounce (floor 1.5 m below the radar), a few
     degrees of residual channel phase error (true Rx phase errors of 10° rms of which the stored
-    calibration misses ``phase_error_deg_rms``), optional 40 Hz, 0.3 mm vibration.
+    calibration misses ``phase_error_deg_rms``), optional vibration.
 
     Parameters
     ----------
+    vibration, vibration_amplitude_m, vibration_hz : bool, float, float
+        Add a sinusoidal vibration of the tag along all three axes (m, Hz); its peak acceleration
+        A (2π f)² is 12.6 m/s² by default (0.2 mm at 40 Hz, 0.75 × the eq. 11 limit of 16.9 m/s²);
+        raise the amplitude to exercise the exception handling.
     ideal : bool
         Drop clutter, multipath, channel errors and vibration (thermal noise and the ADC stay).
     """
@@ -546,7 +551,8 @@ def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: fl
     prof, snr, dur = _common(_profile(radar, "dragonfly-24ghz"), snr_db, duration_s, 34.0)
     path: Any = random_flight(rng, center_m=(0.0, distance_m, 0.0), duration_s=dur)
     if vibration and not ideal:
-        path = Vibrating(path, amplitude_m=(0.0002, 0.0003, 0.0003), freq_hz=40.0, phase_rad=float(rng.uniform(0, 6.3)))
+        a = float(vibration_amplitude_m) / math.sqrt(3.0)   # per axis, so the 3D amplitude is as given
+        path = Vibrating(path, amplitude_m=(a, a, a), freq_hz=float(vibration_hz), phase_rad=float(rng.uniform(0, 2 * np.pi)))
     tag = Tag(id=0, f_mod_hz=f_mod_hz, trajectory=path, osc_offset_hz=float(rng.normal(0, 200.0)))
     if ideal:
         return Scenario("drone-ideal", prof, (tag,), snr_db=snr, duration_s=dur,
@@ -646,7 +652,7 @@ SCENARIO_HELP: dict[str, str] = {
     "constant-acceleration": "ramp at constant acceleration (accel_mps2, default 4 m/s^2)",
     "drone": "random 3D flight at ~7 m, clutter, floor bounce, 3° residual channel phase error (34 s)",
     "drone-ideal": "the same flight without clutter, multipath or channel errors",
-    "drone-vibration": "the drone scenario with 40 Hz vibration of the tag",
+    "drone-vibration": "the drone scenario with 0.2 mm, 40 Hz vibration of the tag (12.6 m/s^2 peak)",
     "drive-by": "vehicle drive-by at 10 m/s, 10 m ahead",
     "four-tags": "four tags at ~4 m moving at once (200/275/350/425 kHz)",
     "baseline-walk": "TinyRad, co-polarized 300 Hz OOK tag walked at 0.6 m/s (Millimetro/Hawkeye)",

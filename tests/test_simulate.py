@@ -7,7 +7,6 @@ Tones are measured with a Hann-windowed DTFT evaluated at the exactly located pe
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 import pytest
