@@ -195,6 +195,9 @@ class Tag:
         convention, ``predicted_rcs_m2``); Table 2: 0.01 m^2.
     osc_offset_hz : float
         Oscillator frequency error: the tag really switches at f_mod_hz + osc_offset_hz (Hz).
+    osc_drift_hz_per_s : float
+        Linear drift of the oscillator frequency (Hz/s, e.g. warming up): f(t) = f_mod_hz +
+        osc_offset_hz + drift t; the phase is its exact integral.
     duty : float
         Fraction of each modulation period in the first state (0 < duty < 1; 0.5 = square wave).
     dc_fraction : float
@@ -202,9 +205,10 @@ class Tag:
         balanced about zero (DragonFly), 1 for on-off keying (field 0 or 2x).
     phase0_rad : float or None
         Modulation phase at t = 0 (rad); None draws one from the simulation seed.
-    snr_db : float or None
-        Explicit per-chirp SNR of this tag (dB), overriding the radar equation; see
-        :func:`localizer.simulate.simulate_chirps`.
+    snr_db : float, callable or None
+        Explicit per-chirp SNR of this tag (dB), overriding the radar equation, or a function
+        ``snr_db(t_s) -> dB`` of the chirp's mid time for a per-chirp profile; see
+        :func:`localizer.simulate.expected_snr_db` for the definition.
     co_polarized : bool
         True if the tag returns the radar's transmitted polarization (then a cross-polarized
         radar rejects it by the profile's cross_pol_rejection_db); DragonFly tags are cross-polarizing.
@@ -218,8 +222,9 @@ class Tag:
     duty: float = 0.5
     dc_fraction: float = 0.0
     phase0_rad: float | None = None
-    snr_db: float | None = None
+    snr_db: float | Callable[[float], float] | None = None
     co_polarized: bool = False
+    osc_drift_hz_per_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -336,8 +341,9 @@ class Scenario:
     clutter : tuple of Reflector
     multipath : tuple of Plane
     impairments : Impairments
-    snr_db : float or None
-        Per-chirp SNR override for every tag without its own (dB); None uses the radar equation.
+    snr_db : float, callable or None
+        Per-chirp SNR override for every tag without its own (dB, or ``f(t_s) -> dB``); None uses
+        the radar equation.
     duration_s : float
         Default capture duration (s).
     description : str
@@ -349,7 +355,7 @@ class Scenario:
     clutter: tuple[Reflector, ...] = ()
     multipath: tuple[Plane, ...] = ()
     impairments: Impairments = field(default_factory=Impairments)
-    snr_db: float | None = None
+    snr_db: float | Callable[[float], float] | None = None
     duration_s: float = 1.0
     description: str = ""
 

@@ -329,9 +329,16 @@ class _Synth:
                     (pl, True, True, g * g)]
         return out
 
-    def tag_amplitude(self, tag: Tag, d_tx_mid: np.ndarray, d_rx_mid: np.ndarray, f_b_hz: float) -> np.ndarray:
-        """Direct-path baseband amplitude A per Rx (V) at the ADC (before channel gains)."""
+    def tag_amplitude(self, tag: Tag, d_tx_mid: np.ndarray, d_rx_mid: np.ndarray, f_b_hz: float,
+                      t_mid_s: float = 0.0) -> np.ndarray:
+        """Direct-path baseband amplitude A per Rx (V) at the ADC (before channel gains).
+
+        An SNR override may be a number (dB) or a callable ``snr_db(t_mid_s) -> dB`` of the
+        chirp's mid time (s), for a per-chirp SNR profile (fading, a tag turning away).
+        """
         snr_db = tag.snr_db if tag.snr_db is not None else self.sc.snr_db
+        if callable(snr_db):
+            snr_db = float(snr_db(t_mid_s))
         if snr_db is not None:
             c1 = abs(square_wave_coefficients(np.array([1]), tag.duty)[0])
             h = abs(self.filter.response(np.array([tag.f_mod_hz + tag.osc_offset_hz + f_b_hz]))[0])
@@ -356,11 +363,17 @@ class _Synth:
         2π f_mod v T / c < 1e-4 rad).
         """
         out = np.zeros((self.p.n_rx, self.ns), dtype=np.complex128)
-        fm = tag.f_mod_hz + tag.osc_offset_hz
         mid = self.ns // 2
+        drift = tag.osc_drift_hz_per_s
+        t0 = t[0]
+        fm = tag.f_mod_hz + tag.osc_offset_hz + drift * t[mid]      # this chirp's oscillator frequency
         pos, vel = self._state(tag.trajectory, t)
-        # oscillator phase (cycles) at the sample instants, reduced early to keep precision
-        cyc_t = (fm * t[0]) % 1.0 + fm * (t - t[0]) + self.psi0[i] / (2 * np.pi)
+        # oscillator phase (cycles) 2π ∫ f dt = f_0 t + drift t²/2 at the sample instants, large terms reduced
+        # modulo one cycle first to keep precision over long captures
+        f_start = tag.f_mod_hz + tag.osc_offset_hz
+        u = t - t0
+        cyc_t = (((f_start * t0) % 1.0 + (0.5 * drift * t0 * t0) % 1.0) + (f_start + drift * t0) * u
+                 + 0.5 * drift * u * u + self.psi0[i] / (2 * np.pi))
         a_direct = ref_d = None
         for plane, itx, irx, g in self.tag_paths(tag):
             if g == 0:
@@ -369,7 +382,7 @@ class _Synth:
             e_th, tau = self._beat(d_tx, d_rx)
             f_b = float(self.S * tau[:, mid].mean())
             if a_direct is None:
-                a_direct = self.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b)
+                a_direct = self.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b, float(t[mid]))
                 ref_d = d_tx[:, mid] * d_rx[:, mid]
                 amp = a_direct
             else:   # spreading loss of the longer path relative to the direct one, times the bounce
@@ -662,7 +675,7 @@ def expected_snr_db(scenario: Scenario, tag_index: int = 0, t_s: float = 0.0, tx
     d_tx, d_rx = syn._paths(pos, vel, tx_index, None, False, False)
     mid = syn.ns // 2
     f_b = float(syn.S * (d_tx[0, mid] + d_rx[0, mid]) / C0)
-    a = syn.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b)[0]
+    a = syn.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b, float(t[mid]))[0]
     c1 = abs(square_wave_coefficients(np.array([1]), tag.duty)[0])
     h = abs(syn.filter.response(np.array([tag.f_mod_hz + tag.osc_offset_hz + f_b]))[0])
     a_tone = a * c1 * h
@@ -678,13 +691,14 @@ def simulation_meta(scenario: Scenario, seed: int) -> dict[str, Any]:
         "scenario": scenario.name,
         "scenario_description": scenario.description,
         "seed": int(seed),
-        "snr_db_override": scenario.snr_db,
+        "snr_db_override": scenario.snr_db if not callable(scenario.snr_db) else "per-chirp function",
         "expected_snr_db_at_start": [expected_snr_db(scenario, i) for i in range(len(scenario.tags))],
         "noise_sigma_v": noise_sigma_v(scenario.profile, imp) if imp.noise else 0.0,
         "if_gain_db": imp.if_gain_db,
         "if_filter": imp.if_filter,
         "adc_full_scale_v": imp.adc_full_scale_v,
-        "tags": [{"id": t.id, "f_mod_hz": t.f_mod_hz, "osc_offset_hz": t.osc_offset_hz, "rcs_m2": t.rcs_m2,
+        "tags": [{"id": t.id, "f_mod_hz": t.f_mod_hz, "osc_offset_hz": t.osc_offset_hz,
+                  "osc_drift_hz_per_s": t.osc_drift_hz_per_s, "rcs_m2": t.rcs_m2,
                   "duty": t.duty, "dc_fraction": t.dc_fraction} for t in scenario.tags],
         "n_clutter": len(scenario.clutter),
         "multipath_planes": len(scenario.multipath),

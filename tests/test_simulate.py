@@ -349,3 +349,27 @@ def test_scenario_kinematics():
     assert len({t.f_mod_hz for t in ft.tags}) == 4 and len(ft.plan()["tags"]) == 4
     b = make_scenario("baseline-walk", seed=0)
     assert b.profile.name == "tinyrad-24ghz" and b.tags[0].co_polarized and b.tags[0].f_mod_hz == 300.0
+
+
+def test_oscillator_drift_and_per_chirp_snr_function():
+    p = spherical_to_cartesian(4.0, 5.0, 0.0)
+    drift = 2000.0       # Hz/s, exaggerated
+    sc = _one_tag(p, 250e3, osc_drift_hz_per_s=drift, osc_offset_hz=50.0)
+    fs, S = DF.sample_rate_hz, DF.slope_hz_per_s
+    half_t = 0.5 * DF.n_samples / fs
+    ch = list(simulate_chirps(sc, 0, n_chirps=40))
+    tau = lambda k: _tau(p, DF.tx_array()[k], DF.rx_array()[0])  # noqa: E731
+    means = []
+    for x, t0, k, _, _ in (ch[0], ch[2], ch[38]):
+        f_osc = 250e3 + 50.0 + drift * (t0 + half_t)
+        fu, au = _tone(x[0], f_osc + S * tau(k), fs)
+        fl, al = _tone(x[0], f_osc - S * tau(k), fs)
+        assert (fu + fl) / 2 == pytest.approx(f_osc, abs=0.05)     # the frequency has drifted
+        means.append((np.angle(au * al) / 2, t0))
+    (m0, t0), (m1, t1) = means[0], means[1]
+    # the mean phase advances by the integral of the drifting frequency (mod π)
+    adv = 2 * np.pi * ((250e3 + 50.0) * (t1 - t0) + 0.5 * drift * (t1 ** 2 - t0 ** 2))
+    assert abs((m1 - m0 - adv + np.pi / 2) % np.pi - np.pi / 2) < 3e-3
+    # a per-chirp SNR profile
+    sc = _one_tag(p, 250e3, snr_db=lambda t: 10.0 + 100.0 * t)
+    assert expected_snr_db(sc, t_s=0.1) == pytest.approx(10.0 + 100.0 * (0.1 + half_t), abs=1e-9)
