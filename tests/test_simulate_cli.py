@@ -25,3 +25,15 @@ def test_simulate_bad_input(cli, tmp_path):
     assert rc == 2 and "--out" in err
     rc, _, err = cli("simulate", "--scenario", "bench", "--out", tmp_path / "x.h5", "--radar", "nope")
     assert rc == 2 and "tinyrad-24ghz" in err
+
+
+def test_simulate_with_a_design_file(cli, tmp_path):
+    from tagdesign.design import default_design_path
+
+    f = tmp_path / "d.h5"
+    rc, out, err = cli("simulate", "--scenario", "bench", "--out", f, "--duration-s", "0.02", "--design",
+                       default_design_path())
+    assert rc == 0, err
+    assert "RCS from" in err or "no link budget" in err
+    with CaptureReader(f) as r:
+        assert r.profile.name == "dragonfly-24ghz" and r.n_chirps == 3

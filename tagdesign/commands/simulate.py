@@ -8,6 +8,7 @@ import dataclasses
 import importlib.util
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from ..errors import DesignError
@@ -32,7 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--set", dest="options", action="append", default=[], metavar="KEY=VALUE",
                    help="scenario option, e.g. --set distance_m=3 --set azimuth_deg=20 (Python literals)")
     p.add_argument("--design", type=Path, default=None,
-                   help="design file: set every tag's RCS to the design's predicted modulated RCS (needs tagdesign.link)")
+                   help="design file: simulate its radar (unless --radar) and set every tag's RCS to the design's "
+                        "predicted modulated RCS towards boresight (from tagdesign.link when available)")
     p.add_argument("--list", action="store_true", help="list the scenarios and exit")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
@@ -52,14 +54,13 @@ def _parse_options(items: list[str]) -> dict:
     return out
 
 
-def _design_rcs_m2(path: Path) -> float:
+def _design_rcs_m2(design) -> float | None:
+    """The design's predicted one-sideband modulated RCS towards boresight (m^2), None without tagdesign.link."""
     if importlib.util.find_spec("tagdesign.link") is None:
-        raise DesignError("command line", "--design", str(path), "omit --design (this build has no tagdesign.link)",
-                          problem="the link budget is not available")
-    from ..design import load_design
+        return None
     from ..link import predicted_rcs_m2
 
-    return float(predicted_rcs_m2(load_design(path)))
+    return float(predicted_rcs_m2(design))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,15 +76,26 @@ def run(args: argparse.Namespace) -> int:
         raise DesignError("command line", "--scenario/--out", None, "--scenario NAME --out FILE.h5 (or --list)",
                           problem="missing option")
     opts = _parse_options(args.options)
+    design = None
+    if args.design is not None:
+        from ..design import load_design
+
+        design = load_design(args.design)
+        if not args.radar:
+            opts["radar"] = design.radar
     if args.radar:
         opts["radar"] = args.radar
     if args.snr_db is not None:
         opts["snr_db"] = args.snr_db
     sc = make_scenario(args.scenario, seed=args.seed, duration_s=args.duration_s, **opts)
-    if args.design is not None:
-        rcs = _design_rcs_m2(args.design)
-        sc = sc.with_changes(tags=tuple(dataclasses.replace(t, rcs_m2=rcs) for t in sc.tags))
-        print(f"tag RCS from {args.design}: {rcs:.4g} m^2 per sideband", file=sys.stderr)
+    if design is not None:
+        rcs = _design_rcs_m2(design)
+        if rcs is None:
+            warnings.warn(f"{design.source_label}: no link budget (tagdesign.link) in this build, so the tags keep "
+                          f"the scenario's RCS ({sc.tags[0].rcs_m2:g} m^2); the design only sets the radar")
+        else:
+            sc = sc.with_changes(tags=tuple(dataclasses.replace(t, rcs_m2=rcs) for t in sc.tags))
+            print(f"tag RCS from {design.source_label}: {rcs:.4g} m^2 per sideband (boresight)", file=sys.stderr)
     p = sc.profile
     n = count_chirps(p, sc.duration_s)
     print(f"scenario {sc.name!r}: {sc.description}; radar {p.name}; {len(sc.tags)} tag(s); "
