@@ -12,6 +12,7 @@ DragonFly paper, section 2 (FMCW background, eq. 1-2), section 3.1 (R_MAX), sect
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
@@ -171,6 +172,49 @@ class RadarProfile:
         """
         return 2.0 * np.asarray(range_m) * self.slope_hz_per_s / C0
 
+    @property
+    def frequency_resolution_hz(self) -> float:
+        """FFT bin spacing of one chirp 1/T = f_S/n (Hz) (fast-time resolution, paper section 2)."""
+        return 1.0 / self.chirp_duration_s
+
+    @property
+    def velocity_ambiguity_mps(self) -> float:
+        """Velocity ambiguity c / (8 f0 T_C) of eq. 9 (m/s), T_C = :attr:`tx_to_tx_s`."""
+        return velocity_ambiguity_mps(self.f0_hz, self.tx_to_tx_s)
+
+    @property
+    def max_acceleration_mps2(self) -> float:
+        """Largest radial acceleration c / (16 f0 T_C²) of eq. 11 (m/s²), T_C = :attr:`tx_to_tx_s`."""
+        return max_acceleration_mps2(self.f0_hz, self.tx_to_tx_s)
+
+    def doppler_hz(self, speed_mps: float | np.ndarray) -> float | np.ndarray:
+        """Doppler shift 2 v f0 / c of a radial speed (Hz) (paper eq. 2; 160 Hz per m/s at 24 GHz).
+
+        Parameters
+        ----------
+        speed_mps : float or ndarray
+            Radial speed (m/s).
+
+        Returns
+        -------
+        float or ndarray
+            Doppler shift (Hz), added to the beat frequency of both tag peaks.
+        """
+        return 2.0 * np.asarray(speed_mps) * self.f0_hz / C0
+
+    def range_at_beat_m(self, beat_hz: float | np.ndarray) -> float | np.ndarray:
+        """Range of a beat frequency R = c f_B / (2 S) (m), the inverse of :meth:`beat_frequency_hz`."""
+        return C0 * np.asarray(beat_hz) / (2.0 * self.slope_hz_per_s)
+
+    def check(self, max_range_m: float | None = None, max_speed_mps: float | None = None,
+              max_accel_mps2: float | None = None, warn: bool = True) -> "ProfileCheck":
+        """Derived limits of this profile and whether requirements are met (warns on violations).
+
+        See :func:`check_profile`.
+        """
+        return check_profile(self, max_range_m=max_range_m, max_speed_mps=max_speed_mps,
+                             max_accel_mps2=max_accel_mps2, warn=warn)
+
     def to_dict(self) -> dict[str, Any]:
         """The profile as a JSON/HDF5-friendly dict of SI values (keys carry units)."""
         return {
@@ -321,3 +365,167 @@ def get_profile(name: str) -> RadarProfile:
         raise FirmwareConfigError(
             f"radar profile {name!r} is not built in; allowed: {', '.join(BUILTIN_PROFILES)}"
         ) from None
+
+
+# --------------------------------------------------------------------------------------------
+# Derived limits (section 3) and requirement checks
+# --------------------------------------------------------------------------------------------
+class ProfileWarning(UserWarning):
+    """A radar profile does not meet a stated requirement (range, speed, acceleration)."""
+
+
+def velocity_ambiguity_mps(f0_hz: float, t_c_s: float) -> float:
+    """Velocity ambiguity of the Tx-to-Tx phase, c / (8 f0 T_C) (m/s).
+
+    Parameters
+    ----------
+    f0_hz : float
+        Lowest chirp frequency f0 (Hz).
+    t_c_s : float
+        Time between consecutive sampled chirps (Tx to Tx) T_C (s).
+
+    Returns
+    -------
+    float
+        The modulus of eq. 9 (m/s): about 0.23 m/s at 24 GHz with T_C = 6.8 ms.
+
+    References
+    ----------
+    DragonFly paper, section 3.2, eq. 9.
+    """
+    return C0 / (8.0 * f0_hz * t_c_s)
+
+
+def max_acceleration_mps2(f0_hz: float, t_c_s: float) -> float:
+    """Largest radial acceleration the β disambiguation tolerates, c / (16 f0 T_C²) (m/s²).
+
+    Parameters
+    ----------
+    f0_hz : float
+        Lowest chirp frequency f0 (Hz).
+    t_c_s : float
+        Tx-to-Tx time T_C (s).
+
+    Returns
+    -------
+    float
+        a_max of eq. 11 (m/s²): 16.895 m/s² at 24 GHz with T_C = 6.8 ms, 0.169 m/s² with 68 ms.
+
+    References
+    ----------
+    DragonFly paper, section 3.2, eq. 11.
+    """
+    return C0 / (16.0 * f0_hz * t_c_s ** 2)
+
+
+@dataclass(frozen=True)
+class ProfileCheck:
+    """Derived figures of a radar profile and the requirement violations found (SI).
+
+    ``figures`` maps a key with its unit (``range_resolution_m``) to a value; ``violations`` and
+    ``notes`` are human-readable sentences (violations also went out as :class:`ProfileWarning`).
+    """
+
+    profile: str
+    figures: dict[str, float]
+    violations: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """True when no requirement is violated."""
+        return not self.violations
+
+
+def check_profile(profile: RadarProfile, max_range_m: float | None = None, max_speed_mps: float | None = None,
+                  max_accel_mps2: float | None = None, warn: bool = True) -> ProfileCheck:
+    """Derived limits of a radar profile (section 2-3) checked against requirements.
+
+    Figures: range resolution c/2B, R_MAX = T f_S c / (4B), frequency resolution 1/T, T_C, the
+    velocity ambiguity c/(8 f0 T_C) (eq. 9), a_max = c/(16 f0 T_C²) (eq. 11), and for each given
+    requirement the beat frequency at the range, the Doppler shift 2 v f0 / c at the speed, the
+    range migration v·T during one chirp and the range-Doppler coupling bias v f0 / S.
+
+    Violations (each also warned as :class:`ProfileWarning` when ``warn``):
+
+    * ``max_range_m`` beyond R_MAX, i.e. the beat at that range exceeds the IF band f_S/2;
+    * ``max_speed_mps`` moving the tag by more than one range-resolution cell during one chirp
+      (the intra-chirp peak smears), or its Doppler plus the beat at ``max_range_m`` leaving the IF band;
+    * ``max_accel_mps2`` above eq. 11's a_max (the β disambiguation of section 3.2 picks the wrong
+      branch and the section 3.3 exception handling has to take over).
+
+    A speed above the eq. 9 ambiguity is not a violation - section 3.2's two-rate disambiguation
+    handles it - but it is recorded in ``notes``.
+
+    Parameters
+    ----------
+    profile : RadarProfile
+        The radar.
+    max_range_m, max_speed_mps, max_accel_mps2 : float, optional
+        Requirements (m, m/s, m/s²).
+    warn : bool
+        Emit :class:`ProfileWarning` for each violation.
+
+    Returns
+    -------
+    ProfileCheck
+
+    Raises
+    ------
+    FirmwareConfigError
+        If a requirement is negative or not finite.
+    """
+    for name, v in (("max_range_m", max_range_m), ("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2)):
+        if v is not None and (not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v) or v < 0):
+            raise FirmwareConfigError(f"requirement {name} = {v!r}; allowed: a finite number >= 0")
+    p = profile
+    t_c = p.tx_to_tx_s
+    fig: dict[str, float] = {
+        "range_resolution_m": p.range_resolution_m,
+        "max_range_m": p.max_range_m,
+        "frequency_resolution_hz": p.frequency_resolution_hz,
+        "if_bandwidth_hz": p.if_bandwidth_hz,
+        "chirp_duration_s": p.chirp_duration_s,
+        "slope_hz_per_s": p.slope_hz_per_s,
+        "tx_to_tx_s": t_c,
+        "cycle_s": p.cycle_s,
+        "velocity_ambiguity_mps": velocity_ambiguity_mps(p.f0_hz, t_c),
+        "max_acceleration_mps2": max_acceleration_mps2(p.f0_hz, t_c),
+        "doppler_per_mps_hz": float(p.doppler_hz(1.0)),
+    }
+    viol: list[str] = []
+    notes: list[str] = []
+    if max_range_m is not None:
+        fb = float(p.beat_frequency_hz(max_range_m))
+        fig["beat_at_max_range_hz"] = fb
+        if max_range_m > p.max_range_m:
+            viol.append(f"radar {p.name}: required range {max_range_m:g} m exceeds R_MAX = T f_S c/(4B) = "
+                        f"{p.max_range_m:.4g} m (beat {fb / 1e3:.4g} kHz > f_S/2 = {p.if_bandwidth_hz / 1e3:g} kHz); "
+                        "raise the sample rate, lengthen the chirp or reduce the bandwidth")
+    if max_speed_mps is not None:
+        fd = float(p.doppler_hz(max_speed_mps))
+        migration = max_speed_mps * p.chirp_duration_s
+        fig.update({"doppler_at_max_speed_hz": fd, "range_migration_per_chirp_m": migration,
+                    "range_doppler_bias_m": max_speed_mps * p.f0_hz / p.slope_hz_per_s})
+        if migration > p.range_resolution_m:
+            viol.append(f"radar {p.name}: at {max_speed_mps:g} m/s the tag moves {migration:.3g} m during one "
+                        f"{p.chirp_duration_s * 1e3:.4g} ms chirp, more than the {p.range_resolution_m:.3g} m range "
+                        "resolution; its peaks smear. Shorten the chirp or lower the speed requirement")
+        fb = float(p.beat_frequency_hz(max_range_m)) if max_range_m is not None else 0.0
+        if fb + fd >= p.if_bandwidth_hz:
+            viol.append(f"radar {p.name}: beat {fb / 1e3:.4g} kHz plus Doppler {fd / 1e3:.4g} kHz at {max_speed_mps:g} m/s "
+                        f"leaves the {p.if_bandwidth_hz / 1e3:g} kHz IF band; raise the sample rate")
+        if max_speed_mps > fig["velocity_ambiguity_mps"]:
+            notes.append(f"speeds above the eq. 9 ambiguity {fig['velocity_ambiguity_mps']:.3g} m/s rely on the section 3.2 "
+                         "two-rate Doppler disambiguation (Algorithm 1)")
+    if max_accel_mps2 is not None:
+        fig["required_accel_mps2"] = float(max_accel_mps2)
+        if max_accel_mps2 > fig["max_acceleration_mps2"]:
+            t_need = np.sqrt(C0 / (16.0 * p.f0_hz * max_accel_mps2))
+            viol.append(f"radar {p.name}: required acceleration {max_accel_mps2:g} m/s² exceeds eq. 11's "
+                        f"a_max = c/(16 f0 T_C²) = {fig['max_acceleration_mps2']:.4g} m/s² at T_C = {t_c * 1e3:.4g} ms; "
+                        f"the Tx-to-Tx time must be <= {t_need * 1e3:.3g} ms (shorter chirps or fewer idle slots)")
+    if warn:
+        for v in viol:
+            warnings.warn(v, ProfileWarning, stacklevel=3)
+    return ProfileCheck(profile=p.name, figures=fig, violations=tuple(viol), notes=tuple(notes))
