@@ -441,6 +441,8 @@ class PowerBudget:
         Cell capacity / battery current (s).
     cell : Cell
         The cell.
+    notes : tuple of str
+        Assumptions worth knowing (boost converter).
     """
 
     oscillator_current_a: float
@@ -450,6 +452,7 @@ class PowerBudget:
     battery_power_w: float
     battery_life_s: float
     cell: Cell
+    notes: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Summary dict with units in the keys."""
@@ -483,22 +486,25 @@ def power_budget(setting: OscillatorSetting, cell: Cell | str = "CR2032", load_c
     -------
     PowerBudget
 
-    Raises
-    ------
-    FirmwareConfigError
-        If a linear regulator cannot make the supply from the cell (cell voltage below it).
+    Notes
+    -----
+    A cell below the supply voltage needs a boost converter; the life is then bounded with a
+    lossless one and ``notes`` says so.
     """
     c = get_cell(cell) if isinstance(cell, str) else cell
-    if c.voltage_v < setting.supply_v:
-        raise FirmwareConfigError(
-            f"cell {c.name} ({c.voltage_v:g} V) is below the oscillator supply {setting.supply_v:g} V; allowed: a cell "
-            f"of at least {setting.supply_v:g} V for a linear regulator (or add a boost converter and model it)")
     i_osc = supply_current_a(setting.achieved_hz, setting.divider_n, setting.supply_v, load_capacitance_f)
     p_tag = setting.supply_v * i_osc
-    i_bat = i_osc + regulator_quiescent_a
+    notes: tuple[str, ...] = ()
+    if c.voltage_v >= setting.supply_v:
+        i_bat = i_osc + regulator_quiescent_a  # linear regulator: same current plus its ground current
+    else:
+        # a linear regulator cannot step up; bound the life with an ideal (lossless) boost converter
+        i_bat = p_tag / c.voltage_v + regulator_quiescent_a
+        notes = (f"cell {c.name} ({c.voltage_v:g} V) is below the {setting.supply_v:g} V supply: a boost converter is "
+                 "needed; battery life assumes a lossless one (an upper bound)",)
     return PowerBudget(oscillator_current_a=i_osc, regulator_quiescent_a=regulator_quiescent_a, tag_power_w=p_tag,
                        battery_current_a=i_bat, battery_power_w=i_bat * c.voltage_v,
-                       battery_life_s=c.capacity_c / i_bat, cell=c)
+                       battery_life_s=c.capacity_c / i_bat, cell=c, notes=notes)
 
 
 def implied_load_capacitance_f(measured_power_w: float = PAPER_TAG_POWER_W, f_out_hz: float = 250e3,

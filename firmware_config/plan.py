@@ -678,7 +678,8 @@ def _best_set(profile: RadarProfile, req: PlanRequirements, series: str, supply_
 
 def plan_tags(profile: RadarProfile | str, n_tags: int, requirements: PlanRequirements = PlanRequirements(),
               series: str = "E96", supply_v: float = PAPER_SUPPLY_V, tolerances: Tolerances = Tolerances(),
-              figures: LTC6906Figures = DATASHEET, ids: Iterable[str] | None = None) -> FrequencyPlan:
+              figures: LTC6906Figures = DATASHEET, ids: Iterable[str] | None = None,
+              warn: bool = True) -> FrequencyPlan:
     """Assign ``n_tags`` collision-free modulation frequencies, each made by one standard resistor.
 
     Parameters
@@ -699,6 +700,8 @@ def plan_tags(profile: RadarProfile | str, n_tags: int, requirements: PlanRequir
         Oscillator datasheet figures.
     ids : iterable of str, optional
         Tag ids (default ``tag-01``, ``tag-02``, ...).
+    warn : bool
+        Emit warnings (requirement violations, supply below 2.25 V); they are in ``notes`` either way.
 
     Returns
     -------
@@ -713,10 +716,10 @@ def plan_tags(profile: RadarProfile | str, n_tags: int, requirements: PlanRequir
     if not isinstance(n_tags, int) or isinstance(n_tags, bool) or n_tags < 1:
         raise FirmwareConfigError(f"number of tags = {n_tags!r}; allowed: an integer >= 1")
     req = requirements.validated()
-    notes = list(_requirement_notes(prof, req))
+    notes = list(_requirement_notes(prof, req, warn=warn))
     from .ltc6906 import supply_notes
 
-    notes += supply_notes(supply_v, warn=True)
+    notes += supply_notes(supply_v, warn=warn)
     id_list = list(ids) if ids is not None else None
     if id_list is not None and (len(id_list) < n_tags or len(set(id_list)) != len(id_list)):
         raise FirmwareConfigError(f"tag ids: {len(id_list)} given ({len(set(id_list))} distinct); required: {n_tags} distinct ids")

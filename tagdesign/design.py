@@ -107,6 +107,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "part": Key(str, default="LTC6906", choices=("LTC6906",), doc="oscillator"),
         "resistor_series": Key(str, default="E96", choices=("E24", "E48", "E96", "E192"), doc="R_SET series"),
         "supply_v": Key(NUM, default=1.8, ge=1.0, le=5.5, doc="oscillator supply (V)"),
+        "resistor_tolerance_pct": Key(NUM, gt=0.0, le=20.0, doc="R_SET tolerance (%); default: the series' own"),
+        "resistor_tcr_ppm_per_c": Key(NUM, default=100.0, ge=0.0, le=2000.0, doc="R_SET temperature coefficient (ppm/°C)"),
+        "temp_min_c": Key(NUM, default=0.0, ge=-60.0, le=150.0, doc="lowest operating temperature (°C)"),
+        "temp_max_c": Key(NUM, default=70.0, ge=-60.0, le=150.0, doc="highest operating temperature (°C)"),
+        "extra_tolerance_pct": Key(NUM, default=0.0, ge=0.0, le=20.0, doc="extra frequency margin (%)"),
+        "cell": Key(str, default="CR2032", choices=("CR2032", "CR2450", "LIR2032", "AA"), doc="battery cell"),
+        "cell_capacity_mah": Key(NUM, gt=0.0, le=1e6, doc="cell capacity (mAh); default: the cell's nominal"),
+        "load_capacitance_pf": Key(NUM, default=0.0, ge=0.0, le=1e5, doc="capacitance the oscillator drives (pF)"),
+        "regulator_quiescent_ua": Key(NUM, default=0.0, ge=0.0, le=1e4, doc="regulator quiescent current (µA)"),
     },
     "radar": {
         "profile": Key(str, doc="built-in radar profile name"),
@@ -191,11 +200,25 @@ class SwitchSpec:
 
 @dataclass(frozen=True)
 class OscillatorSpec:
-    """Oscillator part, R_SET resistor series, supply voltage (V)."""
+    """Oscillator part, R_SET resistor series, supply voltage (V), tolerances and power (SI).
+
+    ``resistor_tolerance`` is a fraction (None: the series' own), ``resistor_tcr_per_c`` in 1/°C,
+    temperatures in °C, ``extra_tolerance`` a fraction, ``cell_capacity_c`` in coulombs (None: the
+    cell's nominal), ``load_capacitance_f`` in F, ``regulator_quiescent_a`` in A.
+    """
 
     part: str = "LTC6906"
     resistor_series: str = "E96"
     supply_v: float = 1.8
+    resistor_tolerance: float | None = None
+    resistor_tcr_per_c: float = 100e-6
+    temp_min_c: float = 0.0
+    temp_max_c: float = 70.0
+    extra_tolerance: float = 0.0
+    cell: str = "CR2032"
+    cell_capacity_c: float | None = None
+    load_capacitance_f: float = 0.0
+    regulator_quiescent_a: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -323,7 +346,7 @@ def parse_design(data: Mapping[str, Any], source: Path | str | None = None) -> D
     array = _array(src, checked["array"], lens)
     board = _board(src, checked["board"])
     switch = _switch(src, checked["switch"], base_dir)
-    osc = OscillatorSpec(**checked["oscillator"])
+    osc = _oscillator(src, checked["oscillator"])
     radar = _radar(src, checked["radar"])
     _check_radar_sees_tag(src, tag, radar)
     if board.width_m < lens.aperture_m or board.height_m < lens.aperture_m * 0.999:
@@ -461,6 +484,22 @@ def _switch(src: str, d: dict[str, Any], base_dir: Path) -> SwitchSpec:
     if ("s2p_on" in paths) != ("s2p_off" in paths):
         raise DesignError(src, "[switch] s2p_on / s2p_off", "only one given", "both states, or neither (built-in data)")
     return SwitchSpec(part=d.get("part", "CE3520K3"), s2p_on=paths.get("s2p_on"), s2p_off=paths.get("s2p_off"))
+
+
+def _oscillator(src: str, d: dict[str, Any]) -> OscillatorSpec:
+    if d.get("temp_max_c", 70.0) < d.get("temp_min_c", 0.0):
+        raise DesignError(src, "[oscillator] temp_max_c", d.get("temp_max_c"),
+                          f">= [oscillator] temp_min_c = {d.get('temp_min_c', 0.0):g}")
+    tol = d.get("resistor_tolerance_pct")
+    cap = d.get("cell_capacity_mah")
+    return OscillatorSpec(
+        part=d.get("part", "LTC6906"), resistor_series=d.get("resistor_series", "E96"), supply_v=d.get("supply_v", 1.8),
+        resistor_tolerance=None if tol is None else tol / 100.0,
+        resistor_tcr_per_c=d.get("resistor_tcr_ppm_per_c", 100.0) * 1e-6,
+        temp_min_c=d.get("temp_min_c", 0.0), temp_max_c=d.get("temp_max_c", 70.0),
+        extra_tolerance=d.get("extra_tolerance_pct", 0.0) / 100.0, cell=d.get("cell", "CR2032"),
+        cell_capacity_c=None if cap is None else cap * 3.6, load_capacitance_f=d.get("load_capacitance_pf", 0.0) * 1e-12,
+        regulator_quiescent_a=d.get("regulator_quiescent_ua", 0.0) * 1e-6)
 
 
 _INLINE_REQUIRED = ("f0_ghz", "bandwidth_mhz", "sample_rate_msps", "samples_per_chirp")
