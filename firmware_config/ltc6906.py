@@ -222,6 +222,16 @@ def series_step(series: str) -> float:
     return 10.0 ** (1.0 / n) - 1.0
 
 
+def series_max_gap(series: str) -> float:
+    """Largest relative gap between adjacent standard values of a series (E96: 0.030, from 133 to 137).
+
+    The published values are rounded, so this exceeds :func:`series_step`; half of it bounds the
+    error of the nearest value.
+    """
+    v = resistor_values(series, 100.0, 1000.0)
+    return max(b / a - 1.0 for a, b in zip(v, v[1:]))
+
+
 def _series_key(series: str) -> int:
     try:
         return SERIES[series.upper()]
@@ -539,9 +549,10 @@ def choose_setting(target_hz: float, series: str = "E96", supply_v: float = PAPE
     For every N in (1, 3, 10) with the ideal R_SET = 10^11 / (N f) inside 100 kΩ-1 MΩ, the two
     neighbouring standard values of ``series`` are tried. ``prefer="error"`` returns the smallest
     frequency error. ``prefer="power"`` (default) returns, among the settings whose error is within
-    the series' quantization bound (half a step, E96: 1.2 %), the one with the smallest N - the
+    the series' quantization bound (half its largest gap between adjacent values, E96: 1.5 %), the one
+    with the smallest N - the
     master oscillator runs at N·f, so N = 3 costs more than twice the current of N = 1 - and the
-    smallest error among those; e.g. 250 kHz gives N = 1, 402 kΩ (-0.5 %) rather than N = 3, 133 kΩ.
+    smallest error among those (the smallest error overall if none is within it); e.g. 250 kHz gives N = 1, 402 kΩ (-0.5 %) rather than N = 3, 133 kΩ.
 
     Parameters
     ----------
@@ -588,13 +599,13 @@ def choose_setting(target_hz: float, series: str = "E96", supply_v: float = PAPE
                 cands.append((abs(f / target_hz - 1.0), n, r, f))
     if not cands:  # pragma: no cover - the divider ranges overlap, so 10 kHz-1 MHz always has one
         raise FirmwareConfigError(f"LTC6906 target frequency = {target_hz:g} Hz: no R_SET in 100 kΩ-1 MΩ")
+    err, n, r, f = min(cands, key=lambda c: (c[0], c[1]))
     if prefer == "power":
-        bound = 0.5 * series_step(series) * (1 + 1e-9)
-        ok = [c for c in cands if c[0] <= bound] or cands
-        best_n = min(c[1] for c in ok)
-        err, n, r, f = min((c for c in ok if c[1] == best_n), key=lambda c: c[0])
-    else:
-        err, n, r, f = min(cands, key=lambda c: (c[0], c[1]))
+        bound = 0.5 * series_max_gap(series) * (1 + 1e-9)
+        ok = [c for c in cands if c[0] <= bound]
+        if ok:
+            best_n = min(c[1] for c in ok)
+            err, n, r, f = min((c for c in ok if c[1] == best_n), key=lambda c: c[0])
     return make_setting(r, n, series, target_hz=target_hz, supply_v=supply_v, tolerances=tolerances,
                         figures=figures, notes=notes, warn=warn)
 

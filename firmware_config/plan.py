@@ -784,6 +784,8 @@ def plan_for_frequencies(profile: RadarProfile | str, frequencies: Mapping[str, 
     prof = get_profile(profile) if isinstance(profile, str) else profile
     if not frequencies:
         raise FirmwareConfigError("plan_for_frequencies: no tags given; required: {id: f_mod_hz, ...}")
+    for tag_id, f in frequencies.items():
+        check_frequency(f, f"f_mod of {tag_id}")
     req = requirements.validated()
     geom = spectrum_geometry(prof, req)
     notes = list(_requirement_notes(prof, req, warn=warn))
@@ -792,7 +794,6 @@ def plan_for_frequencies(profile: RadarProfile | str, frequencies: Mapping[str, 
     notes += supply_notes(supply_v, warn=warn)
     tags = []
     for tag_id, f in frequencies.items():
-        check_frequency(f, f"f_mod of {tag_id}")
         s = choose_setting(float(f), series, supply_v, tolerances, figures=figures, warn=False)
         win = (min(s.window_hz[0], float(f)), max(s.window_hz[1], float(f)))
         tags.append(_assignment(str(tag_id), s, geom, f_mod_hz=float(f), window_hz=win))
