@@ -84,3 +84,23 @@ def test_build_writes_oscillator_settings(cli, tmp_path):
     assert plan.tags[0].id == "tag-01" and plan.tags[0].f_mod_hz == 250e3
     report = (out_dir / "report.md").read_text()
     assert "Oscillator and frequency plan" in report and "spectrum-occupancy.png" in report
+
+
+def test_design_oscillator_keys_reach_the_build(tmp_path):
+    import tomllib
+    import warnings
+
+    from firmware_config.ltc6906 import implied_load_capacitance_f
+    from tagdesign.build import run_build
+    from tagdesign.design import default_design_text, parse_design
+
+    c_pf = implied_load_capacitance_f() * 1e12
+    text = default_design_text().replace("# load_capacitance_pf = 0.0", f"load_capacitance_pf = {c_pf!r}")
+    text = text.replace("supply_v = 1.8 ", "supply_v = 1.8 ").replace("# cell = \"CR2032\"", "cell = \"CR2450\"")
+    d = parse_design(tomllib.loads(text))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summ = run_build(d, tmp_path / "b", only=["oscillator"])["oscillator"]
+    # 250 kHz target -> 248.76 kHz with 402 kΩ; the implied load was computed at exactly 250 kHz
+    assert summ["tag_power_uw"] == pytest.approx(68.0, rel=0.01)
+    assert summ["cell"] == "CR2450" and summ["cell_capacity_mah"] == 620
