@@ -354,10 +354,14 @@ class TagAssignment:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "TagAssignment":
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`; a minimal ``{"id", "f_mod_hz"}`` entry is accepted (window = that frequency)."""
         try:
-            return cls(id=str(d["id"]), f_mod_hz=float(d["f_mod_hz"]), window_hz=tuple(map(float, d["window_hz"])),
-                       band_hz=tuple(map(float, d.get("band_hz", d["window_hz"]))), divider_n=int(d.get("divider_n", 1)),
+            f = float(d["f_mod_hz"])
+            win = tuple(map(float, d.get("window_hz") or (f, f)))
+            if len(win) != 2:
+                raise ValueError("window_hz needs [lo, hi]")
+            return cls(id=str(d["id"]), f_mod_hz=f, window_hz=win,
+                       band_hz=tuple(map(float, d.get("band_hz") or win)), divider_n=int(d.get("divider_n", 1)),
                        div_pin=str(d.get("div_pin", "GND")), r_set_ohm=float(d.get("r_set_ohm", float("nan"))),
                        r_set_series=str(d.get("r_set_series", "")), r_set_part=str(d.get("r_set_part", "")),
                        target_hz=float(d.get("target_hz", d["f_mod_hz"])),
@@ -365,8 +369,8 @@ class TagAssignment:
                        harmonic_images_hz=[(int(h[0]), float(h[1]), float(h[2])) for h in d.get("harmonic_images_hz", [])],
                        supply_current_a=float(d.get("supply_current_a", 0.0)))
         except (KeyError, TypeError, ValueError) as exc:
-            raise FirmwareConfigError(f"frequency plan tag entry {dict(d)!r} is invalid ({exc}); required: id, "
-                                      "f_mod_hz, window_hz") from None
+            raise FirmwareConfigError(f"frequency plan tag entry {dict(d)!r} is invalid ({exc}); required: id and "
+                                      "f_mod_hz (window_hz, band_hz, ... optional)") from None
 
 
 @dataclass

@@ -182,3 +182,13 @@ def test_capacity_report_compares_with_the_paper():
     assert "1500" in rep.assumption and "bin" in rep.assumption
     # a tag at 50 m occupies far more than one bin: the fundamental band alone is > 100 bins
     assert rep.fundamental_band_width_hz > 100 * res
+
+
+def test_minimal_plan_dicts_from_other_tools_load():
+    doc = {"format": "tagdesign-frequency-plan", "version": 1, "tags": [{"id": 0, "f_mod_hz": 250000.0}]}
+    plan = FrequencyPlan.from_dict(doc)
+    assert plan.tags[0].id == "0" and plan.tags[0].window_hz == (250e3, 250e3)
+    with pytest.raises(FirmwareConfigError, match="f_mod_hz"):
+        FrequencyPlan.from_dict({"format": "tagdesign-frequency-plan", "version": 1, "tags": [{"id": "a"}]})
+    with pytest.raises(FirmwareConfigError, match="version"):
+        FrequencyPlan.from_dict({"format": "tagdesign-frequency-plan", "version": 2, "tags": []})
