@@ -192,3 +192,36 @@ def test_minimal_plan_dicts_from_other_tools_load():
         FrequencyPlan.from_dict({"format": "tagdesign-frequency-plan", "version": 1, "tags": [{"id": "a"}]})
     with pytest.raises(FirmwareConfigError, match="version"):
         FrequencyPlan.from_dict({"format": "tagdesign-frequency-plan", "version": 2, "tags": []})
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_sampled_if_of_the_fleet_keeps_every_band_clean(seed):
+    """Physics check: synthesize the real IF of square-wave tags (all harmonics, aliased by sampling)
+    at the worst range and speed, oscillators anywhere in their windows; within each tag's band the
+    other tags' strongest component stays >= 12 dB below the tag's own peak (the plan keeps the
+    3rd harmonic out; 5th and higher are at most 1/5 = -14 dB)."""
+    from scipy import fft, signal
+
+    prof = get_profile("dragonfly-24ghz")
+    req = PlanRequirements()
+    plan = quiet(plan_tags, prof, quiet(plan_tags, prof, 1, req).capacity, req)
+    rng = np.random.default_rng(seed)
+    n, fs = prof.n_samples, prof.sample_rate_hz
+    t = np.arange(n) / fs
+    slope = prof.bandwidth_hz * fs / n
+    win = signal.get_window("hann", n)
+    freqs = fft.rfftfreq(n, 1 / fs)
+    spectra = []
+    for tag in plan.tags:
+        f_osc = rng.uniform(*tag.window_hz)
+        v = rng.choice([-1.0, 1.0]) * req.max_speed_mps
+        f_beat = 2 * req.max_range_m * slope / C0 + 2 * v * prof.f0_hz / C0
+        x = np.sign(np.sin(2 * np.pi * f_osc * t + rng.uniform(0, 2 * np.pi))) * np.cos(
+            2 * np.pi * f_beat * t + rng.uniform(0, 2 * np.pi))
+        spectra.append(fft.rfft(x * win))
+    spectra = np.array(spectra)
+    for j, tag in enumerate(plan.tags):
+        band = (freqs >= tag.band_hz[0]) & (freqs <= tag.band_hz[1])
+        own = np.abs(spectra[j, band]).max()
+        others = np.abs(spectra[np.arange(len(plan.tags)) != j].sum(axis=0)[band]).max()
+        assert others < 0.25 * own, f"{tag.id}: intrusion {20 * np.log10(others / own):.1f} dB"
