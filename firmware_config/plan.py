@@ -58,8 +58,7 @@ from scipy import signal
 
 from .errors import FirmwareConfigError
 from .ltc6906 import (PAPER_SUPPLY_V, LTC6906Figures, DATASHEET, OscillatorSetting, Tolerances,
-                      candidate_settings, check_frequency, choose_setting, frequency_window, make_setting,
-                      series_tolerance)
+                      candidate_settings, check_frequency, choose_setting, frequency_window, make_setting)
 from .radar import RadarProfile, get_profile
 
 PLAN_FORMAT = "tagdesign-frequency-plan"
