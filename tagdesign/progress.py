@@ -43,8 +43,8 @@ class StderrProgress:
             self._last_pct[what] = pct
         self._last_t = now
         el = now - t0
-        eta = el / done * (total - done) if done else float("nan")
-        msg = f"{what}: {done}/{total} ({pct:5.1f} %) {el:6.1f} s elapsed" + ("" if finished else f", ~{eta:.0f} s left")
+        eta = f", ~{el / done * (total - done):.0f} s left" if done and not finished else ""
+        msg = f"{what}: {done}/{total} ({pct:5.1f} %) {el:6.1f} s elapsed{eta}"
         if tty:
             self.stream.write("\r" + msg + ("\n" if finished else ""))
         else:
