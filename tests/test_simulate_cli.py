@@ -10,8 +10,9 @@ def test_simulate_list_and_write(cli, tmp_path):
     assert rc == 0 and "drone" in out and "bench" in out and "baseline-walk" in out
     f = tmp_path / "b.h5"
     rc, out, err = cli("simulate", "--scenario", "bench", "--out", f, "--duration-s", "0.05", "--seed", "4",
-                       "--set", "distance_m=2.5", "--set", "azimuth_deg=-12", "--snr-db", "25")
+                       "--set", "distance_m=2.5", "--set", "azimuth_deg=-12", "--snr-db", "25", "--plot")
     assert rc == 0, err
+    assert (tmp_path / "b.png").stat().st_size > 10_000
     assert "wrote" in out and "SNR at start 25.0 dB" in out and "simulate bench" in err
     with CaptureReader(f) as r:
         assert r.n_chirps == 7 and r.meta["scenario"] == "bench" and r.meta["seed"] == 4
