@@ -202,10 +202,6 @@ class _IFFilter:
         h = h.reshape(f.shape)
         return np.where(f < 0, np.conj(h), h)
 
-    def significant(self, f_hz: np.ndarray) -> np.ndarray:
-        """Which components are worth synthesizing (|H| > 1e-4, i.e. -80 dB)."""
-        return np.abs(self.response(f_hz)) > 1e-4
-
     def noise_shape(self, n: int, complex_sampling: bool) -> np.ndarray | None:
         """Amplitude shaping of white noise per FFT bin after filtering and aliasing (None: white)."""
         if self.kind == "bandlimit":
@@ -213,10 +209,6 @@ class _IFFilter:
         f = np.fft.fftfreq(n, 1 / self.fs) if complex_sampling else np.fft.rfftfreq(n, 1 / self.fs)
         psd = sum(np.abs(self.response(f + m * self.fs)) ** 2 for m in range(-6, 7))
         return np.sqrt(psd)
-
-
-def _unit_rows(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.einsum("...i,...i->...", x, x))
 
 
 class _Synth:
@@ -397,10 +389,12 @@ class _Synth:
                 continue
             ck = square_wave_coefficients(ks, tag.duty) + np.where(ks == 0, tag.dc_fraction, 0.0)
             hk = self.filter.response(ks * fm + f_b)
-            # Σ_k c_k H_k e^{i k ψ_n(t)} = Σ_k [c_k H_k e^{-i 2π k delay_n}] e^{i 2π k cyc(t)}: a (n_rx,K)@(K,n_s)
+            # Σ_k c_k H_k e^{i k ψ_n(t)} = Σ_k [c_k H_k e^{-i 2π k delay_n}] e^{i 2π k cyc(t)}: (n_rx, K) x (K, n_s)
             coef = (ck * hk)[None, :] * np.exp(-2j * np.pi * np.outer(delay_cyc, ks))
             frac_t = cyc_t - np.floor(cyc_t)
-            basis = np.exp(2j * np.pi * np.outer(ks, frac_t).astype(np.float32))
+            kf = np.outer(ks, frac_t)
+            kf -= np.floor(kf)          # whole cycles dropped before single precision
+            basis = np.exp(2j * np.pi * kf.astype(np.float32))
             coef = (amp[:, None] * coef).astype(np.complex64)
             acc = coef[:, :1] * basis[0]
             for j in range(1, len(ks)):
