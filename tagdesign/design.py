@@ -22,7 +22,8 @@ from typing import Any, Mapping
 
 from firmware_config.errors import FirmwareConfigError
 from firmware_config.radar import C0, RadarProfile, get_profile, uniform_line
-from lens.errors import LensError
+from lens.equations import RADIUS_RULES, lens_geometry
+from lens.errors import LensError, LensWarning
 from lens.materials import Material, get_material
 from pixel_array.errors import ArrayError
 from pixel_array.materials import Substrate, get_substrate
@@ -77,9 +78,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "lens": {
         "material": Key(str, required=True, doc="lens dielectric"),
-        "focal_length_mm": Key(NUM, required=True, gt=0.0, le=2000.0, doc="focal length F (mm)"),
-        "aperture_mm": Key(NUM, required=True, gt=0.0, le=2000.0, doc="lens diameter D (mm)"),
-        "rim_mm": Key(NUM, default=0.0, ge=0.0, le=100.0, doc="flat clamping rim width (mm)"),
+        "focal_length_mm": Key(NUM, required=True, gt=0.0, le=2000.0,
+                               doc="design focal length F (mm); its meaning is set by radius_from"),
+        "radius_from": Key(str, default="eq13", choices=RADIUS_RULES,
+                           doc="rule for the surface radius R: eq13 = thin lens R = 2F(sqrt(eps_r)-1); "
+                           "back_focal_distance = thick lens focusing F behind its back vertex; "
+                           "effective_focal_length = thick lens whose EFL is F"),
+        "aperture_mm": Key(NUM, required=True, gt=0.0, le=2000.0, doc="clear aperture (lens) diameter D (mm)"),
+        "edge_thickness_mm": Key(NUM, ge=0.0, le=100.0,
+                                 doc="thickness at the aperture edge and of the rim (mm); default 1"),
+        "center_thickness_mm": Key(NUM, gt=0.0, le=2000.0,
+                                   doc="centre thickness (mm), instead of edge_thickness_mm"),
+        "rim_mm": Key(NUM, default=0.0, ge=0.0, le=100.0, doc="flat clamping rim width outside D (mm)"),
         "eps_r": Key(NUM, ge=1.0, le=100.0, doc="relative permittivity of a custom material"),
         "loss_tangent": Key(NUM, ge=0.0, le=1.0, doc="loss tangent of a custom material"),
         "density_g_cm3": Key(NUM, gt=0.0, le=25.0, doc="density of a custom material (g/cm³)"),
@@ -88,7 +98,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "pitch_mm": Key(NUM, required=True, gt=0.0, doc="grid pitch (mm)"),
         "pixel_count": Key(int, ge=1, le=100000, doc="number of pixels"),
         "field_of_view_deg": Key(NUM, gt=0.0, lt=180.0, doc="target full field of view (deg)"),
-        "distance_mm": Key(NUM, gt=0.0, le=2000.0, doc="patch plane distance behind the lens (mm)"),
+        "distance_mm": Key(NUM, gt=0.0, le=2000.0,
+                           doc="patch-plane distance behind the lens's back vertex (mm); default: the back focal distance"),
     },
     "board": {
         "substrate": Key(str, default="RO4350B", doc="PCB laminate"),
@@ -152,12 +163,19 @@ class TagSpec:
 
 @dataclass(frozen=True)
 class LensSpec:
-    """Lens parameters: material, focal length F (m), aperture diameter D (m), rim width (m)."""
+    """Lens parameters (SI): material, design focal length F (m), clear aperture D (m), rim width (m).
+
+    ``radius_from`` says what F means (see :mod:`lens.equations`); ``edge_thickness_m`` is the
+    thickness at the aperture edge and of the rim (m); ``center_thickness_m``, if given, replaces it.
+    """
 
     material: Material
     focal_length_m: float
     aperture_m: float
     rim_m: float = 0.0
+    radius_from: str = "eq13"
+    edge_thickness_m: float = 1.0e-3
+    center_thickness_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -411,8 +429,32 @@ def _lens(src: str, d: dict[str, Any]) -> LensSpec:
         if extra:
             mat = Material(mat.name + " (modified)", d.get("eps_r", mat.eps_r), d.get("loss_tangent", mat.loss_tangent),
                            d.get("density_g_cm3", mat.density_kg_m3 / 1000.0) * 1000.0, mat.source + "; overridden in " + src)
-    return LensSpec(material=mat, focal_length_m=d["focal_length_mm"] * 1e-3, aperture_m=d["aperture_mm"] * 1e-3,
-                    rim_m=d.get("rim_mm", 0.0) * 1e-3)
+    if "edge_thickness_mm" in d and "center_thickness_mm" in d:
+        raise DesignError(src, "[lens] edge_thickness_mm / center_thickness_mm", "both given", "at most one of the two")
+    spec = LensSpec(material=mat, focal_length_m=d["focal_length_mm"] * 1e-3, aperture_m=d["aperture_mm"] * 1e-3,
+                    rim_m=d.get("rim_mm", 0.0) * 1e-3, radius_from=d.get("radius_from", "eq13"),
+                    edge_thickness_m=d.get("edge_thickness_mm", 1.0) * 1e-3,
+                    center_thickness_m=d["center_thickness_mm"] * 1e-3 if "center_thickness_mm" in d else None)
+    # An impossible lens (aperture wider than the sphere, negative edge thickness, unreachable focal
+    # length) is bad input: report it against the design-file key it comes from.
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", LensWarning)
+            lens_geometry(mat.eps_r, spec.focal_length_m, spec.aperture_m, spec.rim_m, radius_from=spec.radius_from,
+                          edge_thickness_m=spec.edge_thickness_m, center_thickness_m=spec.center_thickness_m)
+        for w in caught:
+            msg = str(w.message).removeprefix("lens: ")
+            warnings.warn(f"{src}: [lens] {msg}", DesignWarning, stacklevel=4)
+    except LensError as exc:
+        key = _LENS_KEYS.get(exc.parameter or "", "focal_length_mm")
+        value = d.get(key, mat.eps_r if key == "eps_r" else None)
+        raise DesignError(src, f"[lens] {key}", value, str(exc), problem="impossible lens") from None
+    return spec
+
+
+_LENS_KEYS = {"aperture_m": "aperture_mm", "focal_length_m": "focal_length_mm", "rim_m": "rim_mm",
+              "edge_thickness_m": "edge_thickness_mm", "center_thickness_m": "center_thickness_mm", "eps_r": "eps_r",
+              "radius_from": "radius_from"}
 
 
 def _array(src: str, d: dict[str, Any], lens: LensSpec) -> ArraySpec:

@@ -1,0 +1,768 @@
+"""Vectorized 3D ray trace through the two spherical surfaces of a biconvex lens (Snell's law, n = sqrt(eps_r)).
+
+Frames (SI, metres):
+
+* **Lens frame** (used by the tracing functions): optical axis +z towards the scene, back vertex
+  (surface nearest the board) at the origin, front vertex at z = t (centre thickness). The board
+  lies in the plane z = -d for a board distance d measured from the back vertex.
+* **TAG frame** (used by :class:`BeamMap`): the same axes, origin where the optical axis meets
+  the patch plane (the board's top copper, where the centre pixel sits). +z points out of the
+  front of the tag towards the scene; x and y lie in the board plane (x along the board width,
+  y along its height). TAG = lens frame shifted by +d along z.
+
+Rays coming from the scene travel towards -z, cross the front then the back surface and focus
+behind the lens. By reciprocity a pixel at +x radiates, through the lens, a beam towards -x: the
+lens inverts the image, so a pixel at (x, y) points roughly along (-x, -y, f) / |...|.
+
+All functions are pure and vectorized over rays; no state is kept.
+
+References
+----------
+.. [DragonFly] Harisha, Hester, Eid, "DragonFly", section 4.1-4.2 (pixels behind a PTFE lens;
+   "if the lens is perfectly focused at the center, the edges will become slightly out of focus").
+.. [BornWolf] M. Born, E. Wolf, *Principles of Optics*, 7th ed.: sections 3.2 (Malus-Dupin: rays are
+   normal to wavefronts), 9.1 and 9.2 (wave aberration, Strehl ratio and Marechal's criterion).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .equations import LensGeometry
+from .errors import LensError, LensWarning
+
+
+# --------------------------------------------------------------------------------------------
+# Tracing primitives
+# --------------------------------------------------------------------------------------------
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def intersect_sphere(origins: np.ndarray, directions: np.ndarray, center: np.ndarray, radius: float,
+                     far: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Ray-sphere intersection.
+
+    Parameters
+    ----------
+    origins, directions : ndarray, shape (M, 3)
+        Ray starts (m) and unit directions.
+    center : ndarray, shape (3,)
+        Sphere centre (m).
+    radius : float
+        Sphere radius (m).
+    far : bool
+        False: the first crossing ahead of the ray (entering a sphere from outside); True: the
+        second (leaving it from inside).
+
+    Returns
+    -------
+    s : ndarray, shape (M,)
+        Path length to the hit (m); NaN where the ray misses or the hit lies behind it.
+    points : ndarray, shape (M, 3)
+        Hit points (m); NaN rows where missed.
+    """
+    oc = origins - center
+    b = np.einsum("ij,ij->i", oc, directions)
+    c = np.einsum("ij,ij->i", oc, oc) - radius**2
+    disc = b * b - c
+    with np.errstate(invalid="ignore"):
+        root = np.sqrt(disc)
+    s = -b + root if far else -b - root
+    s = np.where((disc >= 0) & (s > 0), s, np.nan)
+    return s, origins + s[:, None] * directions
+
+
+def refract(directions: np.ndarray, normals: np.ndarray, n1: float, n2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vector form of Snell's law.
+
+    Parameters
+    ----------
+    directions : ndarray, shape (M, 3)
+        Incident unit directions.
+    normals : ndarray, shape (M, 3)
+        Unit surface normals (either orientation).
+    n1, n2 : float
+        Refractive indices before and after the interface.
+
+    Returns
+    -------
+    out : ndarray, shape (M, 3)
+        Refracted unit directions (NaN where totally internally reflected).
+    ok : ndarray of bool, shape (M,)
+        False where the ray is totally internally reflected.
+
+    Notes
+    -----
+    With m the normal facing the incident ray and cos i = -m.d:
+    ``t = eta d + (eta cos i - sqrt(1 - eta^2 (1 - cos^2 i))) m``, eta = n1/n2, which satisfies
+    n1 sin i = n2 sin r with d, m and t coplanar.
+    """
+    facing = np.where((np.einsum("ij,ij->i", directions, normals) > 0)[:, None], -normals, normals)
+    cosi = -np.einsum("ij,ij->i", facing, directions)
+    eta = n1 / n2
+    k = 1.0 - eta**2 * (1.0 - cosi**2)
+    ok = k >= 0
+    with np.errstate(invalid="ignore"):
+        out = eta * directions + (eta * cosi - np.sqrt(k))[:, None] * facing
+    out[~ok] = np.nan
+    return out, ok
+
+
+@dataclass(frozen=True)
+class RayTrace:
+    """Result of :func:`trace` for M rays, in the lens frame (m).
+
+    Attributes
+    ----------
+    valid : ndarray of bool, (M,)
+        True for rays that crossed both surfaces inside the clear aperture without total
+        internal reflection.
+    points : ndarray, (2, M, 3)
+        Hit points on the first and second surface (m).
+    normals : ndarray, (2, M, 3)
+        Outward unit normals of the lens at those points.
+    directions : ndarray, (3, M, 3)
+        Unit directions before, inside and after the lens.
+    indices : tuple of float
+        Refractive index before, inside and after (1, n, 1).
+    opl_m : ndarray, (M,)
+        Optical path length from the ray origin to the exit point (m).
+    """
+
+    valid: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    directions: np.ndarray
+    indices: tuple[float, float, float]
+    opl_m: np.ndarray
+
+    @property
+    def exit_points(self) -> np.ndarray:
+        """Exit points on the second surface, (M, 3) (m)."""
+        return self.points[1]
+
+    @property
+    def exit_directions(self) -> np.ndarray:
+        """Unit directions after the lens, (M, 3)."""
+        return self.directions[2]
+
+
+def trace(geom: LensGeometry, origins: np.ndarray, directions: np.ndarray) -> RayTrace:
+    """Trace rays through both spherical surfaces of the lens.
+
+    Rays with d_z < 0 (from the scene) cross the front surface first; rays with d_z > 0 (from the
+    board) the back surface first. A ray that meets a spherical surface outside the clear aperture
+    (|r| > D/2, i.e. on the edge or the flat rim) or is totally internally reflected is marked
+    invalid.
+
+    Parameters
+    ----------
+    geom : LensGeometry
+        The lens.
+    origins : ndarray, shape (M, 3)
+        Ray starts in the lens frame (m), outside the lens.
+    directions : ndarray, shape (M, 3)
+        Ray directions (normalised here); all must point the same way along z.
+
+    Returns
+    -------
+    RayTrace
+    """
+    o = np.atleast_2d(np.asarray(origins, dtype=float))
+    d = _unit(np.atleast_2d(np.asarray(directions, dtype=float)))
+    if o.shape != d.shape or o.shape[-1] != 3:
+        raise LensError(f"origins {o.shape} and directions {d.shape} must both be (M, 3)", "origins", o.shape, "(M, 3)")
+    if not (np.all(d[:, 2] > 0) or np.all(d[:, 2] < 0)):
+        raise LensError("all rays must travel the same way along the axis (all d_z > 0 or all d_z < 0)",
+                        "directions", None, "a common sign of d_z")
+    n = geom.refractive_index
+    a = geom.semi_aperture_m
+    cb = np.array([0.0, 0.0, geom.back_sphere_center_z_m])
+    cf = np.array([0.0, 0.0, geom.front_sphere_center_z_m])
+    from_board = d[0, 2] > 0
+    first, second = ((cb, cf) if from_board else (cf, cb))
+    r_ap = a * (1.0 + 1e-12)
+    s1, p1 = intersect_sphere(o, d, first, geom.radius_m, far=False)
+    n1 = (p1 - first) / geom.radius_m
+    inside, ok1 = refract(d, n1, 1.0, n)
+    valid = np.isfinite(s1) & ok1 & (np.hypot(p1[:, 0], p1[:, 1]) <= r_ap)
+    # the first hit must be on the lens-side cap of that sphere (not its far side)
+    valid &= (p1[:, 2] <= geom.rim_plane_back_m + 1e-12) if from_board else (p1[:, 2] >= geom.rim_plane_front_m - 1e-12)
+    s2, p2 = intersect_sphere(p1, inside, second, geom.radius_m, far=True)
+    n2 = (p2 - second) / geom.radius_m
+    with np.errstate(invalid="ignore"):
+        out, ok2 = refract(inside, n2, n, 1.0)
+        valid &= np.isfinite(s2) & ok2 & (np.hypot(p2[:, 0], p2[:, 1]) <= r_ap)
+    nanrow = np.where(valid[:, None], 0.0, np.nan)
+    p2, n2, out, inside, p1, n1 = (x + nanrow for x in (p2, n2, out, inside, p1, n1))
+    opl = np.where(valid, s1 + n * s2, np.nan)
+    return RayTrace(valid=valid, points=np.stack([p1, p2]), normals=np.stack([n1, n2]),
+                    directions=np.stack([d, inside, out]), indices=(1.0, n, 1.0), opl_m=opl)
+
+
+def snell_residual(tr: RayTrace) -> np.ndarray:
+    """Largest violation of Snell's law per valid ray, over both interfaces.
+
+    For each interface computes ``|n1 (d_in x m) - n2 (d_out x m)|`` (m the unit normal), which is
+    zero iff n1 sin i = n2 sin r and d_in, m and d_out are coplanar.
+
+    Returns
+    -------
+    ndarray, shape (M_valid,)
+        Residual (dimensionless) per valid ray.
+    """
+    res = []
+    for k in range(2):
+        din, dout, m = tr.directions[k][tr.valid], tr.directions[k + 1][tr.valid], tr.normals[k][tr.valid]
+        res.append(np.linalg.norm(tr.indices[k] * np.cross(din, m) - tr.indices[k + 1] * np.cross(dout, m), axis=1))
+    return np.max(res, axis=0)
+
+
+# --------------------------------------------------------------------------------------------
+# On-axis focus: paraxial, marginal, spherical aberration
+# --------------------------------------------------------------------------------------------
+def _axial_bundle(geom: LensGeometry, heights_m: np.ndarray) -> RayTrace:
+    h = np.asarray(heights_m, dtype=float)
+    z0 = geom.center_thickness_m + 1e-3
+    o = np.stack([h, np.zeros_like(h), np.full_like(h, z0)], axis=1)
+    return trace(geom, o, np.tile([0.0, 0.0, -1.0], (h.size, 1)))
+
+
+def axial_focus_distance_m(geom: LensGeometry, heights_m: np.ndarray) -> np.ndarray:
+    """Where rays of an on-axis plane wave, entering at heights h, cross the axis.
+
+    Parameters
+    ----------
+    geom : LensGeometry
+    heights_m : ndarray, shape (K,)
+        Entry heights in the meridional plane (m), 0 < h < D/2.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Distance of each axis crossing behind the back vertex (m); NaN for vignetted rays.
+    """
+    tr = _axial_bundle(geom, heights_m)
+    p, d = tr.exit_points, tr.exit_directions
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = p[:, 2] - p[:, 0] * d[:, 2] / d[:, 0]
+    return -z
+
+
+def paraxial_focus_distance_m(geom: LensGeometry) -> float:
+    """Paraxial back focal distance from the ray trace (m behind the back vertex).
+
+    Traces rays at heights 1e-4 to 4e-4 of the semi-aperture and extrapolates the axis crossing
+    to h = 0 with a fit in h^2 (spherical aberration is even in h). Compare with
+    ``geom.back_focal_distance_m`` from the thick-lens formula.
+    """
+    h = geom.semi_aperture_m * np.array([1e-4, 2e-4, 3e-4, 4e-4])
+    z = axial_focus_distance_m(geom, h)
+    return float(np.polyfit(h**2, z, 1)[1])
+
+
+def marginal_focus_distance_m(geom: LensGeometry, fraction: float = 0.999) -> float:
+    """Axis crossing of the marginal ray entering at ``fraction`` of the semi-aperture (m behind the back vertex)."""
+    return float(axial_focus_distance_m(geom, np.array([fraction * geom.semi_aperture_m]))[0])
+
+
+@dataclass(frozen=True)
+class SphericalAberration:
+    """Longitudinal and transverse spherical aberration of an on-axis plane wave.
+
+    Attributes
+    ----------
+    heights_m : ndarray (K,)
+        Entry heights (m).
+    focus_distance_m : ndarray (K,)
+        Axis crossing behind the back vertex per height (m).
+    longitudinal_m : ndarray (K,)
+        Paraxial focus distance minus the crossing (m; positive: the zone focuses nearer the lens).
+    transverse_m : ndarray (K,)
+        Ray height in the paraxial focal plane (m).
+    paraxial_focus_m, marginal_focus_m : float
+        Paraxial and marginal focus distances behind the back vertex (m).
+    """
+
+    heights_m: np.ndarray
+    focus_distance_m: np.ndarray
+    longitudinal_m: np.ndarray
+    transverse_m: np.ndarray
+    paraxial_focus_m: float
+    marginal_focus_m: float
+
+
+def spherical_aberration(geom: LensGeometry, n_heights: int = 41) -> SphericalAberration:
+    """Spherical aberration of the lens for an on-axis plane wave, across the aperture.
+
+    Parameters
+    ----------
+    geom : LensGeometry
+    n_heights : int
+        Number of entry heights from 2.5 % to 99.9 % of the semi-aperture.
+
+    Returns
+    -------
+    SphericalAberration
+    """
+    a = geom.semi_aperture_m
+    h = np.linspace(0.025, 0.999, n_heights) * a
+    tr = _axial_bundle(geom, h)
+    p, d = tr.exit_points, tr.exit_directions
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zc = -(p[:, 2] - p[:, 0] * d[:, 2] / d[:, 0])
+    fp = paraxial_focus_distance_m(geom)
+    with np.errstate(invalid="ignore"):
+        x_at = p[:, 0] + d[:, 0] * (-fp - p[:, 2]) / d[:, 2]
+    return SphericalAberration(h, zc, fp - zc, x_at, fp, float(zc[-1]))
+
+
+# --------------------------------------------------------------------------------------------
+# Oblique incidence: best focus and the focal surface
+# --------------------------------------------------------------------------------------------
+def _disc_grid(radius: float, n_rays: int) -> np.ndarray:
+    """Square grid of points inside a disc (uniform per area), about ``n_rays`` of them, (K, 2)."""
+    k = max(2, int(math.ceil(math.sqrt(n_rays / math.pi))))
+    u = (np.arange(-k, k + 1) + 0.5 * (1 - (2 * k + 1) % 2)) / k
+    gx, gy = np.meshgrid(u, u)
+    m = gx**2 + gy**2 <= 1.0
+    return radius * np.stack([gx[m], gy[m]], axis=1)
+
+
+def beam_incidence(theta_rad: np.ndarray, phi_rad: np.ndarray | float = 0.0) -> np.ndarray:
+    """Unit vector from the tag to a far-field direction at off-axis angle theta, azimuth phi about z, (K, 3)."""
+    th = np.atleast_1d(np.asarray(theta_rad, dtype=float))
+    ph = np.broadcast_to(np.asarray(phi_rad, dtype=float), th.shape)
+    return np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], axis=1)
+
+
+def _least_squares_focus(p: np.ndarray, d: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Point minimising the weighted sum of squared distances to rays, batched.
+
+    p, d: (B, K, 3) ray points and unit directions; w: (B, K) weights (0 for invalid rays).
+    Returns the points (B, 3) and the RMS ray distance to them (B,).
+    """
+    eye = np.eye(3)
+    proj = eye[None, None] - d[..., :, None] * d[..., None, :]  # (B, K, 3, 3)
+    A = np.einsum("bk,bkij->bij", w, proj)
+    rhs = np.einsum("bk,bkij,bkj->bi", w, proj, p)
+    x = np.linalg.solve(A, rhs[..., None])[..., 0]
+    r = np.einsum("bkij,bkj->bki", proj, x[:, None, :] - p)
+    rms = np.sqrt(np.einsum("bk,bk->b", w, np.einsum("bki,bki->bk", r, r)) / np.sum(w, axis=1))
+    return x, rms
+
+
+def _min_opd_focus(q: np.ndarray, opl: np.ndarray, w: np.ndarray, x0: np.ndarray,
+                   iterations: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """Point P minimising the weighted variance of ``OPL_i + |P - q_i|`` (RMS wave aberration), batched.
+
+    q: (B, K, 3) exit points, opl: (B, K) optical paths from a common incoming wavefront to them,
+    w: (B, K) weights, x0: (B, 3) start (the geometric focus). Gauss-Newton on the centred
+    residuals. Returns P (B, 3) and the RMS optical path difference about it (B,), both in m.
+    """
+    x = x0.copy()
+    sw = np.sum(w, axis=1, keepdims=True)
+    for _ in range(iterations):
+        v = x[:, None, :] - q
+        dist = np.linalg.norm(v, axis=-1)
+        e = v / dist[..., None]
+        r = opl + dist
+        r = r - np.sum(w * r, axis=1, keepdims=True) / sw
+        J = e - np.einsum("bk,bki->bi", w, e)[:, None, :] / sw[..., None]
+        JTJ = np.einsum("bk,bki,bkj->bij", w, J, J)
+        JTr = np.einsum("bk,bki,bk->bi", w, J, r)
+        x = x - np.linalg.solve(JTJ + 1e-30 * np.eye(3), JTr[..., None])[..., 0]
+    v = x[:, None, :] - q
+    r = opl + np.linalg.norm(v, axis=-1)
+    r = r - np.sum(w * r, axis=1, keepdims=True) / sw
+    return x, np.sqrt(np.sum(w * r * r, axis=1) / sw[:, 0])
+
+
+@dataclass(frozen=True)
+class FocalSurface:
+    """Best-focus points of plane waves incident at off-axis angles, in the lens frame (m).
+
+    Attributes
+    ----------
+    theta_rad : ndarray (K,)
+        Off-axis angle of the incoming beam (rad), in the x-z plane from +x.
+    rho_m : ndarray (K,)
+        Radial distance of the best-focus point from the axis (m; it lies on the -x side).
+    focus_distance_m : ndarray (K,)
+        Distance of the best-focus point behind the back vertex along -z (m).
+    rms_spot_m : ndarray (K,)
+        RMS distance of the rays from the geometric focus (geometric blur radius, m).
+    rms_opd_m : ndarray (K,)
+        RMS optical path difference about the best focus (m); Strehl ~ exp(-(2 pi OPD/lambda)^2).
+    transmitted_fraction : ndarray (K,)
+        Fraction of the rays aimed at the aperture that pass both surfaces.
+    """
+
+    theta_rad: np.ndarray
+    rho_m: np.ndarray
+    focus_distance_m: np.ndarray
+    rms_spot_m: np.ndarray
+    rms_opd_m: np.ndarray
+    transmitted_fraction: np.ndarray
+
+    def focus_distance_at(self, rho_m: np.ndarray) -> np.ndarray:
+        """Focal-surface distance behind the back vertex (m) above radial positions ``rho_m`` (m).
+
+        Interpolated in rho; linearly extrapolated beyond the traced field (flagged by
+        :func:`pixel_beam_map` with a warning).
+        """
+        rho = np.asarray(rho_m, dtype=float)
+        r, z = self.rho_m, self.focus_distance_m
+        out = np.interp(rho, r, z)
+        hi = rho > r[-1]
+        if np.any(hi):
+            slope = (z[-1] - z[-2]) / (r[-1] - r[-2])
+            out = np.where(hi, z[-1] + slope * (rho - r[-1]), out)
+        return out
+
+
+def best_focus(geom: LensGeometry, theta_rad: np.ndarray,
+               n_rays: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Best-focus point of plane waves from off-axis angles ``theta_rad`` (in the x-z plane).
+
+    A plane wave arriving from the far-field direction (sin th, 0, cos th) is sampled by about
+    ``n_rays`` parallel rays filling the clear aperture. The best focus is the point about which
+    the converging wavefront has the least RMS optical path difference (the wave-optics best
+    focus, which maximises the Strehl ratio); it is found by Gauss-Newton from the geometric
+    focus, the point minimising the squared distances to the exit rays. At mmWave the wave
+    criterion is the relevant one: the geometric blur of a fast lens is large, its OPD small.
+
+    Parameters
+    ----------
+    geom : LensGeometry
+    theta_rad : array_like, shape (K,)
+        Off-axis incidence angles (rad), 0 <= th < 90 deg.
+    n_rays : int
+        Rays per bundle.
+
+    Returns
+    -------
+    points : ndarray, (K, 3)
+        Best-focus points in the lens frame (m); NaN if fewer than 8 rays pass.
+    rms_spot_m : ndarray, (K,)
+        RMS ray distance from the geometric focus (geometric blur radius, m).
+    rms_opd_m : ndarray, (K,)
+        RMS optical path difference of the wavefront about the best-focus point (m).
+    transmitted_fraction : ndarray, (K,)
+        Passing rays / rays aimed at the aperture.
+    """
+    th = np.atleast_1d(np.asarray(theta_rad, dtype=float))
+    a = geom.semi_aperture_m
+    grid = _disc_grid(a, n_rays)
+    z_mid = geom.center_thickness_m / 2.0
+    z0 = geom.center_thickness_m + 1e-3
+    u = beam_incidence(th)  # towards the scene
+    # aim each bundle at the lens mid-plane: start points on z = z0, shifted along the beam
+    shift = (z0 - z_mid) * np.tan(th)
+    K, G = th.size, grid.shape[0]
+    o = np.zeros((K, G, 3))
+    o[..., 0] = grid[None, :, 0] + shift[:, None]
+    o[..., 1] = grid[None, :, 1]
+    o[..., 2] = z0
+    d = np.broadcast_to(-u[:, None, :], (K, G, 3))
+    tr = trace(geom, o.reshape(-1, 3), d.reshape(-1, 3).copy())
+    valid = tr.valid.reshape(K, G)
+    p = np.nan_to_num(tr.exit_points.reshape(K, G, 3))
+    dd = np.nan_to_num(tr.exit_directions.reshape(K, G, 3), nan=0.0)
+    dd[~valid] = [0.0, 0.0, 1.0]
+    w = valid.astype(float)
+    enough = valid.sum(axis=1) >= 8
+    # optical path from a common incoming wavefront (plane normal to u), not from the start plane
+    opl = np.nan_to_num(tr.opl_m.reshape(K, G)) - np.einsum("ki,kgi->kg", u, o)
+    x = np.full((K, 3), np.nan)
+    rms = np.full(K, np.nan)
+    opd = np.full(K, np.nan)
+    if np.any(enough):
+        e = enough
+        xg, rms[e] = _least_squares_focus(p[e], dd[e], w[e])
+        x[e], opd[e] = _min_opd_focus(p[e], opl[e], w[e], xg)
+    return x, rms, opd, valid.mean(axis=1)
+
+
+def focal_surface(geom: LensGeometry, max_theta_rad: float | None = None, n_angles: int = 31,
+                  n_rays: int = 400) -> FocalSurface:
+    """The focal surface: best-focus points for incidence angles across the field.
+
+    Parameters
+    ----------
+    geom : LensGeometry
+    max_theta_rad : float, optional
+        Largest incidence angle (rad); default 80 deg. Angles where fewer than 8 rays pass are
+        dropped.
+    n_angles : int
+        Number of angles from 0 to ``max_theta_rad``.
+    n_rays : int
+        Rays per bundle.
+
+    Returns
+    -------
+    FocalSurface
+    """
+    tmax = math.radians(80.0) if max_theta_rad is None else float(max_theta_rad)
+    th = np.linspace(0.0, tmax, n_angles)
+    x, rms, opd, frac = best_focus(geom, th, n_rays)
+    ok = np.isfinite(x[:, 0])
+    rho = -x[ok, 0]
+    # keep the monotonic part of rho(theta) (beyond it the field folds back or vignettes)
+    keep = np.concatenate([[True], np.diff(rho) > 0])
+    last = np.argmin(keep) if not keep.all() else keep.size
+    sl = slice(0, max(last, 2))
+    return FocalSurface(th[ok][sl], rho[sl], -x[ok, 2][sl], rms[ok][sl], opd[ok][sl], frac[ok][sl])
+
+
+# --------------------------------------------------------------------------------------------
+# Pixel -> beam mapping (what pixel_array uses)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BeamMap:
+    """Far-field beam of each pixel of a flat array behind the lens (TAG frame, see module docstring).
+
+    Attributes
+    ----------
+    pixel_xy_m : ndarray (N, 2)
+        Pixel centres in the board plane (m), board centre on the optical axis.
+    board_distance_m : float
+        Patch-plane distance behind the lens's back vertex (m).
+    direction : ndarray (N, 3)
+        Unit vector of the pixel's far-field beam peak in the TAG frame (+z out of the tag's
+        front). A pixel at +x points towards -x (image inversion).
+    azimuth_rad : ndarray (N,)
+        ``atan2(dx, dz)``: beam angle in the x-z plane, positive towards +x (rad).
+    elevation_rad : ndarray (N,)
+        ``atan2(dy, dz)``: beam angle in the y-z plane, positive towards +y (rad).
+    off_axis_rad : ndarray (N,)
+        Angle between the beam and +z (rad).
+    efficiency : ndarray (N,) in 0..1
+        Power factor of focusing for that pixel: Strehl ratio times the fraction of the pixel's
+        rays onto the clear aperture that get through the lens (1 = perfect focus, nothing
+        vignetted). Defocus and aberrations both enter through the Strehl ratio.
+    strehl : ndarray (N,)
+        Peak far-field intensity of the exit aperture divided by that of the same aperture with
+        a perfectly plane wavefront, ``|sum w exp(j phi)|^2 / (sum w)^2`` (Born & Wolf 9.1);
+        about ``exp(-(2 pi sigma / lambda)^2)``.
+    transmitted_fraction : ndarray (N,)
+        Rays aimed uniformly over the back clear aperture that exit the front surface.
+    rms_wavefront_error_m : ndarray (N,)
+        RMS exit-wavefront error, piston and tilt removed (m).
+    defocus_m : ndarray (N,)
+        Axial defocus (m): board distance minus the distance behind the back vertex at which a
+        plane wave arriving from the pixel's beam direction focuses best (see :func:`best_focus`);
+        positive when the pixel sits farther from the lens than that focus.
+    focus_offset_m : ndarray (N,)
+        Lateral distance in the board plane between the pixel and that best focus (m).
+    feed_angle_rad : ndarray (N,)
+        Angle at the pixel between the board normal (+z) and the mean direction of its rays that
+        pass the lens (rad): where in the patch pattern the lens is seen.
+    wavelength_m : float
+        Wavelength used for the Strehl ratio (m).
+    """
+
+    pixel_xy_m: np.ndarray
+    board_distance_m: float
+    direction: np.ndarray
+    azimuth_rad: np.ndarray
+    elevation_rad: np.ndarray
+    off_axis_rad: np.ndarray
+    efficiency: np.ndarray
+    strehl: np.ndarray
+    transmitted_fraction: np.ndarray
+    rms_wavefront_error_m: np.ndarray
+    defocus_m: np.ndarray
+    focus_offset_m: np.ndarray
+    feed_angle_rad: np.ndarray
+    wavelength_m: float
+
+
+def trace_from_pixels(geom: LensGeometry, xy_m: np.ndarray, board_distance_m: float,
+                      n_rays: int = 300) -> tuple[RayTrace, np.ndarray]:
+    """Trace rays from point sources at the pixel centres through the lens (lens frame).
+
+    Rays are aimed at a uniform grid over the back clear aperture (the disc at the rim plane), so
+    every ray carries the same share of a uniformly illuminated aperture.
+
+    Parameters
+    ----------
+    geom : LensGeometry
+    xy_m : ndarray, (N, 2)
+        Pixel centres (m).
+    board_distance_m : float
+        Patch-plane distance behind the back vertex (m), > 0.
+    n_rays : int
+        Approximate rays per pixel.
+
+    Returns
+    -------
+    trace : RayTrace
+        For N*G rays, pixel-major (reshape to (N, G)).
+    origins : ndarray, (N*G, 3)
+        The pixel source points (m).
+    """
+    xy = np.atleast_2d(np.asarray(xy_m, dtype=float))
+    if xy.ndim != 2 or xy.shape[1] != 2 or not np.all(np.isfinite(xy)):
+        raise LensError(f"pixel positions must be a finite (N, 2) array of metres, got shape {xy.shape}",
+                        "xy_m", xy.shape, "(N, 2)")
+    if not (math.isfinite(board_distance_m) and board_distance_m > 0):
+        raise LensError(f"board distance {board_distance_m!r} m: must be > 0 (behind the back vertex)",
+                        "board_distance_m", board_distance_m, "> 0")
+    grid = _disc_grid(geom.semi_aperture_m, n_rays)
+    N, G = xy.shape[0], grid.shape[0]
+    src = np.zeros((N, G, 3))
+    src[..., :2] = xy[:, None, :]
+    src[..., 2] = -board_distance_m
+    tgt = np.zeros((N, G, 3))
+    tgt[..., :2] = grid[None]
+    tgt[..., 2] = geom.rim_plane_back_m
+    o = src.reshape(-1, 3)
+    return trace(geom, o, (tgt - src).reshape(-1, 3)), o
+
+
+def pixel_beam_map(geom: LensGeometry, xy_m: np.ndarray, board_distance_m: float,
+                   wavelength_m: float | None = None, n_rays: int = 300) -> BeamMap:
+    """Map pixel positions on a flat board to far-field beam directions and focusing efficiency.
+
+    Each pixel is a point source in the patch plane (TAG frame z = 0, the lens's back vertex at
+    z = ``board_distance_m``). Rays to a uniform grid over the clear aperture are traced through
+    both surfaces. Each exit ray is a local plane wave leaving the front surface at q_i with the
+    phase of its optical path OPL_i (stationary phase), so the far field in direction u is
+    ``E(u) = sum_i exp(j k (u.q_i - OPL_i))``. The beam direction is the peak of |E|^2 (found by a
+    coarse-to-fine search from the least-squares plane through points of equal optical path on the
+    exit wavefront), and the Strehl ratio is that peak over the in-phase value. Then the plane wave
+    arriving from the beam direction is traced forward to its best focus, giving the defocus.
+
+    Parameters
+    ----------
+    geom : LensGeometry
+    xy_m : ndarray, (N, 2)
+        Pixel centres in the board plane (m), the optical axis at (0, 0).
+    board_distance_m : float
+        Patch-plane distance behind the back vertex (m).
+    wavelength_m : float, optional
+        Free-space wavelength for the Strehl ratio (m); default ``geom.wavelength_m``.
+    n_rays : int
+        Approximate rays per pixel.
+
+    Returns
+    -------
+    BeamMap
+
+    Raises
+    ------
+    LensError
+        Bad positions or distance, no wavelength, or a pixel none of whose rays pass the lens.
+
+    References
+    ----------
+    DragonFly section 4.1 (one-to-one map between far-field directions and pixels); Born & Wolf
+    section 9.1 (Strehl ratio).
+    """
+    lam = wavelength_m if wavelength_m is not None else geom.wavelength_m
+    if lam is None or not lam > 0:
+        raise LensError("pixel_beam_map needs the free-space wavelength (m) for the Strehl ratio: pass wavelength_m "
+                        "or build the geometry with lens_geometry(..., wavelength_m=...)", "wavelength_m", lam, "> 0")
+    xy = np.atleast_2d(np.asarray(xy_m, dtype=float))
+    tr, src = trace_from_pixels(geom, xy, board_distance_m, n_rays)
+    N = xy.shape[0]
+    G = tr.valid.size // N
+    valid = tr.valid.reshape(N, G)
+    nvalid = valid.sum(axis=1)
+    if np.any(nvalid < 8):
+        bad = int(np.argmax(nvalid < 8))
+        raise LensError(f"pixel {bad} at ({xy[bad, 0] * 1e3:.4g}, {xy[bad, 1] * 1e3:.4g}) mm: almost none of its rays pass "
+                        f"the {geom.aperture_m * 1e3:.4g} mm lens from {board_distance_m * 1e3:.4g} mm; move it nearer the axis",
+                        "xy_m", xy[bad].tolist(), "pixels whose rays reach the lens")
+    q = tr.exit_points.reshape(N, G, 3)
+    d = tr.exit_directions.reshape(N, G, 3)
+    opl = tr.opl_m.reshape(N, G)
+    w = valid.astype(float)
+    # first guess: least-squares plane through points of equal optical path on the exit wavefront
+    L0 = np.nanmax(opl, axis=1, keepdims=True) + geom.center_thickness_m
+    wpts = np.where(valid[..., None], q + (L0 - opl)[..., None] * d, 0.0)
+    c = np.einsum("ng,ngi->ni", w, wpts) / nvalid[:, None]
+    dev = np.where(valid[..., None], wpts - c[:, None, :], 0.0)
+    _, vecs = np.linalg.eigh(np.einsum("ngi,ngj->nij", dev, dev))
+    n0 = vecs[..., 0] * np.sign(vecs[..., 0][:, 2])[:, None]
+    # the beam is the peak of the far field radiated by the exit aperture (stationary-phase rays)
+    k = 2.0 * np.pi / lam
+    qz, oz = np.where(valid[..., None], q, 0.0), np.where(valid, opl, 0.0)
+    u, peak = _far_field_peak(qz, oz, w, n0, k)
+    strehl = peak / nvalid.astype(float) ** 2
+    resid = oz - np.einsum("ngi,ni->ng", qz, u)
+    resid = np.where(valid, resid - np.sum(w * resid, axis=1, keepdims=True) / nvalid[:, None], 0.0)
+    sigma = np.sqrt(np.sum(resid**2, axis=1) / nvalid)
+    frac = nvalid / G
+    # feed direction: mean of the rays leaving the pixel that make it through
+    d0 = tr.directions[0].reshape(N, G, 3)
+    feed = _unit(np.einsum("ng,ngi->ni", w, np.nan_to_num(d0)))
+    feed_angle = np.arccos(np.clip(feed[:, 2], -1, 1))
+    # defocus: where a plane wave arriving from this pixel's beam direction focuses best
+    theta = np.arccos(np.clip(u[:, 2], -1, 1))
+    phi = np.arctan2(u[:, 1], u[:, 0])
+    fp, _, _, _ = best_focus(geom, theta, n_rays=min(n_rays, 300))
+    # best_focus works in the x-z plane (phi = 0); rotate the focus to the beam's azimuth
+    cphi, sphi = np.cos(phi), np.sin(phi)
+    fxy = np.stack([fp[:, 0] * cphi - fp[:, 1] * sphi, fp[:, 0] * sphi + fp[:, 1] * cphi], axis=1)
+    defocus = board_distance_m + fp[:, 2]
+    offset = np.linalg.norm(xy - fxy, axis=1)
+    dz = u[:, 2]
+    return BeamMap(pixel_xy_m=xy, board_distance_m=float(board_distance_m), direction=u,
+                   azimuth_rad=np.arctan2(u[:, 0], dz), elevation_rad=np.arctan2(u[:, 1], dz),
+                   off_axis_rad=theta, efficiency=strehl * frac, strehl=strehl,
+                   transmitted_fraction=frac, rms_wavefront_error_m=sigma, defocus_m=defocus,
+                   focus_offset_m=offset, feed_angle_rad=feed_angle, wavelength_m=float(lam))
+
+
+def _far_field_peak(q: np.ndarray, opl: np.ndarray, w: np.ndarray, n0: np.ndarray,
+                    k: float) -> tuple[np.ndarray, np.ndarray]:
+    """Direction of peak far-field intensity ``|sum_i w_i exp(j k (u.q_i - OPL_i))|^2``, batched.
+
+    q: (N, G, 3) exit points, opl: (N, G) optical paths from the source, w: (N, G) weights,
+    n0: (N, 3) starting directions, k: wavenumber (rad/m). Coarse-to-fine grid search in the
+    plane tangent to n0. Returns the unit directions (N, 3) and the peak intensities (N,).
+    """
+    e1 = np.cross(n0, [0.0, 1.0, 0.0])
+    small = np.linalg.norm(e1, axis=1) < 1e-6
+    e1[small] = np.cross(n0[small], [1.0, 0.0, 0.0])
+    e1 = _unit(e1)
+    e2 = np.cross(n0, e1)
+    best = n0.copy()
+    for half, steps in ((math.radians(30.0), 25), (math.radians(3.0), 13), (math.radians(0.3), 13)):
+        t = np.tan(np.linspace(-half, half, steps))
+        A, B = np.meshgrid(t, t, indexing="ij")
+        cand = best[:, None, :] + A.reshape(1, -1, 1) * e1[:, None, :] + B.reshape(1, -1, 1) * e2[:, None, :]
+        cand = _unit(cand)  # (N, C, 3)
+        phase = k * (np.einsum("nci,ngi->ncg", cand, q) - opl[:, None, :])
+        field = np.einsum("ng,ncg->nc", w, np.exp(1j * phase))
+        inten = np.abs(field) ** 2
+        idx = np.argmax(inten, axis=1)
+        best = cand[np.arange(cand.shape[0]), idx]
+        e1 = _unit(np.cross(best, e2))
+        e2 = np.cross(best, e1)
+        peak = inten[np.arange(cand.shape[0]), idx]
+    return best, peak
+
+
+def best_board_distance_m(geom: LensGeometry, xy_m: np.ndarray, wavelength_m: float | None = None,
+                          n_rays: int = 200) -> float:
+    """Board distance (m behind the back vertex) that maximises the mean efficiency over the given pixels.
+
+    The paper notes a flat array cannot be in focus everywhere; this picks the compromise.
+    Bounded search between 0.3 and 2 back focal distances.
+    """
+    from scipy.optimize import minimize_scalar
+
+    def neg(dist: float) -> float:
+        return -float(np.mean(pixel_beam_map(geom, xy_m, dist, wavelength_m, n_rays).efficiency))
+
+    bfd = geom.back_focal_distance_m
+    res = minimize_scalar(neg, bounds=(0.3 * bfd, 2.0 * bfd), method="bounded", options={"xatol": 1e-5})
+    return float(res.x)
