@@ -477,3 +477,46 @@ def centered_grid_span_m(pitch_m: float, pixel_count: int) -> float:
         k += 1
     r2 = sorted(i * i + j * j for i in range(-k - 1, k + 2) for j in range(-k - 1, k + 2))
     return 2.0 * pitch_m * math.sqrt(r2[pixel_count - 1])
+
+
+def centered_grid_points_m(pitch_m: float, pixel_count: int | None = None, span_m: float | None = None):
+    """Square-grid points nearest a centre grid point: the pixel layout eq. 12's span refers to.
+
+    Parameters
+    ----------
+    pitch_m : float
+        Grid pitch (m).
+    pixel_count : int, optional
+        Take this many points, nearest first (ties by angle, so the disc stays symmetric when the
+        count fills a shell).
+    span_m : float, optional
+        Instead, take every point within ``span_m / 2`` of the centre.
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Point positions (m), the centre point at (0, 0). For 29 points on 7.35 mm: the 29 grid
+        points within 3 pitches (22.05 mm) of the centre.
+    """
+    import numpy as np
+
+    if (pixel_count is None) == (span_m is None):
+        raise LensError("give exactly one of pixel_count and span_m", "pixel_count", pixel_count, "one of the two")
+    if pixel_count is not None:
+        if pixel_count < 1:
+            raise LensError(f"pixel_count = {pixel_count}: must be >= 1", "pixel_count", pixel_count, ">= 1")
+        k = 1
+        while (2 * k + 1) ** 2 * 0.75 < pixel_count:
+            k += 1
+        k += 1
+    else:
+        k = int(math.floor(span_m / 2 / pitch_m + 1e-9))
+    i, j = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    r2 = i * i + j * j
+    ang = np.mod(np.arctan2(j, i), 2 * np.pi)
+    order = np.lexsort((ang, r2))
+    pts = np.stack([i[order], j[order]], axis=1).astype(float) * pitch_m
+    if pixel_count is not None:
+        return pts[:pixel_count]
+    return pts[r2[order] * pitch_m**2 <= (span_m / 2) ** 2 * (1 + 1e-9)]

@@ -18,6 +18,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .errors import LensError
@@ -87,3 +88,66 @@ def get_material(name: str) -> Material:
         f"lens material {name!r} is not built in; allowed: {', '.join(MATERIALS)} "
         "or 'custom' with eps_r, loss_tangent and density_g_cm3"
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Loss and mass
+# --------------------------------------------------------------------------------------------
+C0_M_S = 299_792_458.0
+"""Speed of light in vacuum (m/s)."""
+
+
+def attenuation_np_per_m(material: Material, frequency_hz: float) -> float:
+    """Field attenuation constant of a low-loss dielectric, ``alpha = pi f sqrt(eps_r) tan_delta / c`` (Np/m).
+
+    From k = k0 sqrt(eps_r (1 - j tan_delta)) ~ k0 sqrt(eps_r) (1 - j tan_delta / 2) for tan_delta << 1.
+
+    Parameters
+    ----------
+    material : Material
+    frequency_hz : float
+        Frequency (Hz), > 0.
+
+    Returns
+    -------
+    float
+        alpha (Np/m); the power falls as exp(-2 alpha L).
+    """
+    if not frequency_hz > 0:
+        raise LensError(f"frequency {frequency_hz!r} Hz: must be > 0", "frequency_hz", frequency_hz, "> 0")
+    return math.pi * frequency_hz * math.sqrt(material.eps_r) * material.loss_tangent / C0_M_S
+
+
+def dielectric_loss_db(material: Material, path_length_m, frequency_hz: float):
+    """One-way dielectric power loss along a path inside the material (dB, positive = loss).
+
+    Parameters
+    ----------
+    material : Material
+    path_length_m : float or ndarray
+        Geometric path length inside the dielectric (m).
+    frequency_hz : float
+        Frequency (Hz).
+
+    Returns
+    -------
+    float or ndarray
+        ``20 log10(e) alpha L`` (dB). A retrodirective tag passes the lens twice: double it for RCS.
+    """
+    return 20.0 * math.log10(math.e) * attenuation_np_per_m(material, frequency_hz) * path_length_m
+
+
+def normal_reflectance(eps_r: float) -> float:
+    """Power reflectance of one air-dielectric surface at normal incidence, ``((n-1)/(n+1))^2`` (dimensionless)."""
+    n = math.sqrt(eps_r)
+    return ((n - 1.0) / (n + 1.0)) ** 2
+
+
+def surface_reflection_loss_db(eps_r: float, surfaces: int = 2) -> float:
+    """One-way loss from reflections at ``surfaces`` uncoated surfaces at normal incidence (dB, positive = loss)."""
+    return -10.0 * surfaces * math.log10(1.0 - normal_reflectance(eps_r))
+
+
+def mass_kg(material: Material, volume_m3: float) -> float:
+    """Mass of ``volume_m3`` (m^3) of the material (kg)."""
+    return material.density_kg_m3 * volume_m3

@@ -322,6 +322,64 @@ def spherical_aberration(geom: LensGeometry, n_heights: int = 41) -> SphericalAb
     return SphericalAberration(h, zc, fp - zc, x_at, fp, float(zc[-1]))
 
 
+def internal_path_m(geom: LensGeometry, heights_m: np.ndarray) -> np.ndarray:
+    """Geometric path inside the lens of on-axis plane-wave rays entering at heights h (m).
+
+    Parameters
+    ----------
+    geom : LensGeometry
+    heights_m : ndarray, shape (K,)
+        Entry heights (m).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Path length between the two surfaces (m); NaN for rays that do not get through. The
+        on-axis value is the centre thickness; near the edge it approaches the edge thickness.
+    """
+    tr = _axial_bundle(geom, heights_m)
+    return np.linalg.norm(tr.points[1] - tr.points[0], axis=1)
+
+
+def tir_free_semi_aperture_m(geom: LensGeometry, n_heights: int = 2001) -> float:
+    """Largest entry height (m) of an on-axis plane wave whose ray passes both surfaces.
+
+    A fast biconvex lens totally internally reflects the outer zone of an on-axis beam at its back
+    surface (incidence above asin(1/n), 43.6 deg for PTFE); this returns where that starts (or the
+    semi-aperture if every ray passes).
+    """
+    h = np.linspace(0.0, 1.0, n_heights)[1:] * geom.semi_aperture_m * (1 - 1e-9)
+    ok = _axial_bundle(geom, h).valid
+    if ok.all():
+        return geom.semi_aperture_m
+    first_bad = int(np.argmin(ok))
+    return float(h[first_bad - 1]) if first_bad > 0 else 0.0
+
+
+def check_clear_aperture(geom: LensGeometry, min_fraction: float = 0.99) -> float:
+    """Warn if total internal reflection cuts the on-axis clear aperture below ``min_fraction`` of D.
+
+    Returns
+    -------
+    float
+        The TIR-free aperture diameter (m).
+
+    Warns
+    -----
+    LensWarning
+        Naming the usable diameter, the lost share of the aperture area and the fix.
+    """
+    a_ok = tir_free_semi_aperture_m(geom)
+    if a_ok < min_fraction * geom.semi_aperture_m:
+        lost = 1.0 - (a_ok / geom.semi_aperture_m) ** 2
+        warnings.warn(
+            f"lens: only the central {2 * a_ok * 1e3:.3g} mm of the {geom.aperture_m * 1e3:.4g} mm aperture passes an "
+            f"on-axis beam; the outer zone ({lost * 100:.0f} % of the area) is totally internally reflected at the back "
+            f"surface (incidence above {math.degrees(math.asin(1 / geom.refractive_index)):.1f} deg). Reduce the "
+            f"aperture to about {2 * a_ok * 1e3:.3g} mm or lengthen the focal length.", LensWarning, stacklevel=2)
+    return 2.0 * a_ok
+
+
 # --------------------------------------------------------------------------------------------
 # Oblique incidence: best focus and the focal surface
 # --------------------------------------------------------------------------------------------
@@ -735,7 +793,7 @@ def _far_field_peak(q: np.ndarray, opl: np.ndarray, w: np.ndarray, n0: np.ndarra
     e1 = _unit(e1)
     e2 = np.cross(n0, e1)
     best = n0.copy()
-    for half, steps in ((math.radians(30.0), 25), (math.radians(3.0), 13), (math.radians(0.3), 13)):
+    for half, steps in ((math.radians(24.0), 13), (math.radians(4.0), 9), (math.radians(0.6), 9), (math.radians(0.08), 9)):
         t = np.tan(np.linspace(-half, half, steps))
         A, B = np.meshgrid(t, t, indexing="ij")
         cand = best[:, None, :] + A.reshape(1, -1, 1) * e1[:, None, :] + B.reshape(1, -1, 1) * e2[:, None, :]
@@ -749,20 +807,3 @@ def _far_field_peak(q: np.ndarray, opl: np.ndarray, w: np.ndarray, n0: np.ndarra
         e2 = np.cross(best, e1)
         peak = inten[np.arange(cand.shape[0]), idx]
     return best, peak
-
-
-def best_board_distance_m(geom: LensGeometry, xy_m: np.ndarray, wavelength_m: float | None = None,
-                          n_rays: int = 200) -> float:
-    """Board distance (m behind the back vertex) that maximises the mean efficiency over the given pixels.
-
-    The paper notes a flat array cannot be in focus everywhere; this picks the compromise.
-    Bounded search between 0.3 and 2 back focal distances.
-    """
-    from scipy.optimize import minimize_scalar
-
-    def neg(dist: float) -> float:
-        return -float(np.mean(pixel_beam_map(geom, xy_m, dist, wavelength_m, n_rays).efficiency))
-
-    bfd = geom.back_focal_distance_m
-    res = minimize_scalar(neg, bounds=(0.3 * bfd, 2.0 * bfd), method="bounded", options={"xatol": 1e-5})
-    return float(res.x)

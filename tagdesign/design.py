@@ -25,6 +25,7 @@ from firmware_config.radar import C0, RadarProfile, get_profile, uniform_line
 from lens.equations import RADIUS_RULES, lens_geometry
 from lens.errors import LensError, LensWarning
 from lens.materials import Material, get_material
+from lens.raytrace import check_clear_aperture
 from pixel_array.errors import ArrayError
 from pixel_array.materials import Substrate, get_substrate
 
@@ -440,8 +441,10 @@ def _lens(src: str, d: dict[str, Any]) -> LensSpec:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", LensWarning)
-            lens_geometry(mat.eps_r, spec.focal_length_m, spec.aperture_m, spec.rim_m, radius_from=spec.radius_from,
-                          edge_thickness_m=spec.edge_thickness_m, center_thickness_m=spec.center_thickness_m)
+            geom = lens_geometry(mat.eps_r, spec.focal_length_m, spec.aperture_m, spec.rim_m,
+                                 radius_from=spec.radius_from, edge_thickness_m=spec.edge_thickness_m,
+                                 center_thickness_m=spec.center_thickness_m)
+            check_clear_aperture(geom)
         for w in caught:
             msg = str(w.message).removeprefix("lens: ")
             warnings.warn(f"{src}: [lens] {msg}", DesignWarning, stacklevel=4)
