@@ -436,6 +436,13 @@ def lens_geometry(eps_r: float, focal_length_m: float, aperture_m: float, rim_m:
     if lo_val > 0:
         g_lo = _build(eps_r, r_lo, aperture_m, rim_m, edge_thickness_m, center_thickness_m, focal_length_m,
                       radius_from, wavelength_m)
+        if r_lo > a * (1.0 + 1e-6):  # the given centre thickness is what limits the curvature
+            raise LensError(
+                f"no biconvex lens of aperture {aperture_m * 1e3:.4g} mm and centre thickness "
+                f"{center_thickness_m * 1e3:.4g} mm (n = {n:.4g}) has {article} {label} of {focal_length_m * 1e3:.4g} mm: "
+                f"the most curved surfaces that fit (R = {r_lo * 1e3:.4g} mm, zero edge thickness) give "
+                f"{target(g_lo) * 1e3:.4g} mm. Increase the centre thickness or the focal length",
+                "center_thickness_m", center_thickness_m, f"enough for a {label} of {focal_length_m * 1e3:.4g} mm")
         raise LensError(
             f"no biconvex lens of aperture {aperture_m * 1e3:.4g} mm (n = {n:.4g}) has {article} {label} of "
             f"{focal_length_m * 1e3:.4g} mm: even hemispherical surfaces give {target(g_lo) * 1e3:.4g} mm. "
