@@ -286,7 +286,10 @@ class SphericalAberration:
     transverse_m : ndarray (K,)
         Ray height in the paraxial focal plane (m).
     paraxial_focus_m, marginal_focus_m : float
-        Paraxial and marginal focus distances behind the back vertex (m).
+        Paraxial and marginal focus distances behind the back vertex (m); the marginal ray is the
+        outermost one that passes (total internal reflection can stop the outer zone).
+    marginal_height_m : float
+        Entry height of that marginal ray (m).
     """
 
     heights_m: np.ndarray
@@ -295,6 +298,7 @@ class SphericalAberration:
     transverse_m: np.ndarray
     paraxial_focus_m: float
     marginal_focus_m: float
+    marginal_height_m: float
 
 
 def spherical_aberration(geom: LensGeometry, n_heights: int = 41) -> SphericalAberration:
@@ -304,7 +308,7 @@ def spherical_aberration(geom: LensGeometry, n_heights: int = 41) -> SphericalAb
     ----------
     geom : LensGeometry
     n_heights : int
-        Number of entry heights from 2.5 % to 99.9 % of the semi-aperture.
+        Number of entry heights from 2.5 % to 99.9 % of the semi-aperture (NaN where a ray does not pass).
 
     Returns
     -------
@@ -319,7 +323,9 @@ def spherical_aberration(geom: LensGeometry, n_heights: int = 41) -> SphericalAb
     fp = paraxial_focus_distance_m(geom)
     with np.errstate(invalid="ignore"):
         x_at = p[:, 0] + d[:, 0] * (-fp - p[:, 2]) / d[:, 2]
-    return SphericalAberration(h, zc, fp - zc, x_at, fp, float(zc[-1]))
+    ok = np.flatnonzero(np.isfinite(zc))
+    last = ok[-1] if ok.size else 0
+    return SphericalAberration(h, zc, fp - zc, x_at, fp, float(zc[last]), float(h[last]))
 
 
 def internal_path_m(geom: LensGeometry, heights_m: np.ndarray) -> np.ndarray:
