@@ -36,7 +36,7 @@ def derived_figures(d: Design) -> dict[str, list[tuple[str, float | int | str, s
             ("aperture D", d.lens.aperture_m * 1e3, "mm"),
             ("aperture in wavelengths D/lambda", d.lens.aperture_m / lam, ""),
             ("diffraction-limited beamwidth 1.03 lambda/D", math.degrees(1.03 * lam / d.lens.aperture_m), "deg"),
-        ],
+        ] + _lens_rows(d),
         "array": [
             ("pitch", d.array.pitch_m * 1e3, "mm"),
             ("pitch in wavelengths", d.array.pitch_m / lam, ""),
@@ -65,3 +65,26 @@ def derived_figures(d: Design) -> dict[str, list[tuple[str, float | int | str, s
         ],
     }
     return out
+
+
+def _lens_rows(d: Design) -> list[tuple[str, float | int | str, str]]:
+    """Thick-lens figures of the design's lens (see lens.equations)."""
+    import warnings
+
+    from lens.equations import lens_geometry
+
+    ls = d.lens
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # reported when the design was loaded
+        g = lens_geometry(ls.material.eps_r, ls.focal_length_m, ls.aperture_m, ls.rim_m, radius_from=ls.radius_from,
+                          edge_thickness_m=ls.edge_thickness_m, center_thickness_m=ls.center_thickness_m)
+    dist = d.array.distance_m if d.array.distance_m is not None else g.back_focal_distance_m
+    return [
+        ("radius rule", ls.radius_from, ""),
+        ("surface radius R", g.radius_m * 1e3, "mm"),
+        ("eq. 13 radius 2F(sqrt(eps_r)-1)", g.radius_eq13_m * 1e3, "mm"),
+        ("centre / edge thickness", f"{g.center_thickness_m * 1e3:.4g} / {g.edge_thickness_m * 1e3:.4g}", "mm"),
+        ("thin / thick focal length", f"{g.focal_length_thin_m * 1e3:.4g} / {g.focal_length_thick_m * 1e3:.4g}", "mm"),
+        ("back focal distance (from back vertex)", g.back_focal_distance_m * 1e3, "mm"),
+        ("board distance (patch plane to back vertex)", dist * 1e3, "mm"),
+    ]
