@@ -285,10 +285,6 @@ class LensGeometry:
         """Angle between the surface normal at the aperture edge and the axis, asin(a/R) (rad)."""
         return math.asin(self.semi_aperture_m / self.radius_m)
 
-    def tag_z_of_back_vertex(self, board_distance_m: float) -> float:
-        """z of the back vertex in the TAG frame (origin on the axis in the patch plane): the board distance (m)."""
-        return board_distance_m
-
 
 def _check_eps(eps_r: float) -> None:
     if not (isinstance(eps_r, (int, float)) and math.isfinite(eps_r) and eps_r > 1.0):

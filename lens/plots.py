@@ -129,7 +129,7 @@ def raytrace_plot(geom: LensGeometry, board_distance_m: float, beams: BeamMap, s
         fig.suptitle(title)
     fig.tight_layout()
     p = Path(path)
-    fig.savefig(p, dpi=120)
+    fig.savefig(p, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return p
 

@@ -627,6 +627,10 @@ class BeamMap:
     feed_angle_rad : ndarray (N,)
         Angle at the pixel between the board normal (+z) and the mean direction of its rays that
         pass the lens (rad): where in the patch pattern the lens is seen.
+    aperture_solid_angle_sr : ndarray (N,)
+        Solid angle (sr) of the part of the clear aperture the pixel's passing rays go through:
+        integrate the patch's radiation intensity over it (about ``U(feed_angle) * Omega``) for the
+        share of the pixel's power that the lens collects (spill-over is the rest).
     wavelength_m : float
         Wavelength used for the Strehl ratio (m).
     """
@@ -644,6 +648,7 @@ class BeamMap:
     defocus_m: np.ndarray
     focus_offset_m: np.ndarray
     feed_angle_rad: np.ndarray
+    aperture_solid_angle_sr: np.ndarray
     wavelength_m: float
 
 
@@ -768,6 +773,11 @@ def pixel_beam_map(geom: LensGeometry, xy_m: np.ndarray, board_distance_m: float
     d0 = tr.directions[0].reshape(N, G, 3)
     feed = _unit(np.einsum("ng,ngi->ni", w, np.nan_to_num(d0)))
     feed_angle = np.arccos(np.clip(feed[:, 2], -1, 1))
+    # solid angle of the passing rays: each aims at an equal share pi a^2 / G of the back aperture disc
+    cos_g = np.nan_to_num(d0[..., 2])
+    dist_to_disc = (geom.rim_plane_back_m + board_distance_m) / np.where(cos_g > 0, cos_g, 1.0)
+    d_omega = (np.pi * geom.semi_aperture_m**2 / G) * cos_g / dist_to_disc**2
+    omega = np.sum(np.where(valid, d_omega, 0.0), axis=1)
     # defocus: where a plane wave arriving from this pixel's beam direction focuses best
     theta = np.arccos(np.clip(u[:, 2], -1, 1))
     phi = np.arctan2(u[:, 1], u[:, 0])
@@ -782,7 +792,8 @@ def pixel_beam_map(geom: LensGeometry, xy_m: np.ndarray, board_distance_m: float
                    azimuth_rad=np.arctan2(u[:, 0], dz), elevation_rad=np.arctan2(u[:, 1], dz),
                    off_axis_rad=theta, efficiency=strehl * frac, strehl=strehl,
                    transmitted_fraction=frac, rms_wavefront_error_m=sigma, defocus_m=defocus,
-                   focus_offset_m=offset, feed_angle_rad=feed_angle, wavelength_m=float(lam))
+                   focus_offset_m=offset, feed_angle_rad=feed_angle, aperture_solid_angle_sr=omega,
+                   wavelength_m=float(lam))
 
 
 def _far_field_peak(q: np.ndarray, opl: np.ndarray, w: np.ndarray, n0: np.ndarray,

@@ -172,3 +172,18 @@ def test_beam_map_bad_input():
         rt.pixel_beam_map(g2, np.zeros((1, 2)), 20e-3)
     with pytest.raises(LensError, match="almost none"):
         rt.pixel_beam_map(g, np.array([[0.5, 0.0]]), 20e-3)
+
+
+def test_aperture_solid_angle_closed_form():
+    # slow lens, on-axis pixel: Omega = solid angle of the disc at the rim plane, less the thin outer ring of rays
+    # that diverge onto the edge (equal-area rays, nearly equal solid angle each at this distance)
+    g = lens_geometry(2.1, 60e-3, 16e-3, radius_from="back_focal_distance", edge_thickness_m=1e-3, wavelength_m=LAM)
+    d = 40e-3
+    bm = rt.pixel_beam_map(g, np.zeros((1, 2)), d, n_rays=2000)
+    L = d + g.rim_plane_back_m
+    disc = 2 * np.pi * (1 - L / np.hypot(L, g.semi_aperture_m))
+    assert bm.transmitted_fraction[0] > 0.97
+    assert bm.aperture_solid_angle_sr[0] == pytest.approx(disc * bm.transmitted_fraction[0], rel=0.01)
+    # farther off axis the lens subtends less
+    bm2 = rt.pixel_beam_map(g, np.array([[0.0, 0.0], [10e-3, 0.0]]), d)
+    assert bm2.aperture_solid_angle_sr[1] < bm2.aperture_solid_angle_sr[0]

@@ -18,6 +18,7 @@ import warnings
 import numpy as np
 
 from lens import cad, plots
+from lens.errors import LensError, LensWarning
 from lens.equations import (LensGeometry, centered_grid_points_m, centered_grid_span_m, field_of_view_rad,
                             lens_geometry)
 from lens.materials import dielectric_loss_db, mass_kg, surface_reflection_loss_db
@@ -26,6 +27,7 @@ from lens.raytrace import (check_clear_aperture, focal_surface, internal_path_m,
 
 from ..build import BuildContext, BuildStep, StepResult
 from ..design import Design
+from ..errors import DesignError
 from ..report import table
 
 STL_TOLERANCE_MM = 0.01
@@ -33,6 +35,9 @@ STL_TOLERANCE_MM = 0.01
 
 STL_ANGULAR_TOLERANCE_RAD = 0.05
 """Angular tolerance of the STL files the build writes (rad)."""
+
+STREHL_WARN = 0.8
+"""Warn when a pixel's Strehl ratio falls below this (the board is far out of focus)."""
 
 
 def geometry_for(design: Design) -> LensGeometry:
@@ -79,6 +84,14 @@ def run(ctx: BuildContext) -> StepResult:
     ctx.progress(2, 6, "ray trace: pixel beams")
     bm = pixel_beam_map(geom, xy, dist)
     fov_traced = float(np.max(bm.off_axis_rad) * 2.0)
+    if np.min(bm.strehl) < STREHL_WARN:
+        k = int(np.argmin(bm.strehl))
+        warnings.warn(
+            f"{d.source_label}: lens: the board {dist * 1e3:.4g} mm behind the lens is far out of focus for pixel "
+            f"({xy[k, 0] * 1e3:.4g}, {xy[k, 1] * 1e3:.4g}) mm: Strehl ratio {bm.strehl[k]:.2f}, defocus "
+            f"{bm.defocus_m[k] * 1e3:+.3g} mm (on-axis best focus {fs.focus_distance_m[0] * 1e3:.4g} mm). Move "
+            "[array] distance_mm towards it or omit it (the board then sits at the back focal distance).",
+            LensWarning, stacklevel=2)
     nodal = dist + geom.rear_principal_plane_m
 
     # loss: one-way through the lens, along the axis and along the marginal ray
@@ -96,7 +109,11 @@ def run(ctx: BuildContext) -> StepResult:
     mass = mass_kg(mat, geom.volume_m3)
 
     ctx.progress(3, 6, "CAD: lens, holder, clamp ring")
-    hp = cad.holder_params(geom, dist, d.board.width_m, d.board.height_m)
+    try:
+        hp = cad.holder_params(geom, dist, d.board.width_m, d.board.height_m)
+    except LensError as exc:
+        key = "[array] distance_mm" if exc.parameter == "board_distance_m" else "[lens] aperture_mm / rim_mm"
+        raise DesignError(d.source_label, key, None, str(exc), problem="the holder cannot be built") from None
     lens_s = cad.lens_from_geometry(geom, dist)
     holder_s = cad.holder_solid(hp)
     ring_s = cad.clamp_ring_solid(hp)
