@@ -187,3 +187,18 @@ def test_aperture_solid_angle_closed_form():
     # farther off axis the lens subtends less
     bm2 = rt.pixel_beam_map(g, np.array([[0.0, 0.0], [10e-3, 0.0]]), d)
     assert bm2.aperture_solid_angle_sr[1] < bm2.aperture_solid_angle_sr[0]
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(eps_r=st.floats(1.5, 6.0), f_mm=st.floats(5.0, 200.0), d_frac=st.floats(0.05, 0.9),
+       edge_mm=st.floats(0.0, 3.0))
+def test_paraxial_focus_property(eps_r, f_mm, d_frac, edge_mm):
+    # any buildable eq. 13 lens: the traced paraxial focus is the thick-lens back focal distance
+    R = 2 * f_mm * 1e-3 * (eps_r**0.5 - 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LensWarning)
+        g = lens_geometry(eps_r, f_mm * 1e-3, 2 * R * d_frac, radius_from="eq13", edge_thickness_m=edge_mm * 1e-3)
+    assert rt.paraxial_focus_distance_m(g) == pytest.approx(g.back_focal_distance_m, rel=1e-6)
