@@ -9,7 +9,6 @@ import math
 import time
 import warnings
 
-import numpy as np
 
 from lens.equations import centered_grid_points_m, lens_geometry
 from lens.errors import LensError, LensWarning

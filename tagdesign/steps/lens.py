@@ -18,9 +18,8 @@ import warnings
 import numpy as np
 
 from lens import cad, plots
+from lens.equations import LensGeometry, centered_grid_points_m, field_of_view_rad, lens_geometry
 from lens.errors import LensError, LensWarning
-from lens.equations import (LensGeometry, centered_grid_points_m, centered_grid_span_m, field_of_view_rad,
-                            lens_geometry)
 from lens.materials import dielectric_loss_db, mass_kg, surface_reflection_loss_db
 from lens.raytrace import (check_clear_aperture, focal_surface, internal_path_m,
                            pixel_beam_map, spherical_aberration)
