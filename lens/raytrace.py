@@ -223,6 +223,33 @@ def snell_residual(tr: RayTrace) -> np.ndarray:
     return np.max(res, axis=0)
 
 
+def fresnel_transmission(tr: RayTrace) -> np.ndarray:
+    """Power transmittance of each ray through both surfaces, unpolarised (mean of s and p), no coating.
+
+    ``T = 1 - (|r_s|^2 + |r_p|^2) / 2`` at each interface with the Fresnel amplitude coefficients;
+    internal multiple reflections are ignored.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        Product over the two surfaces (NaN for invalid rays); ``(1 - ((n-1)/(n+1))^2)^2`` on axis.
+
+    References
+    ----------
+    Born & Wolf, section 1.5.2 (Fresnel formulae).
+    """
+    t = np.ones(tr.valid.shape)
+    for k in range(2):
+        m = tr.normals[k]
+        n1, n2 = tr.indices[k], tr.indices[k + 1]
+        ci = np.abs(np.einsum("ij,ij->i", tr.directions[k], m))
+        ct = np.abs(np.einsum("ij,ij->i", tr.directions[k + 1], m))
+        rs = (n1 * ci - n2 * ct) / (n1 * ci + n2 * ct)
+        rp = (n2 * ci - n1 * ct) / (n2 * ci + n1 * ct)
+        t = t * (1.0 - 0.5 * (rs**2 + rp**2))
+    return np.where(tr.valid, t, np.nan)
+
+
 # --------------------------------------------------------------------------------------------
 # On-axis focus: paraxial, marginal, spherical aberration
 # --------------------------------------------------------------------------------------------
@@ -631,6 +658,10 @@ class BeamMap:
         Solid angle (sr) of the part of the clear aperture the pixel's passing rays go through:
         integrate the patch's radiation intensity over it (about ``U(feed_angle) * Omega``) for the
         share of the pixel's power that the lens collects (spill-over is the rest).
+    fresnel_transmission : ndarray (N,)
+        Mean one-way power transmittance of the pixel's passing rays through the two uncoated
+        surfaces (unpolarised Fresnel, see :func:`fresnel_transmission`); not included in
+        ``efficiency``.
     wavelength_m : float
         Wavelength used for the Strehl ratio (m).
     """
@@ -649,6 +680,7 @@ class BeamMap:
     focus_offset_m: np.ndarray
     feed_angle_rad: np.ndarray
     aperture_solid_angle_sr: np.ndarray
+    fresnel_transmission: np.ndarray
     wavelength_m: float
 
 
@@ -778,6 +810,7 @@ def pixel_beam_map(geom: LensGeometry, xy_m: np.ndarray, board_distance_m: float
     dist_to_disc = (geom.rim_plane_back_m + board_distance_m) / np.where(cos_g > 0, cos_g, 1.0)
     d_omega = (np.pi * geom.semi_aperture_m**2 / G) * cos_g / dist_to_disc**2
     omega = np.sum(np.where(valid, d_omega, 0.0), axis=1)
+    fresnel = np.nanmean(fresnel_transmission(tr).reshape(N, G), axis=1)
     # defocus: where a plane wave arriving from this pixel's beam direction focuses best
     theta = np.arccos(np.clip(u[:, 2], -1, 1))
     phi = np.arctan2(u[:, 1], u[:, 0])
@@ -793,7 +826,7 @@ def pixel_beam_map(geom: LensGeometry, xy_m: np.ndarray, board_distance_m: float
                    off_axis_rad=theta, efficiency=strehl * frac, strehl=strehl,
                    transmitted_fraction=frac, rms_wavefront_error_m=sigma, defocus_m=defocus,
                    focus_offset_m=offset, feed_angle_rad=feed_angle, aperture_solid_angle_sr=omega,
-                   wavelength_m=float(lam))
+                   fresnel_transmission=fresnel, wavelength_m=float(lam))
 
 
 def _far_field_peak(q: np.ndarray, opl: np.ndarray, w: np.ndarray, n0: np.ndarray,

@@ -202,3 +202,15 @@ def test_paraxial_focus_property(eps_r, f_mm, d_frac, edge_mm):
         warnings.simplefilter("ignore", LensWarning)
         g = lens_geometry(eps_r, f_mm * 1e-3, 2 * R * d_frac, radius_from="eq13", edge_thickness_m=edge_mm * 1e-3)
     assert rt.paraxial_focus_distance_m(g) == pytest.approx(g.back_focal_distance_m, rel=1e-6)
+
+
+def test_fresnel_transmission_normal_incidence_and_falloff():
+    from lens.materials import surface_reflection_loss_db
+
+    g = _paper_lens()
+    tr = rt._axial_bundle(g, np.array([1e-6, 0.5 * g.semi_aperture_m, 0.95 * g.semi_aperture_m]))
+    t = rt.fresnel_transmission(tr)
+    assert -10 * np.log10(t[0]) == pytest.approx(surface_reflection_loss_db(2.1), rel=1e-9)
+    assert t[0] > t[1] > t[2]  # steeper incidence towards the edge reflects more
+    bm = rt.pixel_beam_map(g, np.array([[0.0, 0.0], [22.05e-3, 0.0]]), 20e-3)
+    assert 0 < bm.fresnel_transmission[1] < bm.fresnel_transmission[0] < 1

@@ -185,6 +185,8 @@ def run(ctx: BuildContext) -> StepResult:
         "loss_edge_db": loss_edge,
         "loss_aperture_mean_db": -10 * math.log10(mean_t),
         "surface_reflection_loss_db": refl,
+        "pixel_reflection_loss_db_mean": float(-10 * np.log10(np.mean(bm.fresnel_transmission))),
+        "pixel_reflection_loss_db_max": float(-10 * np.log10(np.min(bm.fresnel_transmission))),
         "volume_cm3": geom.volume_m3 * 1e6,
         "cad_volume_cm3": cad_volume * 1e6,
         "mass_g": mass * 1e3,
@@ -224,6 +226,9 @@ def run(ctx: BuildContext) -> StepResult:
         ("dielectric loss along the marginal ray", loss_edge, "dB"),
         ("dielectric loss averaged over the aperture", -10 * math.log10(mean_t), "dB"),
         ("reflection loss, 2 surfaces at normal incidence", refl, "dB"),
+        ("reflection loss of the pixels' rays (Fresnel), mean / worst pixel",
+         f"{-10 * np.log10(np.mean(bm.fresnel_transmission)):.3f} / {-10 * np.log10(np.min(bm.fresnel_transmission)):.3f}",
+         "dB"),
         ("volume / mass", f"{geom.volume_m3 * 1e6:.4g} cm3 / {mass * 1e3:.4g} g", ""),
     ]
     px_rows = [[f"{x * 1e3:.4g}", f"{y * 1e3:.4g}", math.degrees(az), math.degrees(el), eff, df * 1e3]
