@@ -1,0 +1,750 @@
+"""Per-pixel beams through the lens, the tag's total gain pattern, and its coverage figures.
+
+Paper section 4.2: each pixel, seen through the lens, makes one narrow beam; the tag's total gain is the
+squared sum of the pixel beams, and neighbouring beams overlap so that some pixel answers from every
+direction in the field of view.
+
+The beam of pixel n (linear power gain, one way) is
+
+    G_n(u) = η_patch · η_ap · η_n · (π D / λ)² · u_z · |F(k a |u_t − u_n,t|)|²
+
+with D = 2a the lens aperture, η_patch the patch radiation efficiency, η_ap the aperture efficiency
+(illumination taper × spillover), η_n the defocus/aberration efficiency of pixel n from the lens ray
+trace, u_z = cos θ the projected aperture in the observation direction (equal to the beam's own
+projected aperture cos θ_n at its peak), u_t = (u_x, u_y) the transverse direction cosines and u_n the
+pixel's beam direction. F is the normalised far-field pattern of a circular aperture with a
+parabolic-on-pedestal illumination (edge amplitude C; C = 1 is the uniform aperture, F = 2 J1(x)/x,
+the Airy pattern). The tag's total is the squared sum
+
+    G_tag(u)² = Σ_n G_n(u)²,    so that    σ(u) = λ² G_tag(u)² / (4π)
+
+is the tag's backscatter cross section (each pixel's RCS is λ² G_n² / 4π). ``tag_gain`` returns
+G_tag (linear, one-way equivalent gain).
+
+The bare array (the same patches without the lens) is summed coherently with the two-way phase of
+each patch position: G_bare(u) = |Σ_n G_e(u) exp(2j k r_n · u)| with G_e the single patch's gain, so
+that σ = λ² G_bare² / 4π again; its nulls are the ones the paper measured without the lens (fig. 15).
+
+Angle convention (TAG frame)
+----------------------------
+x and y lie in the board plane (x along the board width, y along its height), +z points out of the
+lens front (the tag's boresight). Azimuth ``az`` turns from +z towards +x, elevation ``el`` from the
+xz-plane towards +y:
+
+    u = (cos el · sin az,  sin el,  cos el · cos az).
+
+Directions with u_z <= 0 (behind the tag) have zero gain.
+
+References
+----------
+.. [DragonFly] Harisha, Hester, Eid, DragonFly, section 4.2 (squared sum of the pixel beams,
+   overlap level vs element spacing) and section 6.1 (fig. 15, with and without the lens).
+.. [Balanis] C. A. Balanis, *Antenna Theory*, 4th ed., section 12.7 (circular apertures: uniform
+   HPBW 1.029 λ/D, first null 1.22 λ/D) and section 15.4 (aperture, taper and spillover efficiency).
+.. [Stutzman] W. L. Stutzman, G. A. Thiele, *Antenna Theory and Design*, 3rd ed., section 7.6
+   (parabolic-on-pedestal circular aperture: pattern and taper efficiency).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import special
+
+from .errors import ArrayError
+
+
+# --------------------------------------------------------------------------------------------
+# Angles
+# --------------------------------------------------------------------------------------------
+def direction_from_azel(az_rad, el_rad) -> np.ndarray:
+    """Unit direction in the tag frame from azimuth and elevation (see the module's convention).
+
+    Parameters
+    ----------
+    az_rad, el_rad : array_like
+        Azimuth and elevation (rad), broadcastable.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        (u_x, u_y, u_z).
+    """
+    az, el = np.broadcast_arrays(np.asarray(az_rad, float), np.asarray(el_rad, float))
+    ce = np.cos(el)
+    return np.stack([ce * np.sin(az), np.sin(el), ce * np.cos(az)], axis=-1)
+
+
+def azel_from_direction(u) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuth and elevation (rad) of tag-frame unit vectors ``u`` (..., 3)."""
+    u = np.asarray(u, float)
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    return np.arctan2(u[..., 0], u[..., 2]), np.arcsin(np.clip(u[..., 1], -1.0, 1.0))
+
+
+# --------------------------------------------------------------------------------------------
+# Circular aperture maths
+# --------------------------------------------------------------------------------------------
+def _lambda1(x: np.ndarray) -> np.ndarray:
+    """Λ1(x) = 2 J1(x)/x, Λ1(0) = 1."""
+    x = np.abs(np.asarray(x, float))
+    small = x < 1e-6
+    xs = np.where(small, 1.0, x)
+    return np.where(small, 1.0 - x**2 / 8, 2 * special.j1(xs) / xs)
+
+
+def _lambda2(x: np.ndarray) -> np.ndarray:
+    """Λ2(x) = 8 J2(x)/x², Λ2(0) = 1."""
+    x = np.abs(np.asarray(x, float))
+    small = x < 1e-4
+    xs = np.where(small, 1.0, x)
+    return np.where(small, 1.0 - x**2 / 12, 8 * special.jv(2, xs) / xs**2)
+
+
+def aperture_pattern(x, edge_illumination: float = 1.0) -> np.ndarray:
+    """Normalised far-field amplitude of a circular aperture with parabolic-on-pedestal illumination.
+
+    Illumination E(ρ) = C + (1 − C)(1 − ρ²) over ρ = r/a ∈ [0, 1]; pattern
+    F(x) = [C Λ1(x)/2 + (1 − C) Λ2(x)/4] / [C/2 + (1 − C)/4], F(0) = 1 (Stutzman section 7.6).
+
+    Parameters
+    ----------
+    x : array_like
+        k a sin ψ: aperture radius a (m) times wavenumber k (rad/m) times the sine of the angle ψ
+        from the beam peak (or the transverse direction-cosine distance).
+    edge_illumination : float
+        Edge amplitude C relative to the centre, 0..1; 1 is the uniform aperture (Airy pattern).
+
+    Returns
+    -------
+    ndarray
+        Amplitude pattern (real, may be negative in sidelobes); the power pattern is its square.
+    """
+    c = float(edge_illumination)
+    if not 0.0 <= c <= 1.0:
+        raise ArrayError(f"edge_illumination = {c}; allowed: 0..1 (amplitude at the aperture edge)")
+    if c == 1.0:
+        return _lambda1(x)
+    return (c * _lambda1(x) / 2 + (1 - c) * _lambda2(x) / 4) / (c / 2 + (1 - c) / 4)
+
+
+def taper_efficiency(edge_illumination: float) -> float:
+    """Taper (illumination) efficiency of the parabolic-on-pedestal aperture with edge amplitude C.
+
+    η_t = |∫E dA|² / (A ∫|E|² dA) = (C/2 + (1−C)/4)² / (½ [C²/2 + C(1−C)/2 + (1−C)²/6]);
+    1 for C = 1, 0.75 for C = 0.
+
+    Parameters
+    ----------
+    edge_illumination : float
+        Edge amplitude C, 0..1.
+
+    Returns
+    -------
+    float
+    """
+    c = float(edge_illumination)
+    num = (c / 2 + (1 - c) / 4) ** 2
+    den = 0.5 * (c**2 / 2 + c * (1 - c) / 2 + (1 - c) ** 2 / 6)
+    return num / den
+
+
+def feed_edge_angle(aperture_m: float, distance_m: float) -> float:
+    """Half angle (rad) the lens aperture subtends at a pixel on axis ``distance_m`` behind it."""
+    return math.atan2(aperture_m / 2, distance_m)
+
+
+def feed_edge_illumination(feed_q: float, edge_angle_rad: float) -> float:
+    """Edge amplitude C a cos^q feed gives a thin lens: √(cos^q θe) · cos^{3/2} θe.
+
+    The feed's power pattern cos^q θ spreads over the lens plane as ρ = F tan θ; the power per unit
+    aperture area then falls as cos^q θ · cos³ θ (space attenuation), whose square root is the
+    amplitude.
+
+    Parameters
+    ----------
+    feed_q : float
+        Exponent of the feed power pattern cos^q θ (q = D_feed/2 − 1).
+    edge_angle_rad : float
+        Half angle subtended by the lens at the feed (rad).
+
+    Returns
+    -------
+    float
+        C, 0..1.
+    """
+    ce = math.cos(edge_angle_rad)
+    return float(ce ** (feed_q / 2 + 1.5))
+
+
+def spillover_efficiency(feed_q: float, edge_angle_rad: float) -> float:
+    """Fraction of a cos^q feed's radiated power that hits the lens: 1 − cos^{q+1} θe."""
+    return float(1.0 - math.cos(edge_angle_rad) ** (feed_q + 1))
+
+
+def airy_half_power_x() -> float:
+    """The x = k a sin ψ where the Airy power pattern falls to 1/2 (≈ 1.6163)."""
+    from scipy.optimize import brentq
+
+    return float(brentq(lambda x: _lambda1(x) ** 2 - 0.5, 1.0, 2.5, xtol=1e-12))
+
+
+# --------------------------------------------------------------------------------------------
+# The tag's beam model
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TagBeamModel:
+    """Everything the tag's gain pattern needs, in SI units, TAG frame (see the module docstring).
+
+    Build it with :meth:`from_parameters` (plain numbers) or :func:`tag_beam_model` (from the lens
+    package's geometry and beam map).
+
+    Attributes
+    ----------
+    wavelength_m : float
+        Free-space wavelength (m).
+    aperture_m : float
+        Lens aperture diameter D (m).
+    directions : ndarray (N, 3)
+        Unit beam direction of each pixel (tag frame).
+    pixel_efficiency : ndarray (N,)
+        Defocus/aberration efficiency of each pixel from the lens ray trace (0..1).
+    pixel_xy_m : ndarray (N, 2)
+        Pixel centres in the board plane (m), lens axis at the origin.
+    pixel_ids : tuple of str
+        Pixel names.
+    edge_illumination : float
+        Aperture edge amplitude C (1 = uniform).
+    taper_efficiency : float
+        Illumination taper efficiency (0..1).
+    spillover_efficiency : float
+        Fraction of the patch's power that hits the lens (0..1).
+    patch_efficiency : float
+        Patch radiation efficiency (0..1).
+    element_directivity : float
+        Directivity of one patch alone (linear), used by the bare array.
+    element_q : float
+        Exponent of the patch's cos^q power pattern (bare array).
+    projected_aperture : bool
+        Multiply by u_z (projected aperture off axis).
+    """
+
+    wavelength_m: float
+    aperture_m: float
+    directions: np.ndarray
+    pixel_efficiency: np.ndarray
+    pixel_xy_m: np.ndarray
+    pixel_ids: tuple[str, ...]
+    edge_illumination: float = 1.0
+    taper_efficiency: float = 1.0
+    spillover_efficiency: float = 1.0
+    patch_efficiency: float = 1.0
+    element_directivity: float = 4.0
+    element_q: float = 1.0
+    projected_aperture: bool = True
+    info: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    @property
+    def n_pixels(self) -> int:
+        """Number of pixels N."""
+        return int(self.directions.shape[0])
+
+    @property
+    def aperture_efficiency(self) -> float:
+        """Aperture efficiency η_ap = taper × spillover (0..1)."""
+        return self.taper_efficiency * self.spillover_efficiency
+
+    @property
+    def ideal_gain(self) -> float:
+        """Gain of the uniformly illuminated lossless aperture (π D/λ)² (linear)."""
+        return (math.pi * self.aperture_m / self.wavelength_m) ** 2
+
+    @property
+    def peak_pixel_gains(self) -> np.ndarray:
+        """Peak gain of each pixel's beam (linear), at its own direction."""
+        uz = self.directions[:, 2] if self.projected_aperture else 1.0
+        return self.ideal_gain * self.aperture_efficiency * self.patch_efficiency * self.pixel_efficiency * uz
+
+    @property
+    def element_gain_peak(self) -> float:
+        """Broadside gain of one patch alone (linear): directivity × radiation efficiency."""
+        return self.element_directivity * self.patch_efficiency
+
+    @classmethod
+    def from_parameters(cls, wavelength_m: float, aperture_m: float, pixel_xy_m, directions,
+                        pixel_efficiency=None, *, board_distance_m: float | None = None,
+                        taper: str = "feed", feed_q: float = 1.0, patch_efficiency: float = 1.0,
+                        element_directivity: float | None = None, pixel_ids=None,
+                        projected_aperture: bool = True, info: dict | None = None) -> "TagBeamModel":
+        """Build a model from plain numbers.
+
+        Parameters
+        ----------
+        wavelength_m : float
+            Free-space wavelength (m).
+        aperture_m : float
+            Lens diameter D (m).
+        pixel_xy_m : array_like (N, 2)
+            Pixel centres (m).
+        directions : array_like (N, 3)
+            Beam direction of each pixel (tag frame, normalised here).
+        pixel_efficiency : array_like (N,), optional
+            Lens ray-trace efficiency per pixel (default 1).
+        board_distance_m : float, optional
+            Patch plane distance behind the lens (m); needed for ``taper="feed"``.
+        taper : {"feed", "uniform"}
+            "feed": the patch's cos^q pattern sets the edge illumination and the spillover;
+            "uniform": a uniformly illuminated aperture with no spillover.
+        feed_q : float
+            Exponent of the patch's power pattern cos^q θ (q = D_patch/2 − 1).
+        patch_efficiency : float
+            Patch radiation efficiency (0..1).
+        element_directivity : float, optional
+            Patch directivity (linear) for the bare array; default 2(q + 1).
+        pixel_ids : sequence of str, optional
+            Pixel names (default "P0", "P1", ...).
+        projected_aperture : bool
+            Multiply by the projected aperture u_z.
+        info : dict, optional
+            Free-form provenance carried along.
+
+        Returns
+        -------
+        TagBeamModel
+        """
+        xy = np.asarray(pixel_xy_m, float).reshape(-1, 2)
+        u = np.asarray(directions, float).reshape(-1, 3)
+        if len(xy) != len(u):
+            raise ArrayError(f"beams: {len(xy)} pixel positions but {len(u)} directions; allowed: one each")
+        if len(u) == 0:
+            raise ArrayError("beams: no pixels; allowed: at least one")
+        u = u / np.linalg.norm(u, axis=1, keepdims=True)
+        eff = np.ones(len(u)) if pixel_efficiency is None else np.asarray(pixel_efficiency, float).reshape(-1)
+        if eff.shape != (len(u),) or np.any(eff < 0) or np.any(eff > 1 + 1e-9):
+            raise ArrayError(f"beams: pixel_efficiency must hold {len(u)} values in 0..1; got {eff}")
+        if not (wavelength_m > 0 and aperture_m > 0):
+            raise ArrayError(f"beams: wavelength_m = {wavelength_m}, aperture_m = {aperture_m}; allowed: > 0")
+        if not 0 < patch_efficiency <= 1:
+            raise ArrayError(f"beams: patch_efficiency = {patch_efficiency}; allowed: 0 < η <= 1")
+        if taper == "uniform":
+            c, et, es = 1.0, 1.0, 1.0
+        elif taper == "feed":
+            if board_distance_m is None or board_distance_m <= 0:
+                raise ArrayError(f"beams: board_distance_m = {board_distance_m}; allowed: > 0 (m) for taper='feed'")
+            th = feed_edge_angle(aperture_m, board_distance_m)
+            c = feed_edge_illumination(feed_q, th)
+            et, es = taper_efficiency(c), spillover_efficiency(feed_q, th)
+        else:
+            raise ArrayError(f"beams: taper = {taper!r}; allowed: 'feed' or 'uniform'")
+        ids = tuple(pixel_ids) if pixel_ids is not None else tuple(f"P{i}" for i in range(len(u)))
+        return cls(wavelength_m=float(wavelength_m), aperture_m=float(aperture_m), directions=u,
+                   pixel_efficiency=np.clip(eff, 0.0, 1.0), pixel_xy_m=xy, pixel_ids=ids, edge_illumination=c,
+                   taper_efficiency=et, spillover_efficiency=es, patch_efficiency=float(patch_efficiency),
+                   element_directivity=float(element_directivity if element_directivity is not None else 2 * (feed_q + 1)),
+                   element_q=float(feed_q), projected_aperture=projected_aperture,
+                   info=dict(info or {}, taper=taper, board_distance_m=board_distance_m))
+
+    def subset(self, keep) -> "TagBeamModel":
+        """The model with only the pixels selected by ``keep`` (index array or boolean mask)."""
+        k = np.asarray(keep)
+        ids = tuple(np.asarray(self.pixel_ids, dtype=object)[k])
+        from dataclasses import replace
+
+        return replace(self, directions=self.directions[k], pixel_efficiency=self.pixel_efficiency[k],
+                       pixel_xy_m=self.pixel_xy_m[k], pixel_ids=ids)
+
+
+def tag_beam_model(geom, beam_map, pixel_xy_m, wavelength_m: float, board_distance_m: float, *,
+                   taper: str = "feed", feed_q: float = 1.0, patch_efficiency: float = 1.0,
+                   element_directivity: float | None = None, pixel_ids=None) -> TagBeamModel:
+    """Build a :class:`TagBeamModel` from the lens package's geometry and per-pixel beam map.
+
+    Parameters
+    ----------
+    geom : lens.equations.LensGeometry
+        Lens geometry (its ``aperture_m`` is the aperture diameter D, m).
+    beam_map : lens.raytrace.BeamMap
+        Per-pixel ``direction`` (N, 3) in the tag frame and ``efficiency`` (N,) from the ray trace.
+    pixel_xy_m : array_like (N, 2)
+        The pixel centres the beam map was traced for (m).
+    wavelength_m : float
+        Free-space wavelength (m).
+    board_distance_m : float
+        Patch plane distance behind the lens (m).
+    taper, feed_q, patch_efficiency, element_directivity, pixel_ids
+        As in :meth:`TagBeamModel.from_parameters`.
+
+    Returns
+    -------
+    TagBeamModel
+    """
+    return TagBeamModel.from_parameters(
+        wavelength_m, float(geom.aperture_m), pixel_xy_m, np.asarray(beam_map.direction),
+        np.asarray(beam_map.efficiency), board_distance_m=board_distance_m, taper=taper, feed_q=feed_q,
+        patch_efficiency=patch_efficiency, element_directivity=element_directivity, pixel_ids=pixel_ids,
+        info={"lens": type(geom).__name__})
+
+
+# --------------------------------------------------------------------------------------------
+# Gains
+# --------------------------------------------------------------------------------------------
+def pixel_gains_u(model: TagBeamModel, u: np.ndarray) -> np.ndarray:
+    """Every pixel's beam gain (linear) towards unit directions ``u`` (..., 3) -> (..., N)."""
+    u = np.asarray(u, float)
+    k_a = math.pi * model.aperture_m / model.wavelength_m
+    du = u[..., None, :2] - model.directions[:, :2]  # (..., N, 2)
+    x = k_a * np.sqrt(np.sum(du**2, axis=-1))
+    p = aperture_pattern(x, model.edge_illumination) ** 2
+    uz = u[..., 2:3]
+    obl = np.clip(uz, 0.0, None) if model.projected_aperture else (uz > 0).astype(float)
+    g0 = model.ideal_gain * model.aperture_efficiency * model.patch_efficiency * model.pixel_efficiency
+    return g0 * p * obl
+
+
+def pixel_gains(model: TagBeamModel, az_rad, el_rad) -> np.ndarray:
+    """Every pixel's beam gain (linear, one way) towards (az, el) in the tag frame.
+
+    Parameters
+    ----------
+    model : TagBeamModel
+    az_rad, el_rad : array_like
+        Azimuth and elevation (rad, tag frame), broadcastable to a common shape S.
+
+    Returns
+    -------
+    ndarray, shape S + (N,)
+    """
+    return pixel_gains_u(model, direction_from_azel(az_rad, el_rad))
+
+
+def tag_gain(model: TagBeamModel, az_rad, el_rad) -> np.ndarray:
+    """The whole tag's gain (linear, one way): G_tag = sqrt(Σ_n G_n²), the squared sum of pixel beams.
+
+    The tag's RCS is σ = λ² G_tag² / (4π) (paper section 4.2).
+
+    Parameters
+    ----------
+    model : TagBeamModel
+    az_rad, el_rad : array_like
+        Azimuth and elevation (rad) in the TAG frame (module docstring), any broadcastable shapes.
+
+    Returns
+    -------
+    ndarray
+        Linear gain, the broadcast shape of ``az_rad`` and ``el_rad``.
+    """
+    g = pixel_gains(model, az_rad, el_rad)
+    return np.sqrt(np.sum(g**2, axis=-1))
+
+
+def element_gain_u(model: TagBeamModel, u: np.ndarray) -> np.ndarray:
+    """One patch alone (no lens): G_e(θ) = η_patch · D_e · cos^q θ for u_z > 0 (linear)."""
+    uz = np.clip(np.asarray(u, float)[..., 2], 0.0, None)
+    return model.element_gain_peak * uz**model.element_q
+
+
+def bare_array_gain(model: TagBeamModel, az_rad, el_rad) -> np.ndarray:
+    """The same pixels without the lens: monostatic equivalent gain |Σ_n G_e(u) e^{2jk r_n·u}| (linear).
+
+    Each patch receives and re-radiates with its own gain G_e and the two-way phase of its position;
+    the coherent sum is what a monostatic reader sees (σ = λ² G_bare² / 4π), with the array-factor
+    nulls the paper measured without the lens (section 6.1).
+
+    Parameters
+    ----------
+    model : TagBeamModel
+    az_rad, el_rad : array_like
+        Azimuth and elevation (rad, tag frame), broadcastable.
+
+    Returns
+    -------
+    ndarray
+        Linear one-way equivalent gain, broadcast shape.
+    """
+    u = direction_from_azel(az_rad, el_rad)
+    k = 2 * math.pi / model.wavelength_m
+    phase = 2 * k * (u[..., None, 0] * model.pixel_xy_m[:, 0] + u[..., None, 1] * model.pixel_xy_m[:, 1])
+    af = np.abs(np.sum(np.exp(1j * phase), axis=-1))
+    return element_gain_u(model, u) * af
+
+
+# --------------------------------------------------------------------------------------------
+# Derived figures
+# --------------------------------------------------------------------------------------------
+def to_db(g) -> np.ndarray:
+    """10 log10 of a linear power quantity (−inf -> −300 dB)."""
+    return 10 * np.log10(np.maximum(np.asarray(g, float), 1e-30))
+
+
+def contiguous_width(angles_rad: np.ndarray, gain_db: np.ndarray, threshold_db: float,
+                     centre_rad: float = 0.0) -> tuple[float, float]:
+    """The contiguous interval around ``centre_rad`` where ``gain_db`` >= ``threshold_db``.
+
+    Edges are interpolated linearly between samples.
+
+    Parameters
+    ----------
+    angles_rad : ndarray (M,)
+        Increasing angles (rad).
+    gain_db : ndarray (M,)
+        Gain (dB).
+    threshold_db : float
+        Level (dB).
+    centre_rad : float
+        Where the interval must include (rad).
+
+    Returns
+    -------
+    (lo, hi) : float
+        Interval edges (rad); (nan, nan) if the centre itself is below the threshold.
+    """
+    a, g = np.asarray(angles_rad), np.asarray(gain_db)
+    i0 = int(np.argmin(np.abs(a - centre_rad)))
+    if g[i0] < threshold_db:
+        return float("nan"), float("nan")
+    hi_i = i0
+    while hi_i + 1 < len(a) and g[hi_i + 1] >= threshold_db:
+        hi_i += 1
+    lo_i = i0
+    while lo_i - 1 >= 0 and g[lo_i - 1] >= threshold_db:
+        lo_i -= 1
+
+    def edge(i_in: int, i_out: int) -> float:
+        if i_out < 0 or i_out >= len(a):
+            return float(a[i_in])
+        t = (g[i_in] - threshold_db) / (g[i_in] - g[i_out])
+        return float(a[i_in] + t * (a[i_out] - a[i_in]))
+
+    return edge(lo_i, lo_i - 1), edge(hi_i, hi_i + 1)
+
+
+def half_power_beamwidth(angles_rad: np.ndarray, gain_lin: np.ndarray) -> float:
+    """Full width (rad) at half of the peak around the peak of a sampled power pattern."""
+    g = to_db(gain_lin)
+    k = int(np.argmax(g))
+    lo, hi = contiguous_width(angles_rad, g, g[k] - 10 * math.log10(2), centre_rad=float(angles_rad[k]))
+    return hi - lo
+
+
+def neighbour_pairs(xy_m: np.ndarray, pitch_m: float, tol: float = 0.05) -> np.ndarray:
+    """Index pairs (i, j), i < j, of pixels one pitch apart (grid neighbours), shape (P, 2)."""
+    d = np.linalg.norm(xy_m[:, None, :] - xy_m[None, :, :], axis=-1)
+    i, j = np.nonzero(np.triu(np.abs(d - pitch_m) < tol * pitch_m, 1))
+    return np.stack([i, j], axis=1)
+
+
+def _slerp(u0: np.ndarray, u1: np.ndarray, n: int) -> np.ndarray:
+    om = math.acos(float(np.clip(np.dot(u0, u1), -1.0, 1.0)))
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    if om < 1e-9:
+        return np.repeat(u0[None, :], n, axis=0)
+    return (np.sin((1 - t) * om) * u0 + np.sin(t * om) * u1) / math.sin(om)
+
+
+def crossover(model: TagBeamModel, i: int, j: int, n: int = 401, with_dip: bool = True) -> dict[str, float]:
+    """Overlap of the beams of pixels i and j along the great circle between their directions.
+
+    Parameters
+    ----------
+    model : TagBeamModel
+    i, j : int
+        Pixel indices.
+    n : int
+        Samples along the arc.
+    with_dip : bool
+        Also compute ``dip_db`` (needs every pixel; nan otherwise).
+
+    Returns
+    -------
+    dict
+        ``crossover_db``: each beam's level where the two are equal, relative to the higher of
+        the two peaks (dB, negative) — the paper's overlap level; ``dip_db``: the lowest total
+        (squared-sum) gain along the arc relative to the higher beam peak (dB);
+        ``separation_rad``: angle between the two beams (rad).
+    """
+    u = _slerp(model.directions[i], model.directions[j], n)
+    gij = pixel_gains_u(model.subset([i, j]), u)
+    gi, gj = gij[:, 0], gij[:, 1]
+    peak = max(float(model.peak_pixel_gains[i]), float(model.peak_pixel_gains[j]))
+    k = int(np.argmin(np.abs(to_db(gi) - to_db(gj))))
+    dip = float("nan")
+    if with_dip:
+        tot = np.sqrt(np.sum(pixel_gains_u(model, u) ** 2, axis=-1))
+        dip = float(to_db(tot.min()) - to_db(peak))
+    return {"crossover_db": float(to_db(gi[k]) - to_db(peak)), "dip_db": dip,
+            "separation_rad": float(math.acos(float(np.clip(np.dot(model.directions[i], model.directions[j]), -1, 1))))}
+
+
+@dataclass(frozen=True)
+class PatternMetrics:
+    """Figures of a tag gain pattern (gains in dBi, angles in rad, solid angle in sr).
+
+    Attributes
+    ----------
+    peak_gain_dbi : float
+        Highest tag gain over the sampled directions.
+    overlap_db : float
+        Crossover level of the central pixel and its neighbour along azimuth (paper's overlap level,
+        negative dB relative to the beam peak).
+    overlap_worst_db : float
+        Lowest crossover level over all neighbouring pairs.
+    dip_db : float
+        Lowest total gain between the central pixel and its azimuth neighbour, relative to the peak.
+    field_half_angle_rad : float
+        Half angle of the field the pixel beams span (largest beam off-axis angle).
+    min_gain_in_field_dbi : float
+        Lowest tag gain over the 2D field the beams span (:func:`field_mask`).
+    ripple_db : float
+        Peak minus minimum tag gain over that field.
+    coverage_az_rad, coverage_el_rad : float
+        Full contiguous width around boresight where the gain stays within ``drop_db`` of the peak,
+        azimuth (el = 0) and elevation (az = 0) cuts.
+    coverage_solid_angle_sr : float
+        Solid angle where the gain is within ``drop_db`` of the peak.
+    coverage_cone_rad : float
+        Full apex angle of the cone of that solid angle.
+    drop_db : float
+        The drop the coverage figures use.
+    """
+
+    peak_gain_dbi: float
+    overlap_db: float
+    overlap_worst_db: float
+    dip_db: float
+    field_half_angle_rad: float
+    min_gain_in_field_dbi: float
+    ripple_db: float
+    coverage_az_rad: float
+    coverage_el_rad: float
+    coverage_solid_angle_sr: float
+    coverage_cone_rad: float
+    drop_db: float
+
+    def to_summary(self, prefix: str = "") -> dict[str, float]:
+        """Summary keys with units (dB, dBi, deg, sr)."""
+        d = math.degrees
+        return {
+            f"{prefix}peak_gain_dbi": self.peak_gain_dbi,
+            f"{prefix}overlap_level_db": self.overlap_db,
+            f"{prefix}overlap_level_worst_db": self.overlap_worst_db,
+            f"{prefix}dip_between_beams_db": self.dip_db,
+            f"{prefix}field_half_angle_deg": d(self.field_half_angle_rad),
+            f"{prefix}min_gain_in_field_dbi": self.min_gain_in_field_dbi,
+            f"{prefix}ripple_in_field_db": self.ripple_db,
+            f"{prefix}coverage_az_deg": d(self.coverage_az_rad),
+            f"{prefix}coverage_el_deg": d(self.coverage_el_rad),
+            f"{prefix}coverage_solid_angle_sr": self.coverage_solid_angle_sr,
+            f"{prefix}coverage_cone_deg": d(self.coverage_cone_rad),
+            f"{prefix}coverage_drop_db": self.drop_db,
+        }
+
+
+def cuts(model: TagBeamModel, step_rad: float = math.radians(0.25), bare: bool = False):
+    """Azimuth (el = 0) and elevation (az = 0) cuts over ±90°.
+
+    Returns
+    -------
+    (angles_rad, az_cut, el_cut) : ndarrays (M,)
+        Linear gains of the tag (or of the bare array when ``bare``).
+    """
+    a = np.arange(-math.pi / 2, math.pi / 2 + step_rad / 2, step_rad)
+    fn = bare_array_gain if bare else tag_gain
+    return a, fn(model, a, 0.0), fn(model, 0.0, a)
+
+
+def grid_2d(model: TagBeamModel, step_rad: float = math.radians(0.5), bare: bool = False):
+    """The gain over an az/el grid of ±90° x ±90°.
+
+    Returns
+    -------
+    (az_rad (M,), el_rad (M,), gain (M, M))
+        gain[i_el, i_az] linear.
+    """
+    a = np.arange(-math.pi / 2, math.pi / 2 + step_rad / 2, step_rad)
+    fn = bare_array_gain if bare else tag_gain
+    return a, a, fn(model, a[None, :], a[:, None])
+
+
+def central_pixel(model: TagBeamModel) -> int:
+    """Index of the pixel whose beam is closest to boresight."""
+    return int(np.argmax(model.directions[:, 2]))
+
+
+def azimuth_neighbour(model: TagBeamModel, i: int, pitch_m: float) -> int | None:
+    """The grid neighbour of pixel i along x (same y, one pitch away), or None."""
+    xy = model.pixel_xy_m
+    cand = np.nonzero((np.abs(xy[:, 1] - xy[i, 1]) < 0.05 * pitch_m)
+                      & (np.abs(np.abs(xy[:, 0] - xy[i, 0]) - pitch_m) < 0.05 * pitch_m))[0]
+    return int(cand[0]) if len(cand) else None
+
+
+def field_mask(model: TagBeamModel, u: np.ndarray) -> np.ndarray:
+    """True for directions ``u`` (..., 3) inside the field the pixel beams span.
+
+    The field is the convex hull of the beams' transverse direction cosines (u_x, u_y); a single
+    pixel (or pixels on one line) spans only its own direction(s).
+    """
+    u = np.asarray(u, float)
+    pts = model.directions[:, :2]
+    q = u[..., :2].reshape(-1, 2)
+    front = u[..., 2].reshape(-1) > 0
+    try:
+        from scipy.spatial import Delaunay
+
+        inside = Delaunay(pts).find_simplex(q) >= 0
+    except Exception:  # noqa: BLE001 - degenerate hull (1 pixel or a line): the beam directions only
+        d = np.min(np.linalg.norm(q[:, None, :] - pts[None, :, :], axis=-1), axis=1)
+        inside = d <= 1e-9
+    return (inside & front).reshape(u.shape[:-1])
+
+
+def pattern_metrics(model: TagBeamModel, pitch_m: float, drop_db: float = 6.0,
+                    step_rad: float = math.radians(1.0)) -> PatternMetrics:
+    """Peak gain, overlap, ripple, minimum gain in the field and coverage of the tag pattern.
+
+    Parameters
+    ----------
+    model : TagBeamModel
+    pitch_m : float
+        Grid pitch (m), to find neighbouring pixels.
+    drop_db : float
+        Coverage threshold below the peak (dB). 6 dB of one-way gain is 12 dB of RCS, i.e. half
+        the maximum reading range (range ∝ σ^{1/4}), the paper's fig. 15 criterion.
+    step_rad : float
+        Angular sampling (rad) of the 2D grid; the cuts use half of it.
+
+    Returns
+    -------
+    PatternMetrics
+    """
+    az, el, g2 = grid_2d(model, step_rad)
+    gdb = to_db(g2)
+    a, g_az, g_el = cuts(model, step_rad / 2)
+    peak = max(float(gdb.max()), float(to_db(g_az).max()), float(to_db(g_el).max()))
+    c = central_pixel(model)
+    nb = azimuth_neighbour(model, c, pitch_m)
+    if nb is not None:
+        co = crossover(model, c, nb)
+        overlap, dip = co["crossover_db"], co["dip_db"]
+    else:
+        overlap = dip = float("nan")
+    pairs = neighbour_pairs(model.pixel_xy_m, pitch_m)
+    worst = min((crossover(model, int(i), int(j), 201, with_dip=False)["crossover_db"] for i, j in pairs),
+                default=float("nan"))
+    th_field = float(np.max(np.arccos(np.clip(model.directions[:, 2], -1, 1))))
+    u = direction_from_azel(az[None, :], el[:, None])
+    in_field = field_mask(model, u)
+    gmin = float(gdb[in_field].min()) if np.any(in_field) else float(gdb.max())
+    thr = peak - drop_db
+    lo, hi = contiguous_width(a, to_db(g_az), thr)
+    lo_e, hi_e = contiguous_width(a, to_db(g_el), thr)
+    w = np.cos(el)[:, None] * step_rad**2 * np.ones_like(g2)
+    omega = float(np.sum(w[gdb >= thr]))
+    cone = 2 * math.acos(max(-1.0, 1 - omega / (2 * math.pi)))
+    return PatternMetrics(peak_gain_dbi=peak, overlap_db=overlap, overlap_worst_db=float(worst), dip_db=dip,
+                          field_half_angle_rad=th_field, min_gain_in_field_dbi=gmin, ripple_db=peak - gmin,
+                          coverage_az_rad=hi - lo, coverage_el_rad=hi_e - lo_e, coverage_solid_angle_sr=omega,
+                          coverage_cone_rad=cone, drop_db=drop_db)
