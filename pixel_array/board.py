@@ -1,0 +1,507 @@
+"""The pixel board: layout, STEP assembly (mm), DXF fabrication layers and the pick-and-place file.
+
+Paper section 5: a multi-layer Rogers 4350B board of 74.6 x 60 mm; the patches on the top layer face
+the lens, the CE3520K3 switches sit on the bottom layer, joined to the patches' probe feeds by vias.
+
+Stack-up, bottom to top (z in mm in the CAD, board bottom at z = 0)::
+
+    bottom copper   switch pads, the line joining each patch's two feeds, the λ/4 stub
+    bottom dielectric (``bottom_dielectric_m``)
+    ground plane    with anti-pads around the probe vias
+    patch dielectric (``patch_dielectric_m``, the design's [board] thickness)
+    top copper      one square patch per pixel
+
+Per pixel, on the bottom layer (top-view coordinates): the two probe vias at the feeds, a 50 Ω trace
+between them, the λ/4 stub from the middle of that trace along the pixel's diagonal and the FET at the
+stub's end, its drain on the stub and its two source pads grounded by vias (paper section 4.2).
+
+Frames: the layout is in metres with the lens axis (board centre) at the origin, x along the width,
+y along the height, top view. Files: STEP and DXF in millimetres; DXF and pick-and-place coordinates
+are relative to the outline's lower-left corner (top view; bottom-side parts are listed in top view,
+layer "Bottom").
+
+References
+----------
+.. [DragonFly] Harisha, Hester, Eid, DragonFly, section 4.2 (probe-fed patches, switches on the other
+   side through vias) and section 5 (74.6 x 60 mm RO4350B board, 29 pixels at 7.35 mm).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ArrayError
+from .patch import PatchDesign
+from .switch import Stub
+
+
+@dataclass(frozen=True)
+class SwitchFootprint:
+    """Land pattern of the switch transistor (m).
+
+    The defaults are a generic 4-lead flat-lead land pattern of the CE3520K3's size class (gate,
+    drain and two sources on the four sides of the body); check them against CEL's datasheet land
+    pattern before ordering boards.
+
+    Attributes
+    ----------
+    body_m : float
+        Package body side (m).
+    pad_w_m, pad_l_m : float
+        Pad width (across the lead) and length (along it) (m).
+    part : str
+        Value for the pick-and-place file.
+    package : str
+        Package name for the pick-and-place file.
+    """
+
+    body_m: float = 1.4e-3
+    pad_w_m: float = 0.45e-3
+    pad_l_m: float = 0.55e-3
+    part: str = "CE3520K3"
+    package: str = "CEL K3 (4-lead flat lead)"
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """A closed copper shape: vertices (M, 2) in m, board frame; ``net`` and ``pixel`` for reference."""
+
+    xy: np.ndarray
+    kind: str
+    pixel: str = ""
+
+
+@dataclass(frozen=True)
+class Hole:
+    """A round hole (m): centre, diameter, kind ('probe via', 'ground via', 'mounting'), layer span."""
+
+    x: float
+    y: float
+    diameter: float
+    kind: str
+    pixel: str = ""
+    pad_diameter: float = 0.0
+
+
+@dataclass(frozen=True)
+class BoardLayout:
+    """Everything on the board, SI units, board frame (lens axis at the origin, top view).
+
+    Build with :func:`board_layout`.
+    """
+
+    width_m: float
+    height_m: float
+    patch_dielectric_m: float
+    bottom_dielectric_m: float
+    copper_m: float
+    pixel_ids: tuple[str, ...]
+    pixel_xy_m: np.ndarray
+    patch_side_m: float
+    top: tuple[Polygon, ...]
+    bottom: tuple[Polygon, ...]
+    holes: tuple[Hole, ...]
+    placements: tuple[dict[str, Any], ...]
+    antipad_m: float
+    footprint: SwitchFootprint
+    stub: Stub
+    substrate_name: str = "RO4350B"
+    info: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    @property
+    def thickness_m(self) -> float:
+        """Total board thickness including three copper layers (m)."""
+        return self.patch_dielectric_m + self.bottom_dielectric_m + 3 * self.copper_m
+
+    @property
+    def n_pixels(self) -> int:
+        """Number of pixels (patches)."""
+        return len(self.pixel_ids)
+
+    def holes_of(self, kind: str) -> list[Hole]:
+        """Holes of one kind."""
+        return [h for h in self.holes if h.kind == kind]
+
+    def z_levels_mm(self) -> dict[str, tuple[float, float]]:
+        """(z_bottom, z_top) of each layer in mm, board bottom at 0."""
+        t, h2, h1 = self.copper_m * 1e3, self.bottom_dielectric_m * 1e3, self.patch_dielectric_m * 1e3
+        return {"bottom_copper": (0.0, t), "bottom_dielectric": (t, t + h2), "ground_plane": (t + h2, 2 * t + h2),
+                "patch_dielectric": (2 * t + h2, 2 * t + h2 + h1), "top_copper": (2 * t + h2 + h1, 3 * t + h2 + h1)}
+
+
+def _rect(cx: float, cy: float, w: float, h: float, angle: float = 0.0) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    pts = np.array([[-w / 2, -h / 2], [w / 2, -h / 2], [w / 2, h / 2], [-w / 2, h / 2]])
+    rot = pts @ np.array([[c, s], [-s, c]])
+    return rot + [cx, cy]
+
+
+def _segment(p0: np.ndarray, p1: np.ndarray, width: float) -> np.ndarray:
+    d = np.asarray(p1, float) - np.asarray(p0, float)
+    length = float(np.hypot(*d))
+    mid = (np.asarray(p0) + np.asarray(p1)) / 2
+    return _rect(mid[0], mid[1], length, width, math.atan2(d[1], d[0]))
+
+
+def board_layout(pixel_ids, pixel_xy_m, patch: PatchDesign, stub: Stub, *, width_m: float = 74.6e-3,
+                 height_m: float = 60e-3, bottom_dielectric_m: float | None = None, copper_m: float = 35e-6,
+                 mounting_holes_xy_m=(), mounting_hole_diameter_m: float = 3.2e-3, via_drill_m: float = 0.2e-3,
+                 via_pad_m: float = 0.4e-3, antipad_m: float = 0.6e-3, trace_width_m: float | None = None,
+                 footprint: SwitchFootprint = SwitchFootprint(), edge_clearance_m: float = 0.5e-3,
+                 substrate_name: str = "RO4350B") -> BoardLayout:
+    """Lay out the board: patches on top, switch footprints and stubs on the bottom, vias, holes.
+
+    Parameters
+    ----------
+    pixel_ids : sequence of str
+        Pixel names (designators become Q1, Q2, ... in this order).
+    pixel_xy_m : array_like (N, 2)
+        Pixel centres, lens axis at the origin (m).
+    patch : PatchDesign
+        The square patch (side and feed offset).
+    stub : Stub
+        The λ/4 stub (width and length) on the bottom dielectric.
+    width_m, height_m : float
+        Board outline (m), centred on the lens axis.
+    bottom_dielectric_m : float, optional
+        Dielectric between ground and bottom layer (m); default the stub's ``height_m``.
+    copper_m : float
+        Copper thickness (m).
+    mounting_holes_xy_m : array_like (M, 2)
+        Mounting-hole centres (m), from the lens holder (``lens.cad.mounting_hole_positions``).
+    mounting_hole_diameter_m : float
+        Mounting-hole diameter (m).
+    via_drill_m, via_pad_m, antipad_m : float
+        Probe via drill, its pad and the ground-plane clearance diameters (m).
+    trace_width_m : float, optional
+        Width of the trace joining a patch's feeds (m); default the stub width.
+    footprint : SwitchFootprint
+        Switch land pattern.
+    edge_clearance_m : float
+        Minimum copper distance from the board edge (m).
+    substrate_name : str
+        For reports.
+
+    Returns
+    -------
+    BoardLayout
+
+    Raises
+    ------
+    ArrayError
+        If a patch or its switch falls off the board or onto a mounting hole.
+    """
+    xy = np.asarray(pixel_xy_m, float).reshape(-1, 2)
+    ids = tuple(pixel_ids)
+    if len(ids) != len(xy):
+        raise ArrayError(f"board: {len(ids)} pixel ids for {len(xy)} positions; allowed: one id per pixel")
+    h2 = stub.height_m if bottom_dielectric_m is None else float(bottom_dielectric_m)
+    tw = stub.width_m if trace_width_m is None else float(trace_width_m)
+    s = patch.width_m
+    feeds = patch.feed_positions_m()
+    top, bottom, holes, places = [], [], [], []
+    diag = np.array([1.0, 1.0]) / math.sqrt(2)
+    fp = footprint
+    for k, (pid, c) in enumerate(zip(ids, xy)):
+        top.append(Polygon(_rect(c[0], c[1], s, s), "patch", pid))
+        f1, f2 = c + feeds[0], c + feeds[1]
+        for f in (f1, f2):
+            holes.append(Hole(float(f[0]), float(f[1]), via_drill_m, "probe via", pid, via_pad_m))
+        bottom.append(Polygon(_segment(f1, f2, tw), "feed line", pid))
+        j = (f1 + f2) / 2
+        stub_end = j + diag * stub.length_m
+        bottom.append(Polygon(_segment(j, stub_end, stub.width_m), "stub", pid))
+        body_c = stub_end + diag * (fp.pad_l_m / 2 + fp.body_m / 2)
+        ang = math.atan2(diag[1], diag[0])
+        # pads on the four sides of the body: drain towards the stub, gate opposite, sources either side
+        for name, a in (("drain", math.pi), ("gate", 0.0), ("source", math.pi / 2), ("source", -math.pi / 2)):
+            d = np.array([math.cos(ang + a), math.sin(ang + a)])
+            pc = body_c + d * (fp.body_m / 2)
+            bottom.append(Polygon(_rect(pc[0], pc[1], fp.pad_l_m, fp.pad_w_m, ang + a), f"{name} pad", pid))
+            if name == "source":
+                gv = body_c + d * (fp.body_m / 2 + fp.pad_l_m / 2 - via_pad_m / 2)
+                holes.append(Hole(float(gv[0]), float(gv[1]), via_drill_m, "ground via", pid, via_pad_m))
+        places.append({"designator": f"Q{k + 1}", "pixel": pid, "x_m": float(body_c[0]), "y_m": float(body_c[1]),
+                       "rotation_deg": math.degrees(ang) % 360, "value": fp.part, "package": fp.package})
+    for m, hxy in enumerate(np.asarray(mounting_holes_xy_m, float).reshape(-1, 2)):
+        holes.append(Hole(float(hxy[0]), float(hxy[1]), mounting_hole_diameter_m, "mounting", f"H{m + 1}"))
+
+    # everything on the board, away from the edge and the mounting holes
+    lim_x, lim_y = width_m / 2 - edge_clearance_m, height_m / 2 - edge_clearance_m
+    for poly in top + bottom:
+        if np.any(np.abs(poly.xy[:, 0]) > lim_x) or np.any(np.abs(poly.xy[:, 1]) > lim_y):
+            raise ArrayError(f"board: the {poly.kind} of pixel {poly.pixel} reaches beyond the {width_m * 1e3:g} x "
+                             f"{height_m * 1e3:g} mm outline (minus {edge_clearance_m * 1e3:g} mm edge clearance); "
+                             "allowed: fewer pixels, a smaller pitch or a larger board")
+    for hole in [h for h in holes if h.kind == "mounting"]:
+        for poly in top + bottom:
+            d = np.min(np.hypot(poly.xy[:, 0] - hole.x, poly.xy[:, 1] - hole.y))
+            cen = poly.xy.mean(axis=0)
+            if d < hole.diameter / 2 + edge_clearance_m or np.hypot(*(cen - [hole.x, hole.y])) < hole.diameter / 2:
+                raise ArrayError(f"board: mounting hole {hole.pixel} at ({hole.x * 1e3:.2f}, {hole.y * 1e3:.2f}) mm "
+                                 f"hits the {poly.kind} of pixel {poly.pixel}; allowed: holes clear of the array "
+                                 "(move the holder's holes or shrink the array)")
+    return BoardLayout(width_m=width_m, height_m=height_m, patch_dielectric_m=patch.height_m, bottom_dielectric_m=h2,
+                       copper_m=copper_m, pixel_ids=ids, pixel_xy_m=xy, patch_side_m=s, top=tuple(top),
+                       bottom=tuple(bottom), holes=tuple(holes), placements=tuple(places), antipad_m=antipad_m,
+                       footprint=fp, stub=stub, substrate_name=substrate_name)
+
+
+def footprint_fit(layout: BoardLayout, pitch_m: float, clearance_m: float = 0.2e-3) -> tuple[bool, float]:
+    """Whether each pixel's bottom copper stays inside its own cell (pitch minus clearance).
+
+    Returns
+    -------
+    (fits, extent_m)
+        ``extent_m``: the largest distance, along x or y, of the pixel's bottom copper from its centre
+        times two (the cell size it needs, m).
+    """
+    need = 0.0
+    centres = dict(zip(layout.pixel_ids, layout.pixel_xy_m))
+    for poly in layout.bottom:
+        c = centres[poly.pixel]
+        need = max(need, 2 * float(np.max(np.abs(poly.xy - c))))
+    return need + clearance_m <= pitch_m, need
+
+
+# --------------------------------------------------------------------------------------------
+# Fabrication outputs
+# --------------------------------------------------------------------------------------------
+def _origin(layout: BoardLayout) -> np.ndarray:
+    return np.array([-layout.width_m / 2, -layout.height_m / 2])
+
+
+def write_pick_and_place(layout: BoardLayout, path: str | Path) -> Path:
+    """Pick-and-place CSV of the switches (mm, origin at the outline's lower-left corner, top view).
+
+    Columns: Designator, Value, Package, Pixel, Mid X(mm), Mid Y(mm), Rotation(deg), Layer.
+    """
+    p = Path(path)
+    o = _origin(layout)
+    with p.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["Designator", "Value", "Package", "Pixel", "Mid X(mm)", "Mid Y(mm)", "Rotation(deg)", "Layer"])
+        for pl in layout.placements:
+            w.writerow([pl["designator"], pl["value"], pl["package"], pl["pixel"], f"{(pl['x_m'] - o[0]) * 1e3:.4f}",
+                        f"{(pl['y_m'] - o[1]) * 1e3:.4f}", f"{pl['rotation_deg']:.2f}", "Bottom"])
+    return p
+
+
+def _new_dxf():
+    import ezdxf
+    from ezdxf import units
+
+    doc = ezdxf.new("R2010", setup=False)
+    doc.units = units.MM
+    doc.header["$INSUNITS"] = units.MM
+    doc.header["$MEASUREMENT"] = 1
+    return doc
+
+
+def write_dxf_layers(layout: BoardLayout, out_dir: str | Path, prefix: str = "board") -> dict[str, Path]:
+    """One DXF per copper layer plus the outline and the drill map (mm, lower-left origin, top view).
+
+    Files: ``{prefix}-top-copper.dxf`` (one closed polyline per patch, layer TOP_COPPER; via pads as
+    circles, layer TOP_VIA_PADS), ``{prefix}-ground.dxf`` (plane outline and anti-pads),
+    ``{prefix}-bottom-copper.dxf`` (pads, feed lines, stubs; via pads), ``{prefix}-outline.dxf``
+    (outline and mounting holes), ``{prefix}-drill.dxf`` (every drilled hole by kind).
+
+    Returns
+    -------
+    dict
+        Layer name -> path.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    o = _origin(layout)
+    mm = lambda xy: [(float(x), float(y)) for x, y in (np.asarray(xy) - o) * 1e3]  # noqa: E731
+    outline = mm(np.array([[-layout.width_m / 2, -layout.height_m / 2], [layout.width_m / 2, -layout.height_m / 2],
+                           [layout.width_m / 2, layout.height_m / 2], [-layout.width_m / 2, layout.height_m / 2]]))
+    paths: dict[str, Path] = {}
+
+    def circ(msp, h: Hole, d: float, layer: str) -> None:
+        c = mm([[h.x, h.y]])[0]
+        msp.add_circle(c, d * 1e3 / 2, dxfattribs={"layer": layer})
+
+    doc = _new_dxf()
+    msp = doc.modelspace()
+    for poly in layout.top:
+        msp.add_lwpolyline(mm(poly.xy), close=True, dxfattribs={"layer": "TOP_COPPER"})
+    for h in layout.holes_of("probe via"):
+        circ(msp, h, h.pad_diameter, "TOP_VIA_PADS")
+    paths["top_copper"] = out / f"{prefix}-top-copper.dxf"
+    doc.saveas(paths["top_copper"])
+
+    doc = _new_dxf()
+    msp = doc.modelspace()
+    msp.add_lwpolyline(outline, close=True, dxfattribs={"layer": "GROUND_PLANE"})
+    for h in layout.holes_of("probe via"):
+        circ(msp, h, layout.antipad_m, "GROUND_ANTIPAD")
+    for h in layout.holes_of("mounting"):
+        circ(msp, h, h.diameter + 2 * layout.antipad_m, "GROUND_ANTIPAD")
+    paths["ground"] = out / f"{prefix}-ground.dxf"
+    doc.saveas(paths["ground"])
+
+    doc = _new_dxf()
+    msp = doc.modelspace()
+    for poly in layout.bottom:
+        msp.add_lwpolyline(mm(poly.xy), close=True, dxfattribs={"layer": "BOTTOM_COPPER"})
+    for h in layout.holes_of("probe via") + layout.holes_of("ground via"):
+        circ(msp, h, h.pad_diameter, "BOTTOM_VIA_PADS")
+    paths["bottom_copper"] = out / f"{prefix}-bottom-copper.dxf"
+    doc.saveas(paths["bottom_copper"])
+
+    doc = _new_dxf()
+    msp = doc.modelspace()
+    msp.add_lwpolyline(outline, close=True, dxfattribs={"layer": "OUTLINE"})
+    for h in layout.holes_of("mounting"):
+        circ(msp, h, h.diameter, "MOUNTING_HOLES")
+    paths["outline"] = out / f"{prefix}-outline.dxf"
+    doc.saveas(paths["outline"])
+
+    doc = _new_dxf()
+    msp = doc.modelspace()
+    for h in layout.holes:
+        circ(msp, h, h.diameter, "DRILL_" + h.kind.upper().replace(" ", "_"))
+    paths["drill"] = out / f"{prefix}-drill.dxf"
+    doc.saveas(paths["drill"])
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# CAD
+# --------------------------------------------------------------------------------------------
+LAYER_COLORS = {"patch_dielectric": (0.85, 0.75, 0.45), "bottom_dielectric": (0.80, 0.70, 0.40),
+                "ground_plane": (0.72, 0.45, 0.20), "top_copper": (0.90, 0.55, 0.25),
+                "bottom_copper": (0.90, 0.55, 0.25), "vias": (0.75, 0.75, 0.75), "switches": (0.15, 0.15, 0.15)}
+
+
+def board_solids(layout: BoardLayout) -> dict[str, Any]:
+    """The board's layers as CadQuery shapes in mm (board bottom at z = 0, lens axis at x = y = 0).
+
+    Returns
+    -------
+    dict
+        Layer name -> ``cadquery.Shape`` (a Solid or a Compound of one solid per feature):
+        ``patch_dielectric``, ``bottom_dielectric``, ``ground_plane``, ``top_copper`` (one solid per
+        patch), ``bottom_copper``, ``vias``, ``switches`` (package bodies).
+    """
+    import cadquery as cq
+
+    z = layout.z_levels_mm()
+    W, H = layout.width_m * 1e3, layout.height_m * 1e3
+
+    def slab(name: str, holes: list[tuple[float, float, float]]) -> Any:
+        z0, z1 = z[name]
+        wp = cq.Workplane("XY").workplane(offset=z0).rect(W, H).extrude(z1 - z0)
+        if holes:
+            by_d: dict[float, list] = {}
+            for x, y, d in holes:
+                by_d.setdefault(round(d, 6), []).append((x, y))
+            for d, pts in by_d.items():
+                cut = cq.Workplane("XY").workplane(offset=z0 - 0.01).pushPoints(pts).circle(d / 2).extrude(z1 - z0 + 0.02)
+                wp = wp.cut(cut)
+        return wp.val()
+
+    def prisms(polys: tuple[Polygon, ...], name: str) -> Any:
+        z0, z1 = z[name]
+        solids = [cq.Workplane("XY").workplane(offset=z0).polyline([tuple(p) for p in poly.xy * 1e3]).close()
+                  .extrude(z1 - z0).val() for poly in polys]
+        return cq.Compound.makeCompound(solids)
+
+    drills = [(h.x * 1e3, h.y * 1e3, h.diameter * 1e3) for h in layout.holes]
+    mount = [(h.x * 1e3, h.y * 1e3, h.diameter * 1e3) for h in layout.holes_of("mounting")]
+    gnd_clear = [(h.x * 1e3, h.y * 1e3, layout.antipad_m * 1e3) for h in layout.holes_of("probe via")]
+    gnd_clear += [(x, y, d + 2 * layout.antipad_m * 1e3) for x, y, d in mount]
+    probe = [(h.x * 1e3, h.y * 1e3, h.diameter * 1e3) for h in layout.holes_of("probe via")]
+    out = {
+        "patch_dielectric": slab("patch_dielectric", probe + mount),
+        "bottom_dielectric": slab("bottom_dielectric", drills),
+        "ground_plane": slab("ground_plane", gnd_clear),
+        "top_copper": prisms(layout.top, "top_copper"),
+        "bottom_copper": prisms(layout.bottom, "bottom_copper"),
+    }
+    vias = []
+    zb, zt = z["bottom_copper"][0], z["top_copper"][1]
+    zg = z["ground_plane"][1]
+    for h in layout.holes:
+        if h.kind == "mounting":
+            continue
+        top_z = zt if h.kind == "probe via" else zg
+        vias.append(cq.Solid.makeCylinder(h.diameter * 1e3 / 2, top_z - zb, cq.Vector(h.x * 1e3, h.y * 1e3, zb)))
+    out["vias"] = cq.Compound.makeCompound(vias)
+    fp = layout.footprint
+    bodies = []
+    for pl in layout.placements:
+        b = cq.Workplane("XY").workplane(offset=-fp.body_m * 0.4e3).center(pl["x_m"] * 1e3, pl["y_m"] * 1e3) \
+            .rect(fp.body_m * 1e3, fp.body_m * 1e3).extrude(fp.body_m * 0.4e3) \
+            .rotate((pl["x_m"] * 1e3, pl["y_m"] * 1e3, 0), (pl["x_m"] * 1e3, pl["y_m"] * 1e3, 1), pl["rotation_deg"])
+        bodies.append(b.val())
+    out["switches"] = cq.Compound.makeCompound(bodies)
+    return out
+
+
+def board_assembly(layout: BoardLayout, name: str = "pixel_board", location=None):
+    """A CadQuery Assembly of the board with one named, coloured part per layer (mm).
+
+    Parameters
+    ----------
+    layout : BoardLayout
+    name : str
+        Assembly name.
+    location : cadquery.Location, optional
+        Placement of the board (default: bottom at z = 0).
+
+    Returns
+    -------
+    cadquery.Assembly
+    """
+    import cadquery as cq
+
+    asm = cq.Assembly(name=name, loc=location)
+    for layer, shape in board_solids(layout).items():
+        asm.add(shape, name=layer, color=cq.Color(*LAYER_COLORS[layer]))
+    return asm
+
+
+def export_step(assembly, path: str | Path) -> Path:
+    """Write a CadQuery Assembly as STEP (mm, one named product per part)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    assembly.export(str(p), exportType="STEP", unit="MM")
+    return p
+
+
+def count_patch_solids(step_path: str | Path, layout: BoardLayout, tol_mm: float = 1e-3) -> int:
+    """Re-import a board STEP and count the solids that are patches (right size at the top copper level).
+
+    Parameters
+    ----------
+    step_path : str or Path
+    layout : BoardLayout
+        Expected geometry.
+    tol_mm : float
+        Size tolerance (mm).
+
+    Returns
+    -------
+    int
+    """
+    import cadquery as cq
+
+    shape = cq.importers.importStep(str(step_path))
+    s = layout.patch_side_m * 1e3
+    z0, z1 = layout.z_levels_mm()["top_copper"]
+    n = 0
+    for sol in shape.solids().vals():
+        bb = sol.BoundingBox()
+        if (abs(bb.xlen - s) < tol_mm and abs(bb.ylen - s) < tol_mm and abs(bb.zmin - z0) < tol_mm
+                and abs(bb.zmax - z1) < tol_mm):
+            n += 1
+    return n
