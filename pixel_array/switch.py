@@ -264,11 +264,8 @@ class SwitchModel:
         st = self.stub
         f = np.asarray(f_hz, float).reshape(-1)
         ml = _mline(f, st.width_m, st.height_m, st.eps_r, st.loss_tangent, st.copper_thickness_m)
-        zc, gam = np.asarray(ml.z0), np.asarray(ml.gamma)
-        zl = self.z0_ohm * (1 + g_load.reshape(-1)) / (1 - g_load.reshape(-1))
-        th = np.tanh(gam * st.length_m)
-        zin = zc * (zl + zc * th) / (zc + zl * th)
-        return ((zin - self.z0_ohm) / (zin + self.z0_ohm)).reshape(np.shape(g_load))
+        g = _through_line(g_load.reshape(-1), np.asarray(ml.z0), np.asarray(ml.gamma), st.length_m, self.z0_ohm)
+        return g.reshape(np.shape(g_load))
 
     def gamma_on(self, f_hz) -> np.ndarray:
         """Reflection coefficient the ON switch presents to the patch line (complex, shape of ``f_hz``)."""
@@ -291,6 +288,18 @@ class SwitchModel:
     def with_stub(self, stub: Stub | None) -> "SwitchModel":
         """The same measurements behind another stub (None: bare FET)."""
         return replace(self, stub=stub)
+
+
+def _through_line(g_load, zc, gamma, length_m, z0_ohm: float) -> np.ndarray:
+    """Reflection (ref. z0) seen through a line (Zc, propagation constant γ, length) ending in ``g_load``.
+
+    Works in the reflection domain so ideal opens and shorts stay finite: the load is re-referred to
+    Zc, rotated and attenuated by e^{−2γl}, and referred back to z0 (Pozar eq. 2.35, 2.44).
+    """
+    rho = (zc - z0_ohm) / (zc + z0_ohm)
+    gc = (g_load - rho) / (1 - rho * g_load)
+    gi = gc * np.exp(-2 * gamma * length_m)
+    return (gi + rho) / (1 + rho * gi)
 
 
 def _interp_s(net, f_hz: np.ndarray) -> np.ndarray:
@@ -456,16 +465,8 @@ def best_stub_length(model: SwitchModel, f_hz: float, stub: Stub, n: int = 721) 
     lengths = np.linspace(0.0, stub.guided_wavelength_m / 2, n)
     ml = _mline(np.array([f_hz]), stub.width_m, stub.height_m, stub.eps_r, stub.loss_tangent, stub.copper_thickness_m)
     zc, gam = complex(ml.z0[0]), complex(ml.gamma[0])
-    z0 = model.z0_ohm
-    th = np.tanh(gam * lengths)
-
-    def node_gamma(g_fet: complex) -> np.ndarray:
-        zl = z0 * (1 + g_fet) / (1 - g_fet)
-        zin = zc * (zl + zc * th) / (zc + zl * th)
-        return (zin - z0) / (zin + z0)
-
-    g_on = node_gamma(complex(model.fet_gamma_on(f_hz)))
-    g_off = node_gamma(complex(model.fet_gamma_off(f_hz)))
+    g_on = _through_line(complex(model.fet_gamma_on(f_hz)), zc, gam, lengths, model.z0_ohm)
+    g_off = _through_line(complex(model.fet_gamma_off(f_hz)), zc, gam, lengths, model.z0_ohm)
     eff = np.abs(crosspol_transfer(g_on) - crosspol_transfer(g_off)) ** 2 / 4
     k = int(np.argmax(eff))
     return float(lengths[k]), float(eff[k])
