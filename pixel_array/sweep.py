@@ -1,0 +1,520 @@
+"""Vectorized sweep of the tag's coverage against pitch, pixel count (or array extent), focal length and aperture.
+
+The trade-off of paper section 4.2: overlap level and coverage against the number of pixels (cost,
+switches). Every design point uses the same physics as :mod:`pixel_array.beams` (circular-aperture
+beams steered to each pixel's direction, squared sum), evaluated for all points at once in the
+azimuth plane (el = 0; the square grid behind a round lens is symmetric, so the elevation cut is the
+same):
+
+* the pixel-to-beam map comes from the lens ray trace (``lens.raytrace.pixel_beam_map``), traced
+  once per (focal length, aperture) along a radius and interpolated (the lens is rotationally
+  symmetric), so a sweep costs one short ray trace per lens plus array arithmetic;
+* per point: peak gain, the crossover (overlap) level of the central pixel and its azimuth
+  neighbour (found by bisection), the minimum gain and ripple across the field in the cut, and the
+  coverage angle where the gain stays within ``drop_db`` of its peak.
+
+References
+----------
+.. [DragonFly] Harisha, Hester, Eid, DragonFly, section 4.1 (eq. 12) and 4.2 (overlap vs spacing).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from scipy import special
+
+from .beams import feed_edge_angle, feed_edge_illumination, spillover_efficiency, taper_efficiency
+from .errors import ArrayError
+from .grid import lattice_rings
+
+ProgressFn = Callable[[int, int, str], None]
+
+
+def _no_progress(done: int, total: int, what: str) -> None:
+    """Default progress callback: nothing."""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to sweep (SI units). The sweep is the full grid of the four axes.
+
+    Attributes
+    ----------
+    pitches_m : sequence of float
+        Grid pitches (m).
+    pixel_counts : sequence of int, optional
+        Pixel counts (the innermost lattice rings); give this or ``extents_m``.
+    extents_m : sequence of float, optional
+        Array radii h (m): every lattice point within h of the axis.
+    focal_lengths_m : sequence of float
+        Lens design focal lengths F (m) (``lens.equations.lens_geometry``'s ``focal_length_m``).
+    apertures_m : sequence of float
+        Lens aperture diameters D (m).
+    wavelength_m : float
+        Free-space wavelength (m).
+    eps_r : float
+        Lens permittivity.
+    rim_m : float
+        Lens rim (m).
+    radius_from : str
+        Lens radius rule passed to ``lens_geometry`` (if it accepts one).
+    board_distance_ratio : float
+        Board distance = ratio × focal length.
+    feed_q : float
+        Patch power pattern exponent (cos^q).
+    patch_efficiency : float
+        Patch radiation efficiency.
+    drop_db : float
+        Coverage threshold below the peak (dB).
+    az_step_rad : float
+        Angular sampling of the azimuth cut (rad).
+    lens_kwargs : dict
+        Extra keyword arguments for ``lens_geometry``.
+    """
+
+    pitches_m: tuple[float, ...]
+    focal_lengths_m: tuple[float, ...]
+    apertures_m: tuple[float, ...]
+    wavelength_m: float
+    eps_r: float
+    pixel_counts: tuple[int, ...] | None = None
+    extents_m: tuple[float, ...] | None = None
+    rim_m: float = 0.0
+    board_distance_ratio: float = 1.0
+    feed_q: float = 1.0
+    patch_efficiency: float = 1.0
+    drop_db: float = 6.0
+    az_step_rad: float = math.radians(0.5)
+    lens_kwargs: dict = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        """Number of design points."""
+        nn = len(self.pixel_counts or self.extents_m or ())
+        return len(self.pitches_m) * nn * len(self.focal_lengths_m) * len(self.apertures_m)
+
+
+COLUMNS = ("pitch_mm", "pixel_count", "extent_mm", "focal_length_mm", "aperture_mm", "board_distance_mm",
+           "peak_gain_dbi", "overlap_level_db", "min_gain_in_field_dbi", "ripple_db", "field_of_view_deg",
+           "field_span_deg", "coverage_drop_db", "switch_count", "valid")
+
+
+@dataclass
+class SweepResult:
+    """Sweep output: one row per design point (columns in :data:`COLUMNS`, engineer units).
+
+    Attributes
+    ----------
+    columns : dict of str -> ndarray
+        Column arrays; ``valid`` is False where the array does not fit the lens (no ray passes).
+    spec : SweepSpec
+    timings_s : dict
+        ``lens_tables`` and ``evaluate`` wall times (s).
+    """
+
+    columns: dict[str, np.ndarray]
+    spec: SweepSpec
+    timings_s: dict[str, float]
+
+    @property
+    def n_points(self) -> int:
+        """Number of rows."""
+        return len(self.columns["pitch_mm"])
+
+    def points_per_second(self) -> float:
+        """Design points evaluated per second by the analytic core (lens tables excluded)."""
+        return self.n_points / max(self.timings_s.get("evaluate", 0.0), 1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# Lens tables
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RadialMap:
+    """Beam off-axis angle and efficiency vs pixel radius for one lens (from the ray trace)."""
+
+    radius_m: np.ndarray
+    off_axis_rad: np.ndarray
+    efficiency: np.ndarray
+    max_radius_m: float
+
+
+def radial_map(eps_r: float, focal_length_m: float, aperture_m: float, board_distance_m: float,
+               wavelength_m: float, r_max_m: float, *, rim_m: float = 0.0, n: int = 24,
+               lens_kwargs: dict | None = None) -> RadialMap:
+    """Trace the lens once along a radius: θ(r) and efficiency η(r) for pixels at 0..r_max.
+
+    Pixels whose rays no longer pass the lens end the table (``max_radius_m``).
+
+    Returns
+    -------
+    RadialMap
+    """
+    from lens.equations import lens_geometry
+    from lens.errors import LensError
+    from lens.raytrace import pixel_beam_map
+
+    geom = lens_geometry(eps_r, focal_length_m, aperture_m, rim_m, wavelength_m=wavelength_m, **(lens_kwargs or {}))
+    r = np.linspace(0.0, r_max_m, n)
+    while True:
+        try:
+            bm = pixel_beam_map(geom, np.column_stack([r, np.zeros_like(r)]), board_distance_m,
+                                wavelength_m=wavelength_m, n_rays=120)
+            break
+        except LensError:
+            if len(r) <= 2:
+                raise
+            r = r[:-max(1, len(r) // 6)]
+    return RadialMap(radius_m=r, off_axis_rad=np.asarray(bm.off_axis_rad, float),
+                     efficiency=np.clip(np.asarray(bm.efficiency, float), 0.0, 1.0), max_radius_m=float(r[-1]))
+
+
+# --------------------------------------------------------------------------------------------
+# The vectorized core
+# --------------------------------------------------------------------------------------------
+def _pattern(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Parabolic-on-pedestal amplitude pattern (see beams.aperture_pattern), exact Bessel functions."""
+    xs = np.where(x < 1e-3, 1e-3, x)
+    j1 = special.j1(xs)
+    l1 = 2 * j1 / xs
+    l2 = 8 * (2 * j1 / xs - special.j0(xs)) / xs**2
+    return (c * l1 / 2 + (1 - c) * l2 / 4) / (c / 2 + (1 - c) / 4)
+
+
+_TABLE_DX = 2e-3
+_TABLES: dict[str, np.ndarray] = {}
+
+
+def _tables(x_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Λ1 = 2 J1(x)/x and Λ2 = 8 J2(x)/x² sampled every 0.002 from 0 to at least ``x_max``."""
+    if "l1" not in _TABLES or len(_TABLES["l1"]) * _TABLE_DX < x_max + 1:
+        from .beams import _lambda1, _lambda2
+
+        x = np.arange(0.0, max(x_max + 2, 64.0), _TABLE_DX)
+        _TABLES["l1"], _TABLES["l2"] = _lambda1(x), _lambda2(x)
+    return _TABLES["l1"], _TABLES["l2"]
+
+
+def _pattern_fast(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """:func:`_pattern` by linear interpolation in tables of Λ1, Λ2 (error < 1e-6 of the peak)."""
+    t1, t2 = _tables(float(np.max(x)))
+    u = x * (1 / _TABLE_DX)
+    i = u.astype(np.int64)
+    f = u - i
+    l1 = t1[i] + f * (t1[i + 1] - t1[i])
+    l2 = t2[i] + f * (t2[i + 1] - t2[i])
+    return (c * l1 / 2 + (1 - c) * l2 / 4) / (c / 2 + (1 - c) / 4)
+
+
+def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarray, uy: np.ndarray,
+                    eff: np.ndarray, mask: np.ndarray, nb: np.ndarray, row_max: np.ndarray,
+                    az_step_rad: float, drop_db: float) -> dict[str, np.ndarray]:
+    """Metrics of P design points at once, azimuth cut.
+
+    Parameters
+    ----------
+    k_a : (P,)
+        π D / λ of each point.
+    c : (P,)
+        Edge illumination.
+    g0 : (P,)
+        On-axis peak gain of a perfect pixel (linear): (πD/λ)² η_patch η_ap.
+    ux, uy : (P, N)
+        Beam direction cosines of each pixel (padded).
+    eff : (P, N)
+        Lens efficiency of each pixel (padded with 0).
+    mask : (P, N) bool
+        Real pixels.
+    nb : (P,) int
+        Index of the central pixel's azimuth neighbour (-1 for none); the central pixel is index 0.
+    row_max : (P,)
+        Largest |azimuth| (rad) of the beams of the central row: the field in the cut.
+    az_step_rad : float
+        Cut sampling (rad).
+    drop_db : float
+        Coverage threshold (dB).
+
+    Returns
+    -------
+    dict of (P,) arrays
+        ``peak_gain_dbi``, ``overlap_level_db``, ``min_gain_in_field_dbi``, ``ripple_db``,
+        ``field_of_view_deg``.
+    """
+    a = np.arange(-math.pi / 2, math.pi / 2 + az_step_rad / 2, az_step_rad)
+    sa, ca = np.sin(a), np.cos(a)
+    P = len(k_a)
+    w = np.where(mask, eff, 0.0)
+    # (P, N, M) transverse distance to each beam
+    dx = sa[None, None, :] - ux[:, :, None]
+    x = k_a[:, None, None] * np.sqrt(dx**2 + (uy**2)[:, :, None])
+    pat = _pattern_fast(x, c[:, None, None]) ** 2
+    gp = (g0[:, None] * w)[:, :, None] * pat * ca[None, None, :]
+    tot = np.sqrt(np.sum(gp**2, axis=1))  # (P, M)
+    tdb = 10 * np.log10(np.maximum(tot, 1e-30))
+    peak = tdb.max(axis=1)
+    # field in the cut: |a| <= row_max
+    infield = np.abs(a)[None, :] <= row_max[:, None] + 1e-9
+    gmin = np.where(infield, tdb, np.inf).min(axis=1)
+    # coverage: contiguous run around a = 0 above peak - drop, edges interpolated
+    thr = (peak - drop_db)[:, None]
+    above = tdb >= thr
+    i0 = len(a) // 2
+    right = np.cumprod(above[:, i0:], axis=1).sum(axis=1)
+    left = np.cumprod(above[:, i0::-1], axis=1).sum(axis=1)
+    ar = np.arange(P)
+
+    def edge(n_in: np.ndarray, sign: int) -> np.ndarray:
+        i_in = np.clip(i0 + sign * (n_in - 1), 0, len(a) - 1)
+        i_out = np.clip(i_in + sign, 0, len(a) - 1)
+        g_in, g_out = tdb[ar, i_in], tdb[ar, i_out]
+        t = np.where(i_in != i_out, (g_in - thr[:, 0]) / np.maximum(g_in - g_out, 1e-12), 0.0)
+        return a[i_in] + sign * np.clip(t, 0, 1) * az_step_rad
+
+    fov = np.where(above[:, i0], edge(right, +1) - edge(left, -1), 0.0)
+    # overlap: bisection for the angle where the central beam equals its neighbour's
+    has = nb >= 0
+    nbi = np.where(has, nb, 0)
+    uxn, uyn, effn = ux[ar, nbi], uy[ar, nbi], w[ar, nbi]
+    ux0, uy0, eff0 = ux[:, 0], uy[:, 0], w[:, 0]
+
+    def beam(s: np.ndarray, uxx, uyy, ee) -> np.ndarray:
+        xx = k_a * np.sqrt((s - uxx) ** 2 + uyy**2)
+        return g0 * ee * _pattern(xx, c) ** 2 * np.sqrt(1 - s**2)
+
+    lo, hi = ux0.copy(), uxn.copy()  # in sin(az) along the cut
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        d = beam(mid, ux0, uy0, eff0) - beam(mid, uxn, uyn, effn)
+        # the central beam dominates on its own side
+        lo = np.where(d > 0, mid, lo)
+        hi = np.where(d > 0, hi, mid)
+    s_x = (lo + hi) / 2
+    peak0 = np.maximum(g0 * eff0 * np.sqrt(1 - ux0**2), g0 * effn * np.sqrt(1 - uxn**2))
+    overlap = np.where(has, 10 * np.log10(np.maximum(beam(s_x, ux0, uy0, eff0), 1e-30) / peak0), np.nan)
+    return {"peak_gain_dbi": peak, "overlap_level_db": overlap, "min_gain_in_field_dbi": gmin,
+            "ripple_db": peak - gmin, "field_of_view_deg": np.degrees(fov)}
+
+
+def _pixel_sets(spec: SweepSpec) -> list[tuple]:
+    """(pitch, count, extent, r (N,), phi (N,), ij (N, 2)) for every (pitch, count-or-extent) pair, centre first."""
+    out = []
+    for p in spec.pitches_m:
+        if spec.pixel_counts is not None:
+            for n in spec.pixel_counts:
+                m = int(math.isqrt(int(n))) + 2
+                ij, _ = lattice_rings(m)
+                ij = ij[: int(n)]
+                xy = ij * p
+                r = np.hypot(xy[:, 0], xy[:, 1])
+                out.append((p, int(n), float(r.max()), r, np.arctan2(xy[:, 1], xy[:, 0]), ij))
+        else:
+            for h in spec.extents_m:
+                m = int(h / p) + 1
+                ij, r2 = lattice_rings(m)
+                ij = ij[r2 * p * p <= h * h * (1 + 1e-9)]
+                xy = ij * p
+                r = np.hypot(xy[:, 0], xy[:, 1])
+                out.append((p, len(ij), float(h), r, np.arctan2(xy[:, 1], xy[:, 0]), ij))
+    return out
+
+
+def run_sweep(spec: SweepSpec, progress: ProgressFn = _no_progress, chunk: int = 256) -> SweepResult:
+    """Evaluate every design point of ``spec``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    progress : callable
+        ``progress(done, total, what)``.
+    chunk : int
+        Design points per vectorized batch (memory ~ chunk × N × M × 8 bytes × a few).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ArrayError
+        If the spec has no points or neither pixel counts nor extents.
+    """
+    if (spec.pixel_counts is None) == (spec.extents_m is None):
+        raise ArrayError("sweep: give exactly one of pixel_counts or extents_m")
+    if spec.n_points == 0:
+        raise ArrayError("sweep: an axis is empty; allowed: at least one value per axis")
+    for name in ("pitches_m", "focal_lengths_m", "apertures_m"):
+        vals = getattr(spec, name)
+        if any(not (v > 0 and math.isfinite(v)) for v in vals):
+            raise ArrayError(f"sweep: {name} = {list(vals)}; allowed: values > 0")
+    sets = _pixel_sets(spec)
+    r_max = max(s[3].max() for s in sets) + 1e-6
+    t0 = time.perf_counter()
+    lenses = [(f, d) for f in spec.focal_lengths_m for d in spec.apertures_m]
+    maps: dict[tuple[float, float], RadialMap | None] = {}
+    for k, (f, d) in enumerate(lenses):
+        progress(k, len(lenses), "sweep: lens ray traces")
+        try:
+            maps[(f, d)] = radial_map(spec.eps_r, f, d, spec.board_distance_ratio * f, spec.wavelength_m, r_max,
+                                      rim_m=spec.rim_m, lens_kwargs=spec.lens_kwargs)
+        except ValueError:
+            maps[(f, d)] = None  # this lens cannot be built (LensError): its points are marked invalid
+    progress(len(lenses), len(lenses), "sweep: lens ray traces")
+    t_tables = time.perf_counter() - t0
+
+    rows = [(f, d, s) for s in sets for (f, d) in lenses]  # grouped by pixel set: batches need no padding
+    P = len(rows)
+    cols = {k: np.zeros(P) for k in COLUMNS}
+    cols["valid"] = np.zeros(P, bool)
+    t1 = time.perf_counter()
+    lam = spec.wavelength_m
+    starts = []
+    for k in range(len(sets)):
+        base = k * len(lenses)
+        starts += [(b, min(b + chunk, base + len(lenses))) for b in range(base, base + len(lenses), chunk)]
+    for start, stop in starts:
+        batch = rows[start:stop]
+        B = len(batch)
+        n_max = len(batch[0][2][3])
+        ux = np.zeros((B, n_max))
+        uy = np.zeros((B, n_max))
+        eff = np.zeros((B, n_max))
+        mask = np.zeros((B, n_max), bool)
+        k_a, c, g0, nb, row_max = (np.zeros(B) for _ in range(5))
+        nb = nb.astype(int)
+        valid = np.zeros(B, bool)
+        for b, (f, d, (p, n, h, r, phi, ij)) in enumerate(batch):
+            rm = maps[(f, d)]
+            i = start + b
+            cols["pitch_mm"][i], cols["pixel_count"][i], cols["extent_mm"][i] = p * 1e3, n, h * 1e3
+            cols["focal_length_mm"][i], cols["aperture_mm"][i] = f * 1e3, d * 1e3
+            cols["board_distance_mm"][i] = spec.board_distance_ratio * f * 1e3
+            cols["switch_count"][i] = n
+            th_e = feed_edge_angle(d, spec.board_distance_ratio * f)
+            ce = feed_edge_illumination(spec.feed_q, th_e)
+            k_a[b] = math.pi * d / lam
+            c[b] = ce
+            g0[b] = k_a[b] ** 2 * spec.patch_efficiency * taper_efficiency(ce) * spillover_efficiency(spec.feed_q, th_e)
+            if rm is None or r.max() > rm.max_radius_m + 1e-9:
+                nb[b] = -1
+                continue
+            valid[b] = True
+            th = np.interp(r, rm.radius_m, rm.off_axis_rad)
+            st = np.sin(th)
+            ux[b, :n] = -st * np.cos(phi)  # image inversion: a pixel at +x looks towards -x
+            uy[b, :n] = -st * np.sin(phi)
+            eff[b, :n] = np.interp(r, rm.radius_m, rm.efficiency)
+            mask[b, :n] = True
+            j = np.nonzero((ij[:, 1] == 0) & (ij[:, 0] == 1))[0]
+            nb[b] = int(j[0]) if len(j) else -1
+            row = ij[:, 1] == 0
+            row_max[b] = float(np.max(np.abs(np.arcsin(np.clip(ux[b, :n][row], -1, 1)))))
+        res = evaluate_points(k_a, c, g0, ux, uy, eff, mask, nb, row_max, spec.az_step_rad, spec.drop_db)
+        for key, v in res.items():
+            cols[key][start:start + B] = np.where(valid, v, np.nan)
+        cols["field_span_deg"][start:start + B] = np.where(valid, 2 * np.degrees(row_max), np.nan)
+        cols["valid"][start:start + B] = valid
+        progress(min(start + B, P), P, "sweep: design points")
+    cols["coverage_drop_db"][:] = spec.drop_db
+    t_eval = time.perf_counter() - t1
+    return SweepResult(columns=cols, spec=spec, timings_s={"lens_tables": t_tables, "evaluate": t_eval})
+
+
+# --------------------------------------------------------------------------------------------
+# Outputs
+# --------------------------------------------------------------------------------------------
+def write_csv(result: SweepResult, path: str | Path) -> Path:
+    """Write the sweep as CSV (one row per design point, engineer units in the column names)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with p.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(COLUMNS)
+        for i in range(result.n_points):
+            row = []
+            for k in COLUMNS:
+                v = result.columns[k][i]
+                if k in ("pixel_count", "switch_count"):
+                    row.append(int(v))
+                elif k == "valid":
+                    row.append(bool(v))
+                else:
+                    row.append("" if not np.isfinite(v) else f"{v:.6g}")
+            w.writerow(row)
+    return p
+
+
+def plot_sweep(result: SweepResult, out_dir: str | Path, focal_length_m: float | None = None,
+               aperture_m: float | None = None, prefix: str = "sweep") -> list[Path]:
+    """Plots of the sweep: FOV, overlap, minimum gain and switch count vs pixel count, per pitch.
+
+    The line plots use one lens (the swept values nearest ``focal_length_m``, ``aperture_m``;
+    default the first of each axis);
+    a second figure maps the field of view over focal length and aperture when those axes have more
+    than one value.
+
+    Returns
+    -------
+    list of Path
+        PNG files written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    c = result.columns
+    fs_all, ds_all = np.asarray(result.spec.focal_lengths_m), np.asarray(result.spec.apertures_m)
+    f_mm = fs_all[np.argmin(np.abs(fs_all - (focal_length_m or fs_all[0])))] * 1e3  # nearest swept lens
+    d_mm = ds_all[np.argmin(np.abs(ds_all - (aperture_m or ds_all[0])))] * 1e3
+    sel_lens = np.isclose(c["focal_length_mm"], f_mm) & np.isclose(c["aperture_mm"], d_mm)
+    fig, axs = plt.subplots(2, 2, figsize=(10, 7.5))
+    panels = (("field_of_view_deg", f"coverage within {result.spec.drop_db:g} dB of peak (deg)"),
+              ("overlap_level_db", "overlap (crossover) level (dB)"),
+              ("min_gain_in_field_dbi", "minimum gain in the field (dBi)"),
+              ("extent_mm", "array radius h (mm)"))
+    for ax, (key, label) in zip(axs.flat, panels):
+        for p in result.spec.pitches_m:
+            s = sel_lens & np.isclose(c["pitch_mm"], p * 1e3)
+            order = np.argsort(c["pixel_count"][s])
+            ax.plot(c["pixel_count"][s][order], c[key][s][order], "o-", ms=3, label=f"pitch {p * 1e3:g} mm")
+        ax.set_xlabel("pixel (switch) count")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle(f"tag sweep, lens F = {f_mm:g} mm, D = {d_mm:g} mm (azimuth plane)")
+    fig.tight_layout()
+    paths = [out / f"{prefix}-vs-pixel-count.png"]
+    fig.savefig(paths[0], dpi=120)
+    plt.close(fig)
+    fs, ds = result.spec.focal_lengths_m, result.spec.apertures_m
+    if len(fs) > 1 and len(ds) > 1:
+        p0 = result.spec.pitches_m[0] * 1e3
+        n0 = np.nanmax(c["pixel_count"][np.isclose(c["pitch_mm"], p0)])
+        s = np.isclose(c["pitch_mm"], p0) & (c["pixel_count"] == n0)
+        grid = np.full((len(fs), len(ds)), np.nan)
+        for i, f in enumerate(fs):
+            for j, d in enumerate(ds):
+                k = s & np.isclose(c["focal_length_mm"], f * 1e3) & np.isclose(c["aperture_mm"], d * 1e3)
+                if np.any(k):
+                    grid[i, j] = c["field_of_view_deg"][k][0]
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis",
+                       extent=(ds[0] * 1e3, ds[-1] * 1e3, fs[0] * 1e3, fs[-1] * 1e3))
+        fig.colorbar(im, ax=ax, label="coverage (deg)")
+        ax.set_xlabel("aperture D (mm)")
+        ax.set_ylabel("focal length F (mm)")
+        ax.set_title(f"coverage, pitch {p0:g} mm, {int(n0)} pixels (blank: lens cannot be built)")
+        fig.tight_layout()
+        paths.append(out / f"{prefix}-fov-map.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    return paths
