@@ -399,20 +399,19 @@ def board_solids(layout: BoardLayout) -> dict[str, Any]:
 
     def slab(name: str, holes: list[tuple[float, float, float]]) -> Any:
         z0, z1 = z[name]
-        wp = cq.Workplane("XY").workplane(offset=z0).rect(W, H).extrude(z1 - z0)
-        if holes:
-            by_d: dict[float, list] = {}
-            for x, y, d in holes:
-                by_d.setdefault(round(d, 6), []).append((x, y))
-            for d, pts in by_d.items():
-                cut = cq.Workplane("XY").workplane(offset=z0 - 0.01).pushPoints(pts).circle(d / 2).extrude(z1 - z0 + 0.02)
-                wp = wp.cut(cut)
-        return wp.val()
+        box = cq.Solid.makeBox(W, H, z1 - z0, cq.Vector(-W / 2, -H / 2, z0))
+        if not holes:
+            return box
+        tools = [cq.Solid.makeCylinder(d / 2, z1 - z0 + 0.02, cq.Vector(x, y, z0 - 0.01)) for x, y, d in holes]
+        return box.cut(*tools)
 
     def prisms(polys: tuple[Polygon, ...], name: str) -> Any:
         z0, z1 = z[name]
-        solids = [cq.Workplane("XY").workplane(offset=z0).polyline([tuple(p) for p in poly.xy * 1e3]).close()
-                  .extrude(z1 - z0).val() for poly in polys]
+        solids = []
+        for poly in polys:
+            pts = [cq.Vector(float(x), float(y), z0) for x, y in poly.xy * 1e3]
+            face = cq.Face.makeFromWires(cq.Wire.makePolygon(pts, close=True))
+            solids.append(cq.Solid.extrudeLinear(face, cq.Vector(0, 0, z1 - z0)))
         return cq.Compound.makeCompound(solids)
 
     drills = [(h.x * 1e3, h.y * 1e3, h.diameter * 1e3) for h in layout.holes]
@@ -438,16 +437,18 @@ def board_solids(layout: BoardLayout) -> dict[str, Any]:
     out["vias"] = cq.Compound.makeCompound(vias)
     fp = layout.footprint
     bodies = []
+    hb = fp.body_m * 1e3
     for pl in layout.placements:
-        b = cq.Workplane("XY").workplane(offset=-fp.body_m * 0.4e3).center(pl["x_m"] * 1e3, pl["y_m"] * 1e3) \
-            .rect(fp.body_m * 1e3, fp.body_m * 1e3).extrude(fp.body_m * 0.4e3) \
-            .rotate((pl["x_m"] * 1e3, pl["y_m"] * 1e3, 0), (pl["x_m"] * 1e3, pl["y_m"] * 1e3, 1), pl["rotation_deg"])
-        bodies.append(b.val())
+        c, r = np.array([pl["x_m"], pl["y_m"]]) * 1e3, math.radians(pl["rotation_deg"])
+        corners = _rect(c[0], c[1], hb, hb, r)
+        pts = [cq.Vector(float(x), float(y), -0.4 * hb) for x, y in corners]
+        face = cq.Face.makeFromWires(cq.Wire.makePolygon(pts, close=True))
+        bodies.append(cq.Solid.extrudeLinear(face, cq.Vector(0, 0, 0.4 * hb)))
     out["switches"] = cq.Compound.makeCompound(bodies)
     return out
 
 
-def board_assembly(layout: BoardLayout, name: str = "pixel_board", location=None):
+def board_assembly(layout: BoardLayout, name: str = "pixel_board", location=None, solids: dict | None = None):
     """A CadQuery Assembly of the board with one named, coloured part per layer (mm).
 
     Parameters
@@ -457,6 +458,8 @@ def board_assembly(layout: BoardLayout, name: str = "pixel_board", location=None
         Assembly name.
     location : cadquery.Location, optional
         Placement of the board (default: bottom at z = 0).
+    solids : dict, optional
+        Output of :func:`board_solids` if already built.
 
     Returns
     -------
@@ -465,7 +468,7 @@ def board_assembly(layout: BoardLayout, name: str = "pixel_board", location=None
     import cadquery as cq
 
     asm = cq.Assembly(name=name, loc=location)
-    for layer, shape in board_solids(layout).items():
+    for layer, shape in (solids or board_solids(layout)).items():
         asm.add(shape, name=layer, color=cq.Color(*LAYER_COLORS[layer]))
     return asm
 

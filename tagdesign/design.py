@@ -104,6 +104,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "board": {
         "substrate": Key(str, default="RO4350B", doc="PCB laminate"),
         "thickness_mm": Key(NUM, required=True, gt=0.0, le=10.0, doc="dielectric thickness (mm)"),
+        "bottom_dielectric_mm": Key(NUM, default=0.254, gt=0.0, le=10.0,
+                                    doc="dielectric between the ground plane and the bottom (switch) layer (mm)"),
         "width_mm": Key(NUM, gt=0.0, le=2000.0, doc="board outline width (mm)"),
         "height_mm": Key(NUM, gt=0.0, le=2000.0, doc="board outline height (mm)"),
         "eps_r": Key(NUM, ge=1.0, le=100.0, doc="relative permittivity of a custom substrate"),
