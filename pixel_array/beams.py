@@ -347,6 +347,19 @@ class TagBeamModel:
                    element_q=float(feed_q), projected_aperture=projected_aperture,
                    info=dict(info or {}, taper=taper, board_distance_m=board_distance_m))
 
+    def with_aperture(self, aperture_m: float) -> "TagBeamModel":
+        """The same pixels and beam directions behind an aperture of another diameter (a what-if).
+
+        Taper and spillover are recomputed for the new aperture (same patch, same board distance);
+        the beam directions and focusing efficiencies are kept as they are.
+        """
+        return TagBeamModel.from_parameters(
+            self.wavelength_m, aperture_m, self.pixel_xy_m, self.directions, self.pixel_efficiency,
+            board_distance_m=self.info.get("board_distance_m"), taper=self.info.get("taper", "feed"),
+            feed_q=self.element_q, patch_efficiency=self.patch_efficiency, element_directivity=self.element_directivity,
+            pixel_ids=self.pixel_ids, projected_aperture=self.projected_aperture,
+            info={**self.info, "what_if_aperture_m": aperture_m})
+
     def subset(self, keep) -> "TagBeamModel":
         """The model with only the pixels selected by ``keep`` (index array or boolean mask)."""
         k = np.asarray(keep)
