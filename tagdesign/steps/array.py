@@ -126,6 +126,26 @@ def build_array(design: Design, lens_data: Any = None, pitch_m: float | None = N
                       switch_model=sw)
 
 
+def build_array_light(design: Design) -> ArrayBuild:
+    """The parts of :func:`build_array` that need no ray trace (lens geometry, patch, positions, switch).
+
+    For sweeps: ``grid`` holds positions only (``grid_by_count``; None for a field-of-view design) and
+    ``tag_beam_model`` is None.
+    """
+    from pixel_array import grid, patch, switch
+
+    geom = lens_geometry_for(design)
+    a, b = design.array, design.board
+    dist = a.distance_m if a.distance_m is not None else float(geom.back_focal_distance_m)
+    f = design.tag.frequency_hz
+    pt = patch.square_patch(f, b.substrate.eps_r, b.thickness_m, b.substrate.loss_tangent)
+    g = grid.grid_by_count(a.pitch_m, a.pixel_count) if a.pixel_count is not None else None
+    stub = switch.quarter_wave_stub(f, b.substrate.eps_r, bottom_dielectric_m(design), b.substrate.loss_tangent)
+    sw = switch.load_switch(design.switch.s2p_on, design.switch.s2p_off, stub=stub, part=design.switch.part)
+    return ArrayBuild(lens_geometry=geom, board_distance_m=dist, patch=pt, grid=g, tag_beam_model=None, stub=stub,
+                      switch_model=sw)
+
+
 def beam_model_for_design(design: Design):
     """The design's :class:`pixel_array.beams.TagBeamModel` (what this step builds)."""
     return build_array(design).tag_beam_model
@@ -291,9 +311,10 @@ def default_sweep_spec(design: Design, base: ArrayBuild):
     from pixel_array.sweep import SweepSpec
 
     L = design.lens
-    p0 = base.grid.pitch_m
+    p0 = design.array.pitch_m
+    n0 = base.grid.n_pixels if base.grid is not None else 49
     pitches = tuple(sorted({p0 / 2, p0 * 0.75, p0, p0 * 1.25}))
-    counts = tuple(c for c in ring_counts(max(49, base.grid.n_pixels)) if c >= 1)
+    counts = tuple(c for c in ring_counts(max(49, n0)) if c >= 1)
     fs = tuple(L.focal_length_m * k for k in (0.75, 1.0, 1.25, 1.5))
     ds = tuple(L.aperture_m * k for k in (0.75, 1.0, 1.25))
     ratio = base.board_distance_m / L.focal_length_m
