@@ -161,12 +161,18 @@ def radial_map(eps_r: float, focal_length_m: float, aperture_m: float, board_dis
     from lens.errors import LensError
     from lens.raytrace import pixel_beam_map
 
-    geom = lens_geometry(eps_r, focal_length_m, aperture_m, rim_m, wavelength_m=wavelength_m, **(lens_kwargs or {}))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a sweep visits many lenses; their design warnings are not the user's file
+        geom = lens_geometry(eps_r, focal_length_m, aperture_m, rim_m, wavelength_m=wavelength_m, **(lens_kwargs or {}))
     r = np.linspace(0.0, r_max_m, n)
     while True:
         try:
-            bm = pixel_beam_map(geom, np.column_stack([r, np.zeros_like(r)]), board_distance_m,
-                                wavelength_m=wavelength_m, n_rays=120)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                bm = pixel_beam_map(geom, np.column_stack([r, np.zeros_like(r)]), board_distance_m,
+                                    wavelength_m=wavelength_m, n_rays=120)
             break
         except LensError:
             if len(r) <= 2:
@@ -297,7 +303,8 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
         hi = np.where(d > 0, hi, mid)
     s_x = (lo + hi) / 2
     peak0 = np.maximum(g0 * eff0 * np.sqrt(1 - ux0**2), g0 * effn * np.sqrt(1 - uxn**2))
-    overlap = np.where(has, 10 * np.log10(np.maximum(beam(s_x, ux0, uy0, eff0), 1e-30) / peak0), np.nan)
+    overlap = np.where(has, 10 * np.log10(np.maximum(beam(s_x, ux0, uy0, eff0), 1e-30) / np.maximum(peak0, 1e-30)),
+                       np.nan)
     return {"peak_gain_dbi": peak, "overlap_level_db": overlap, "min_gain_in_field_dbi": gmin,
             "ripple_db": peak - gmin, "field_of_view_deg": np.degrees(fov)}
 
