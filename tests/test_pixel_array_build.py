@@ -1,0 +1,126 @@
+"""The 'array' build step: artifacts, summary keys, the data later steps use, and design variants."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import tomllib
+
+import pytest
+
+from tagdesign.build import run_build
+from tagdesign.design import default_design_text, load_design, parse_design
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("arr") / "out"
+    captured = {}
+    import tagdesign.steps.array as step
+
+    real = step.run
+
+    def spy(ctx):
+        res = real(ctx)
+        captured["res"] = res
+        return res
+
+    step_obj = step.STEP
+    import tagdesign.build as b
+
+    steps = [s for s in b.discover_steps() if s.name in ("design", "array")]
+    steps = [s if s.name != "array" else b.BuildStep(s.name, s.order, spy) for s in steps]
+    orig = b.discover_steps
+    b.discover_steps = lambda: steps
+    try:
+        summary = run_build(load_design(), out)
+    finally:
+        b.discover_steps = orig
+    assert step_obj.order == 20
+    return out, summary, captured["res"]
+
+
+def test_array_step_artifacts_exist_and_are_linked(built):
+    out, summary, res = built
+    rep = (out / "report.md").read_text()
+    for a in res.artifacts:
+        assert (out / a).is_file() and (out / a).stat().st_size > 0, a
+        assert a in rep
+    for a in ("array/board.step", "array/tag.step", "array/tag-render.png", "array/gain-cuts.png",
+              "array/pitch-comparison.png", "array/sweep.csv", "array/sweep-vs-pixel-count.png",
+              "array/pick-and-place.csv", "array/fab/board-top-copper.dxf", "array/fab/board-outline.dxf"):
+        assert a in res.artifacts
+    assert "![gain cuts](array/gain-cuts.png)" in rep and "halving the element spacing" in rep
+
+
+def test_array_summary_has_units_and_paper_numbers(built):
+    out, summary, res = built
+    s = json.loads((out / "summary.json").read_text())["array"]
+    assert s["pixel_count"] == 29 and s["pitch_mm"] == pytest.approx(7.35)
+    assert s["board"]["width_mm"] == pytest.approx(74.6) and s["board"]["height_mm"] == pytest.approx(60.0)
+    assert s["board"]["patches"] == 29 and s["board"]["probe_vias"] == 58 and s["board"]["mounting_holes"] == 4
+    pc = s["pitch_check"]
+    assert pc["half_pitch_pixels"] == 113 and pc["element_ratio"] == pytest.approx(113 / 29)
+    # each pixel's own beam is unchanged by the pitch (paper: the maximum gain is set by the lens)
+    assert pc["half_pitch_single_beam_peak_dbi"] == pytest.approx(pc["single_beam_peak_dbi"], abs=1e-9)
+    assert pc["overlap_improvement_db"] > 0
+    for k in ("peak_gain_dbi", "overlap_level_db", "coverage_az_deg", "coverage_el_deg", "min_gain_in_field_dbi"):
+        assert math.isfinite(s["pattern"][k]), k
+    assert 0 < s["switch"]["modulation_efficiency"] <= 1 and 0 < s["switch"]["crosspol_modulation_efficiency"] <= 0.25
+    for key in s["switch"]:
+        assert key in ("part", "data", "on_file", "off_file") or any(
+            key.endswith(u) for u in ("_mag", "_deg", "_mm", "_db", "efficiency", "eps_eff", "_fits_in_pitch"))
+    # pixel table: one row per pixel with its beam
+    rows = list(csv.DictReader((out / "array/pixels.csv").open()))
+    assert len(rows) == 29 and "off_axis_deg" in rows[0]
+
+
+def test_array_step_data_for_later_steps(built):
+    from pixel_array.beams import TagBeamModel, tag_gain
+    from pixel_array.board import count_patch_solids
+    from pixel_array.switch import SwitchModel
+
+    out, summary, res = built
+    ab = res.data
+    assert isinstance(ab.tag_beam_model, TagBeamModel) and isinstance(ab.switch_model, SwitchModel)
+    assert ab.tag_beam_model.n_pixels == 29
+    assert float(tag_gain(ab.tag_beam_model, 0.0, 0.0)) > 1
+    assert ab.switch_model.stub is not None
+    # the built board STEP re-imports with one patch per pixel
+    assert count_patch_solids(out / "array/board.step", ab.layout) == 29
+
+
+def _design(**changes):
+    data = tomllib.loads(default_design_text())
+    for sec, kv in changes.items():
+        data.setdefault(sec, {}).update(kv)
+        for k, v in list(kv.items()):
+            if v is None:
+                del data[sec][k]
+    return parse_design(data)
+
+
+def test_field_of_view_design_and_user_switch_files(tmp_path):
+    import numpy as np
+    import skrf
+
+    from tagdesign.steps.array import build_array, build_array_light
+
+    d = _design(array={"pixel_count": None, "field_of_view_deg": 60.0})
+    ab = build_array(d)
+    off = np.degrees(ab.grid.beam_map.off_axis_rad)
+    assert ab.grid.n_pixels >= 5 and off.max() <= 30.0 + 1e-6
+    # user-measured Touchstone files replace the built-in data
+    f = skrf.Frequency(20, 28, 9, "ghz")
+    for name, s22 in (("on", -0.9), ("off", 0.9)):
+        s = np.zeros((9, 2, 2), complex)
+        s[:, 1, 1] = s22
+        skrf.Network(frequency=f, s=s).write_touchstone(str(tmp_path / name))
+    src = tmp_path / "tag.toml"
+    text = default_design_text().replace('# s2p_on = "my_on.s2p"', 's2p_on = "on.s2p"').replace(
+        '# s2p_off = "my_off.s2p"', 's2p_off = "off.s2p"')
+    src.write_text(text)
+    sw = build_array_light(load_design(src)).switch_model
+    assert not sw.builtin and sw.on_path.name == "on.s2p"
+    assert abs(complex(sw.fet_gamma_on(24e9)) + 0.9) < 1e-9
