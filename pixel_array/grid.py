@@ -214,12 +214,23 @@ def grid_for_fov(pitch_m: float, field_of_view_rad: float, geom, board_distance_
     """
     if not 0 < field_of_view_rad < math.pi:
         raise ArrayError(f"grid: field_of_view = {math.degrees(field_of_view_rad):g} deg; allowed: 0 < FOV < 180 deg")
-    cand = with_beams(candidates_within(pitch_m, max_radius_m), geom, board_distance_m)
+    from lens.errors import LensError
+
+    radius = max_radius_m
+    while True:
+        try:
+            cand = with_beams(candidates_within(pitch_m, radius), geom, board_distance_m)
+            break
+        except LensError:
+            # the outermost candidates send no rays through the lens: they cannot serve any field of view
+            radius -= pitch_m
+            if radius < 0:
+                raise
     off = np.asarray(cand.beam_map.off_axis_rad, float)
     keep = off <= field_of_view_rad / 2 * (1 + 1e-9)
     if np.all(keep) and np.max(off) < field_of_view_rad / 2:
         raise ArrayError(f"grid: a {math.degrees(field_of_view_rad):g} deg field of view needs pixels beyond "
-                         f"{max_radius_m * 1e3:.1f} mm from the axis (the widest beam that fits is "
+                         f"{radius * 1e3:.1f} mm from the axis (the widest beam that fits is "
                          f"{math.degrees(2 * np.max(off)):.1f} deg full); allowed: a smaller field_of_view_deg, "
                          "a shorter focal length or a larger board")
     idx = np.nonzero(keep)[0]

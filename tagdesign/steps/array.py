@@ -403,8 +403,12 @@ def run(ctx: BuildContext) -> StepResult:
     board.export_step(tag, ctx.path("array/tag.step"))
     arts.append("array/tag.step")
     ctx.progress(6, total, "array")
-    render_png(tag, ctx.path("array/tag-render.png"))
-    arts.append("array/tag-render.png")
+    try:
+        render_png(tag, ctx.path("array/tag-render.png"))
+        arts.append("array/tag-render.png")
+    except Exception as exc:  # noqa: BLE001 - no OpenGL on this machine: the CAD files are still complete
+        warnings.warn(f"array: the tag render was skipped ({type(exc).__name__}: {exc}); the STEP files are complete. "
+                      "Install an off-screen OpenGL (OSMesa/EGL) build of VTK to get the render.", stacklevel=2)
 
     ctx.progress(7, total, "array")
     spec = default_sweep_spec(d, ab)
@@ -528,7 +532,7 @@ def run(ctx: BuildContext) -> StepResult:
         f"{len(layout.holes_of('ground via'))} ground vias, {len(layout.holes_of('mounting'))} mounting holes "
         "matching the lens holder. STEP in millimetres, one named solid per layer; DXF in millimetres from the "
         "outline's lower-left corner; the switch land pattern is generic (check it against CEL's datasheet).\n",
-        "![tag render](array/tag-render.png)\n",
+        "![tag render](array/tag-render.png)\n" if "array/tag-render.png" in arts else "(render skipped)\n",
         "[board STEP](array/board.step) · [tag STEP (lens + holder + board)](array/tag.step) · "
         + " · ".join(f"[{k.replace('_', ' ')} DXF](array/fab/{p.name})" for k, p in dxf.items())
         + " · [pick-and-place CSV](array/pick-and-place.csv) · [pixel table](array/pixels.csv)\n",
