@@ -195,7 +195,7 @@ def airy_half_power_x() -> float:
 # --------------------------------------------------------------------------------------------
 # The tag's beam model
 # --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TagBeamModel:
     """Everything the tag's gain pattern needs, in SI units, TAG frame (see the module docstring).
 

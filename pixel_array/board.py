@@ -68,7 +68,7 @@ class SwitchFootprint:
     package: str = "CEL K3 (4-lead flat lead)"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Polygon:
     """A closed copper shape: vertices (M, 2) in m, board frame; ``net`` and ``pixel`` for reference."""
 
@@ -89,7 +89,7 @@ class Hole:
     pad_diameter: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BoardLayout:
     """Everything on the board, SI units, board frame (lens axis at the origin, top view).
 

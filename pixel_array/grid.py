@@ -24,10 +24,11 @@ from typing import Any
 
 import numpy as np
 
+from .beams import azel_from_direction
 from .errors import ArrayError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PixelGrid:
     """Pixel positions and their beams.
 
@@ -70,14 +71,19 @@ class PixelGrid:
         return (float(np.ptp(self.xy_m[:, 0])), float(np.ptp(self.xy_m[:, 1])))
 
     def rows(self) -> list[dict[str, Any]]:
-        """One dict per pixel: id, i, j, x_mm, y_mm and (if known) az_deg, el_deg, off_axis_deg, efficiency."""
+        """One dict per pixel: id, i, j, x_mm, y_mm and (if known) az_deg, el_deg, off_axis_deg, efficiency, defocus_mm.
+
+        Azimuth and elevation follow :mod:`pixel_array.beams` (el = asin u_y; the lens BeamMap's
+        ``elevation_rad`` is the projected angle atan2(u_y, u_z) instead).
+        """
         out = []
         bm = self.beam_map
         for k, pid in enumerate(self.ids):
             r: dict[str, Any] = {"id": pid, "i": int(self.ij[k, 0]), "j": int(self.ij[k, 1]),
                                  "x_mm": float(self.xy_m[k, 0] * 1e3), "y_mm": float(self.xy_m[k, 1] * 1e3)}
             if bm is not None:
-                r.update(az_deg=math.degrees(float(bm.azimuth_rad[k])), el_deg=math.degrees(float(bm.elevation_rad[k])),
+                az, el = azel_from_direction(self.directions[k])
+                r.update(az_deg=math.degrees(float(az)), el_deg=math.degrees(float(el)),
                          off_axis_deg=math.degrees(float(bm.off_axis_rad[k])), efficiency=float(bm.efficiency[k]),
                          defocus_mm=float(bm.defocus_m[k]) * 1e3)
             out.append(r)

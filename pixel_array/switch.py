@@ -194,7 +194,7 @@ def quarter_wave_stub(f_hz: float, eps_r: float, height_m: float, loss_tangent: 
 # --------------------------------------------------------------------------------------------
 # The switch model
 # --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SwitchModel:
     """The two measured states of the pixel switch, optionally behind its stub.
 

@@ -87,6 +87,16 @@ def test_array_step_data_for_later_steps(built):
     assert ab.tag_beam_model.n_pixels == 29
     assert float(tag_gain(ab.tag_beam_model, 0.0, 0.0)) > 1
     assert ab.switch_model.stub is not None
+    # tag-frame convention: the pixel one pitch along +x beams towards negative azimuth (the lens inverts)
+    import numpy as np
+
+    from pixel_array.beams import pixel_gains
+
+    m = ab.tag_beam_model
+    k = int(np.argmin(np.linalg.norm(m.pixel_xy_m - [7.35e-3, 0.0], axis=1)))
+    a = np.radians(np.linspace(-60, 60, 1201))
+    az_peak = a[np.argmax(pixel_gains(m, a, 0.0)[:, k])]
+    assert az_peak == pytest.approx(float(ab.grid.beam_map.azimuth_rad[k]), abs=np.radians(0.2)) and az_peak < 0
     # the built board STEP re-imports with one patch per pixel
     assert count_patch_solids(out / "array/board.step", ab.layout) == 29
 
