@@ -6,12 +6,12 @@ direction in the field of view.
 
 The beam of pixel n (linear power gain, one way) is
 
-    G_n(u) = η_patch · η_ap · η_n · (π D / λ)² · u_z · |F(k a |u_t − u_n,t|)|²
+    G_n(u) = η_patch · η_ap · η_n · (π D / λ)² · cos θ_n · |F(k a |u_t − u_n,t|)|²
 
 with D = 2a the lens aperture, η_patch the patch radiation efficiency, η_ap the aperture efficiency
 (illumination taper × spillover), η_n the defocus/aberration efficiency of pixel n from the lens ray
-trace, u_z = cos θ the projected aperture in the observation direction (equal to the beam's own
-projected aperture cos θ_n at its peak), u_t = (u_x, u_y) the transverse direction cosines and u_n the
+trace, cos θ_n = u_n,z the projected aperture of the lens seen along the beam (the beam's peak stays
+on the ray-traced direction), u_t = (u_x, u_y) the transverse direction cosines and u_n the
 pixel's beam direction. F is the normalised far-field pattern of a circular aperture with a
 parabolic-on-pedestal illumination (edge amplitude C; C = 1 is the uniform aperture, F = 2 J1(x)/x,
 the Airy pattern). The tag's total is the squared sum
@@ -229,7 +229,7 @@ class TagBeamModel:
     element_q : float
         Exponent of the patch's cos^q power pattern (bare array).
     projected_aperture : bool
-        Multiply by u_z (projected aperture off axis).
+        Multiply each beam by cos θ_n (projected aperture off axis).
     """
 
     wavelength_m: float
@@ -307,7 +307,7 @@ class TagBeamModel:
         pixel_ids : sequence of str, optional
             Pixel names (default "P0", "P1", ...).
         projected_aperture : bool
-            Multiply by the projected aperture u_z.
+            Multiply each beam by its projected aperture cos θ_n.
         info : dict, optional
             Free-form provenance carried along.
 
@@ -411,10 +411,9 @@ def pixel_gains_u(model: TagBeamModel, u: np.ndarray) -> np.ndarray:
     du = u[..., None, :2] - model.directions[:, :2]  # (..., N, 2)
     x = k_a * np.sqrt(np.sum(du**2, axis=-1))
     p = aperture_pattern(x, model.edge_illumination) ** 2
-    uz = u[..., 2:3]
-    obl = np.clip(uz, 0.0, None) if model.projected_aperture else (uz > 0).astype(float)
-    g0 = model.ideal_gain * model.aperture_efficiency * model.patch_efficiency * model.pixel_efficiency
-    return g0 * p * obl
+    front = (u[..., 2:3] > 0).astype(float)  # nothing radiates behind the board
+    g0 = model.peak_pixel_gains
+    return g0 * p * front
 
 
 def pixel_gains(model: TagBeamModel, az_rad, el_rad) -> np.ndarray:

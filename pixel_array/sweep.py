@@ -261,7 +261,8 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
     dx = sa[None, None, :] - ux[:, :, None]
     x = k_a[:, None, None] * np.sqrt(dx**2 + (uy**2)[:, :, None])
     pat = _pattern_fast(x, c[:, None, None]) ** 2
-    gp = (g0[:, None] * w)[:, :, None] * pat * ca[None, None, :]
+    uzn = np.sqrt(np.clip(1 - ux**2 - uy**2, 0.0, 1.0))  # projected aperture cos θ_n of each beam
+    gp = (g0[:, None] * w * uzn)[:, :, None] * pat * (ca[None, None, :] > 0)
     tot = np.sqrt(np.sum(gp**2, axis=1))  # (P, M)
     tdb = 10 * np.log10(np.maximum(tot, 1e-30))
     peak = tdb.max(axis=1)
@@ -292,7 +293,7 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
 
     def beam(s: np.ndarray, uxx, uyy, ee) -> np.ndarray:
         xx = k_a * np.sqrt((s - uxx) ** 2 + uyy**2)
-        return g0 * ee * _pattern(xx, c) ** 2 * np.sqrt(1 - s**2)
+        return g0 * ee * _pattern(xx, c) ** 2 * np.sqrt(np.clip(1 - uxx**2 - uyy**2, 0.0, 1.0))
 
     lo, hi = ux0.copy(), uxn.copy()  # in sin(az) along the cut
     for _ in range(40):
@@ -302,7 +303,8 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
         lo = np.where(d > 0, mid, lo)
         hi = np.where(d > 0, hi, mid)
     s_x = (lo + hi) / 2
-    peak0 = np.maximum(g0 * eff0 * np.sqrt(1 - ux0**2), g0 * effn * np.sqrt(1 - uxn**2))
+    peak0 = np.maximum(g0 * eff0 * np.sqrt(np.clip(1 - ux0**2 - uy0**2, 0, 1)),
+                       g0 * effn * np.sqrt(np.clip(1 - uxn**2 - uyn**2, 0, 1)))
     overlap = np.where(has, 10 * np.log10(np.maximum(beam(s_x, ux0, uy0, eff0), 1e-30) / np.maximum(peak0, 1e-30)),
                        np.nan)
     return {"peak_gain_dbi": peak, "overlap_level_db": overlap, "min_gain_in_field_dbi": gmin,
