@@ -6,13 +6,15 @@ direction in the field of view.
 
 The beam of pixel n (linear power gain, one way) is
 
-    G_n(u) = η_patch · η_ap · η_n · (π D / λ)² · cos θ_n · |F(k a |u_t − u_n,t|)|²
+    G_n(u) = η_patch · η_ap · η_n · (π D / λ)² · cos θ_n · |F(k a |u_t − u_n,t|)|² · O(u)
 
 with D = 2a the lens aperture, η_patch the patch radiation efficiency, η_ap the aperture efficiency
 (illumination taper × spillover), η_n the defocus/aberration efficiency of pixel n from the lens ray
 trace, cos θ_n = u_n,z the projected aperture of the lens seen along the beam (the beam's peak stays
 on the ray-traced direction), u_t = (u_x, u_y) the transverse direction cosines and u_n the
-pixel's beam direction. F is the normalised far-field pattern of a circular aperture with a
+pixel's beam direction, O(u) = [(1 + u_z) / (1 + cos θ_n)]² the Huygens obliquity factor of the
+exit aperture normalised to 1 on the beam (Balanis section 12.5; off for ``obliquity=False``). F is the
+normalised far-field pattern of a circular aperture with a
 parabolic-on-pedestal illumination (edge amplitude C; C = 1 is the uniform aperture, F = 2 J1(x)/x,
 the Airy pattern). The tag's total is the squared sum
 
@@ -230,6 +232,8 @@ class TagBeamModel:
         Exponent of the patch's cos^q power pattern (bare array).
     projected_aperture : bool
         Multiply each beam by cos θ_n (projected aperture off axis).
+    obliquity : bool
+        Apply the Huygens obliquity factor [(1 + u_z)/(1 + cos θ_n)]² (1 on each beam's axis).
     """
 
     wavelength_m: float
@@ -245,6 +249,7 @@ class TagBeamModel:
     element_directivity: float = 4.0
     element_q: float = 1.0
     projected_aperture: bool = True
+    obliquity: bool = True
     info: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @property
@@ -278,7 +283,8 @@ class TagBeamModel:
                         pixel_efficiency=None, *, board_distance_m: float | None = None,
                         taper: str = "feed", feed_q: float = 1.0, patch_efficiency: float = 1.0,
                         element_directivity: float | None = None, pixel_ids=None,
-                        projected_aperture: bool = True, info: dict | None = None) -> "TagBeamModel":
+                        projected_aperture: bool = True, obliquity: bool = True,
+                        info: dict | None = None) -> "TagBeamModel":
         """Build a model from plain numbers.
 
         Parameters
@@ -308,6 +314,8 @@ class TagBeamModel:
             Pixel names (default "P0", "P1", ...).
         projected_aperture : bool
             Multiply each beam by its projected aperture cos θ_n.
+        obliquity : bool
+            Apply the Huygens obliquity factor, normalised to 1 on each beam's axis.
         info : dict, optional
             Free-form provenance carried along.
 
@@ -344,7 +352,7 @@ class TagBeamModel:
                    pixel_efficiency=np.clip(eff, 0.0, 1.0), pixel_xy_m=xy, pixel_ids=ids, edge_illumination=c,
                    taper_efficiency=et, spillover_efficiency=es, patch_efficiency=float(patch_efficiency),
                    element_directivity=float(element_directivity if element_directivity is not None else 2 * (feed_q + 1)),
-                   element_q=float(feed_q), projected_aperture=projected_aperture,
+                   element_q=float(feed_q), projected_aperture=projected_aperture, obliquity=bool(obliquity),
                    info=dict(info or {}, taper=taper, board_distance_m=board_distance_m))
 
     def with_aperture(self, aperture_m: float) -> "TagBeamModel":
@@ -357,7 +365,7 @@ class TagBeamModel:
             self.wavelength_m, aperture_m, self.pixel_xy_m, self.directions, self.pixel_efficiency,
             board_distance_m=self.info.get("board_distance_m"), taper=self.info.get("taper", "feed"),
             feed_q=self.element_q, patch_efficiency=self.patch_efficiency, element_directivity=self.element_directivity,
-            pixel_ids=self.pixel_ids, projected_aperture=self.projected_aperture,
+            pixel_ids=self.pixel_ids, projected_aperture=self.projected_aperture, obliquity=self.obliquity,
             info={**self.info, "what_if_aperture_m": aperture_m})
 
     def subset(self, keep) -> "TagBeamModel":
@@ -411,8 +419,11 @@ def pixel_gains_u(model: TagBeamModel, u: np.ndarray) -> np.ndarray:
     du = u[..., None, :2] - model.directions[:, :2]  # (..., N, 2)
     x = k_a * np.sqrt(np.sum(du**2, axis=-1))
     p = aperture_pattern(x, model.edge_illumination) ** 2
-    front = (u[..., 2:3] > 0).astype(float)  # nothing radiates behind the board
+    uz = u[..., 2:3]
+    front = (uz > 0).astype(float)  # nothing radiates behind the board
     g0 = model.peak_pixel_gains
+    if model.obliquity:
+        front = front * ((1 + np.clip(uz, 0.0, None)) / (1 + model.directions[:, 2])) ** 2
     return g0 * p * front
 
 

@@ -75,6 +75,8 @@ class SweepSpec:
         Coverage threshold below the peak (dB).
     az_step_rad : float
         Angular sampling of the azimuth cut (rad).
+    obliquity : bool
+        Huygens obliquity factor on each beam (as :class:`pixel_array.beams.TagBeamModel`).
     lens_kwargs : dict
         Extra keyword arguments for ``lens_geometry``.
     """
@@ -92,6 +94,7 @@ class SweepSpec:
     patch_efficiency: float = 1.0
     drop_db: float = 6.0
     az_step_rad: float = math.radians(0.5)
+    obliquity: bool = True
     lens_kwargs: dict = field(default_factory=dict)
 
     @property
@@ -221,7 +224,7 @@ def _pattern_fast(x: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarray, uy: np.ndarray,
                     eff: np.ndarray, mask: np.ndarray, nb: np.ndarray, row_max: np.ndarray,
-                    az_step_rad: float, drop_db: float) -> dict[str, np.ndarray]:
+                    az_step_rad: float, drop_db: float, obliquity: bool = True) -> dict[str, np.ndarray]:
     """Metrics of P design points at once, azimuth cut.
 
     Parameters
@@ -246,6 +249,8 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
         Cut sampling (rad).
     drop_db : float
         Coverage threshold (dB).
+    obliquity : bool
+        Huygens obliquity factor [(1 + u_z)/(1 + cos θ_n)]² on each beam.
 
     Returns
     -------
@@ -262,7 +267,10 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
     x = k_a[:, None, None] * np.sqrt(dx**2 + (uy**2)[:, :, None])
     pat = _pattern_fast(x, c[:, None, None]) ** 2
     uzn = np.sqrt(np.clip(1 - ux**2 - uy**2, 0.0, 1.0))  # projected aperture cos θ_n of each beam
-    gp = (g0[:, None] * w * uzn)[:, :, None] * pat * (ca[None, None, :] > 0)
+    obl = (ca[None, None, :] > 0).astype(float)
+    if obliquity:
+        obl = obl * ((1 + np.clip(ca, 0, None))[None, None, :] / (1 + uzn)[:, :, None]) ** 2
+    gp = (g0[:, None] * w * uzn)[:, :, None] * pat * obl
     tot = np.sqrt(np.sum(gp**2, axis=1))  # (P, M)
     tdb = 10 * np.log10(np.maximum(tot, 1e-30))
     peak = tdb.max(axis=1)
@@ -293,7 +301,9 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
 
     def beam(s: np.ndarray, uxx, uyy, ee) -> np.ndarray:
         xx = k_a * np.sqrt((s - uxx) ** 2 + uyy**2)
-        return g0 * ee * _pattern(xx, c) ** 2 * np.sqrt(np.clip(1 - uxx**2 - uyy**2, 0.0, 1.0))
+        uzz = np.sqrt(np.clip(1 - uxx**2 - uyy**2, 0.0, 1.0))
+        o = ((1 + np.sqrt(np.clip(1 - s**2, 0, 1))) / (1 + uzz)) ** 2 if obliquity else 1.0
+        return g0 * ee * _pattern(xx, c) ** 2 * uzz * o
 
     lo, hi = ux0.copy(), uxn.copy()  # in sin(az) along the cut
     for _ in range(40):
@@ -424,7 +434,8 @@ def run_sweep(spec: SweepSpec, progress: ProgressFn = _no_progress, chunk: int =
             nb[b] = int(j[0]) if len(j) else -1
             row = ij[:, 1] == 0
             row_max[b] = float(np.max(np.abs(np.arcsin(np.clip(ux[b, :n][row], -1, 1)))))
-        res = evaluate_points(k_a, c, g0, ux, uy, eff, mask, nb, row_max, spec.az_step_rad, spec.drop_db)
+        res = evaluate_points(k_a, c, g0, ux, uy, eff, mask, nb, row_max, spec.az_step_rad, spec.drop_db,
+                              spec.obliquity)
         for key, v in res.items():
             cols[key][start:start + B] = np.where(valid, v, np.nan)
         cols["field_span_deg"][start:start + B] = np.where(valid, 2 * np.degrees(row_max), np.nan)
@@ -460,13 +471,15 @@ def write_csv(result: SweepResult, path: str | Path) -> Path:
 
 
 def plot_sweep(result: SweepResult, out_dir: str | Path, focal_length_m: float | None = None,
-               aperture_m: float | None = None, prefix: str = "sweep") -> list[Path]:
+               aperture_m: float | None = None, prefix: str = "sweep", pitch_m: float | None = None,
+               pixel_count: int | None = None) -> list[Path]:
     """Plots of the sweep: FOV, overlap, minimum gain and switch count vs pixel count, per pitch.
 
     The line plots use one lens (the swept values nearest ``focal_length_m``, ``aperture_m``;
     default the first of each axis);
     a second figure maps the field of view over focal length and aperture when those axes have more
-    than one value.
+    than one value, for the swept pitch and pixel count nearest ``pitch_m`` and ``pixel_count``
+    (default: the first pitch, the largest count).
 
     Returns
     -------
@@ -506,8 +519,10 @@ def plot_sweep(result: SweepResult, out_dir: str | Path, focal_length_m: float |
     plt.close(fig)
     fs, ds = result.spec.focal_lengths_m, result.spec.apertures_m
     if len(fs) > 1 and len(ds) > 1:
-        p0 = result.spec.pitches_m[0] * 1e3
-        n0 = np.nanmax(c["pixel_count"][np.isclose(c["pitch_mm"], p0)])
+        ps = np.asarray(result.spec.pitches_m)
+        p0 = ps[np.argmin(np.abs(ps - (pitch_m or ps[0])))] * 1e3
+        counts = np.unique(c["pixel_count"][np.isclose(c["pitch_mm"], p0)])
+        n0 = counts[np.argmin(np.abs(counts - pixel_count))] if pixel_count else counts.max()
         s = np.isclose(c["pitch_mm"], p0) & (c["pixel_count"] == n0)
         grid = np.full((len(fs), len(ds)), np.nan)
         for i, f in enumerate(fs):
@@ -515,13 +530,19 @@ def plot_sweep(result: SweepResult, out_dir: str | Path, focal_length_m: float |
                 k = s & np.isclose(c["focal_length_mm"], f * 1e3) & np.isclose(c["aperture_mm"], d * 1e3)
                 if np.any(k):
                     grid[i, j] = c["field_of_view_deg"][k][0]
-        fig, ax = plt.subplots(figsize=(6, 4.5))
-        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis",
-                       extent=(ds[0] * 1e3, ds[-1] * 1e3, fs[0] * 1e3, fs[-1] * 1e3))
-        fig.colorbar(im, ax=ax, label="coverage (deg)")
+
+        def edges(v: np.ndarray) -> np.ndarray:
+            v = np.asarray(v, float) * 1e3
+            mid = (v[1:] + v[:-1]) / 2
+            return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+
+        fig, ax = plt.subplots(figsize=(6.5, 4.8))
+        im = ax.pcolormesh(edges(ds), edges(fs), np.ma.masked_invalid(grid), cmap="viridis", shading="flat")
         ax.set_xlabel("aperture D (mm)")
         ax.set_ylabel("focal length F (mm)")
-        ax.set_title(f"coverage, pitch {p0:g} mm, {int(n0)} pixels (blank: lens cannot be built)")
+        ax.set_title(f"coverage within {result.spec.drop_db:g} dB, pitch {p0:g} mm, {int(n0)} pixels\n"
+                     "(blank: the lens cannot be built or the array misses it)", fontsize=10)
+        fig.colorbar(im, ax=ax, label="coverage (deg)")
         fig.tight_layout()
         paths.append(out / f"{prefix}-fov-map.png")
         fig.savefig(paths[-1], dpi=120)

@@ -59,7 +59,8 @@ def test_uniform_aperture_is_airy_hpbw_and_first_null():
     xh = airy_half_power_x()
     assert xh == pytest.approx(1.6163, abs=1e-4)
     for d in (0.06, 0.5):  # the paper's lens, and a large aperture where the small-angle form is exact
-        m = TagBeamModel.from_parameters(LAM, d, [[0, 0]], [[0, 0, 1]], taper="uniform", projected_aperture=False)
+        m = TagBeamModel.from_parameters(LAM, d, [[0, 0]], [[0, 0, 1]], taper="uniform", projected_aperture=False,
+                                           obliquity=False)
         a = np.linspace(-0.4, 0.4, 160001) * (0.06 / d)
         g = tag_gain(m, a, 0.0)
         hpbw = half_power_beamwidth(a, g)

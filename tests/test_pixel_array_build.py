@@ -92,11 +92,18 @@ def test_array_step_data_for_later_steps(built):
 
     from pixel_array.beams import pixel_gains
 
+    from dataclasses import replace
+
     m = ab.tag_beam_model
     k = int(np.argmin(np.linalg.norm(m.pixel_xy_m - [7.35e-3, 0.0], axis=1)))
     a = np.radians(np.linspace(-60, 60, 1201))
+    az_lens = float(ab.grid.beam_map.azimuth_rad[k])
+    # without the obliquity factor the beam peaks exactly on the ray-traced direction ...
+    az_peak = a[np.argmax(pixel_gains(replace(m, obliquity=False), a, 0.0)[:, k])]
+    assert az_peak == pytest.approx(az_lens, abs=np.radians(0.2)) and az_peak < 0
+    # ... with it, a beam this wide (D = 1.6 lambda) leans a little towards boresight
     az_peak = a[np.argmax(pixel_gains(m, a, 0.0)[:, k])]
-    assert az_peak == pytest.approx(float(ab.grid.beam_map.azimuth_rad[k]), abs=np.radians(0.2)) and az_peak < 0
+    assert az_lens < az_peak < 0 and az_peak - az_lens < np.radians(2.5)
     # the built board STEP re-imports with one patch per pixel
     assert count_patch_solids(out / "array/board.step", ab.layout) == 29
 

@@ -30,9 +30,9 @@ def test_vectorized_core_agrees_with_the_beam_model():
     v = np.column_stack([-g.xy_m[:, 0], -g.xy_m[:, 1], np.full(29, f)])
     u = v / np.linalg.norm(v, axis=1, keepdims=True)
     eff = np.linspace(1.0, 0.8, 29)
-    for d in (20e-3, 60e-3):
+    for d, obl in ((20e-3, True), (60e-3, True), (20e-3, False)):
         m = beams.TagBeamModel.from_parameters(LAM, d, g.xy_m, u, eff, board_distance_m=f, feed_q=1.14,
-                                               patch_efficiency=0.96)
+                                               patch_efficiency=0.96, obliquity=obl)
         g0 = m.ideal_gain * m.aperture_efficiency * m.patch_efficiency
         nb = int(np.nonzero((g.ij[:, 0] == 1) & (g.ij[:, 1] == 0))[0][0])
         row = g.ij[:, 1] == 0
@@ -40,7 +40,7 @@ def test_vectorized_core_agrees_with_the_beam_model():
         step = math.radians(0.1)
         r = evaluate_points(np.array([math.pi * d / LAM]), np.array([m.edge_illumination]), np.array([g0]),
                             u[None, :, 0], u[None, :, 1], eff[None], np.ones((1, 29), bool), np.array([nb]),
-                            np.array([row_max]), step, 6.0)
+                            np.array([row_max]), step, 6.0, obl)
         a, gaz, _ = beams.cuts(m, step)
         assert r["peak_gain_dbi"][0] == pytest.approx(float(beams.to_db(gaz.max())), abs=1e-4)
         co = beams.crossover(m, 0, nb, n=4001)

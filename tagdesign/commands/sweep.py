@@ -97,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     res = sw.run_sweep(spec, progress=prog)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = sw.write_csv(res, out / "sweep.csv")
-    plots = sw.plot_sweep(res, out, d.lens.focal_length_m, d.lens.aperture_m)
+    plots = sw.plot_sweep(res, out, d.lens.focal_length_m, d.lens.aperture_m, pitch_m=d.array.pitch_m,
+                          pixel_count=d.array.pixel_count)
     el = time.perf_counter() - t0
     c = res.columns
     print(f"wrote {csv_path} and {', '.join(str(p) for p in plots)}")

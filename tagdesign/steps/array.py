@@ -261,6 +261,11 @@ def pitch_check(design: Design, base: ArrayBuild, metrics, lens_data: Any = None
         w = _compare(base.tag_beam_model.with_aperture(d_w), half.tag_beam_model.with_aperture(d_w), p)
         out.update({f"what_if_{k}": v for k, v in w.items() if k not in ("pitch_mm", "half_pitch_mm")})
         out["what_if_aperture_mm"] = d_w * 1e3
+        from pixel_array import beams
+
+        wm = beams.pattern_metrics(base.tag_beam_model.with_aperture(d_w), p, drop_db=metrics.drop_db)
+        out["what_if_coverage_az_deg"] = math.degrees(wm.coverage_az_rad)
+        out["what_if_coverage_drop_db"] = wm.drop_db
     out.update(paper_overlap_improvement_db=3.0, paper_element_ratio=4.0, paper_peak_gain_change_db=0.0)
     return out, half
 
@@ -417,7 +422,8 @@ def run(ctx: BuildContext) -> StepResult:
     sweep_s = time.perf_counter() - t0
     ab.sweep = res
     sweep_mod.write_csv(res, ctx.path("array/sweep.csv"))
-    sp = sweep_mod.plot_sweep(res, ctx.path("array"), d.lens.focal_length_m, d.lens.aperture_m, prefix="sweep")
+    sp = sweep_mod.plot_sweep(res, ctx.path("array"), d.lens.focal_length_m, d.lens.aperture_m, prefix="sweep",
+                              pitch_m=g.pitch_m, pixel_count=g.n_pixels)
     arts.append("array/sweep.csv")
     arts += [f"array/{p.name}" for p in sp]
     ctx.progress(total, total, "array")
@@ -512,6 +518,8 @@ def run(ctx: BuildContext) -> StepResult:
         f"What-if with the same beam maps behind a {pc['what_if_aperture_mm']:g} mm aperture (the board's short side, "
         "the paper's tag size; taper and spillover recomputed, directions and focusing efficiencies kept):\n",
         _pitch_table(pc, "what_if_"),
+        f"With that aperture the {pc['pixels']}-pixel tag covers {pc['what_if_coverage_az_deg']:.1f}° in azimuth "
+        f"within {pc['what_if_coverage_drop_db']:g} dB of its peak (paper section 6.1: about 100°).\n",
     ] if "what_if_aperture_mm" in pc else []) + [
         "Each pixel's own beam is set by the lens aperture alone, so it is unchanged by the pitch; the squared "
         "sum's peak rises when neighbouring beams overlap more.\n",
