@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy import integrate, special
 
-from pixel_array.beams import (TagBeamModel, airy_half_power_x, aperture_pattern, bare_array_gain, crossover, cuts,
+from pixel_array.beams import (TagBeamModel, airy_half_power_x, aperture_pattern, bare_array_gain, crossover,
                                direction_from_azel, azel_from_direction, half_power_beamwidth, pattern_metrics,
-                               pixel_gains, tag_gain, taper_efficiency, to_db)
+                               pixel_gains, tag_gain, taper_efficiency)
 from pixel_array.errors import ArrayError
 from pixel_array.grid import grid_by_count, lattice_rings, ring_counts
 
