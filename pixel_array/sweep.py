@@ -211,6 +211,35 @@ def _tables(x_max: float) -> tuple[np.ndarray, np.ndarray]:
     return _TABLES["l1"], _TABLES["l2"]
 
 
+_COMBINED: dict[tuple[float, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _pattern_lookup(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """:func:`_pattern` for x (P, N, M) with one edge illumination per row c (P,), by linear interpolation
+    in a table of the combined pattern for each distinct c (value and slope: two gathers per point)."""
+    t1, t2 = _tables(float(np.max(x)))
+    n = len(t1)
+    cu, inv = np.unique(np.asarray(c, float), return_inverse=True)
+    vals, slopes = [], []
+    for cv in cu:
+        key = (float(cv), n)
+        if key not in _COMBINED:
+            f = (cv * t1 / 2 + (1 - cv) * t2 / 4) / (cv / 2 + (1 - cv) / 4)
+            _COMBINED[key] = (f, np.append(np.diff(f), 0.0))
+        v, sl = _COMBINED[key]
+        vals.append(v)
+        slopes.append(sl)
+    # float32 tables and int32 indices: the lookup is memory-bound; 1e-7 relative is plenty for dB figures
+    tv, ts = np.concatenate(vals).astype(np.float32), np.concatenate(slopes).astype(np.float32)
+    u = (x * (1 / _TABLE_DX)).astype(np.float32)
+    i = u.astype(np.int32)
+    u -= i
+    i += (inv * n).astype(np.int32)[:, None, None]
+    out = np.take(tv, i)
+    out += u * np.take(ts, i)
+    return out
+
+
 def _pattern_fast(x: np.ndarray, c: np.ndarray) -> np.ndarray:
     """:func:`_pattern` by linear interpolation in tables of Λ1, Λ2 (error < 1e-6 of the peak)."""
     t1, t2 = _tables(float(np.max(x)))
@@ -262,16 +291,19 @@ def evaluate_points(k_a: np.ndarray, c: np.ndarray, g0: np.ndarray, ux: np.ndarr
     sa, ca = np.sin(a), np.cos(a)
     P = len(k_a)
     w = np.where(mask, eff, 0.0)
-    # (P, N, M) transverse distance to each beam
-    dx = sa[None, None, :] - ux[:, :, None]
-    x = k_a[:, None, None] * np.sqrt(dx**2 + (uy**2)[:, :, None])
-    pat = _pattern_fast(x, c[:, None, None]) ** 2
     uzn = np.sqrt(np.clip(1 - ux**2 - uy**2, 0.0, 1.0))  # projected aperture cos θ_n of each beam
-    obl = (ca[None, None, :] > 0).astype(float)
-    if obliquity:
-        obl = obl * ((1 + np.clip(ca, 0, None))[None, None, :] / (1 + uzn)[:, :, None]) ** 2
-    gp = (g0[:, None] * w * uzn)[:, :, None] * pat * obl
-    tot = np.sqrt(np.sum(gp**2, axis=1))  # (P, M)
+    # per-beam weights; the obliquity factor [(1 + u_z)/(1 + cos θ_n)]² separates into a per-beam and a
+    # per-angle part, so the per-angle part comes out of the squared sum
+    wb = g0[:, None] * w * uzn / ((1 + uzn) ** 2 if obliquity else 1.0)
+    wa = np.where(ca > 0, (1 + np.clip(ca, 0, None)) ** 2 if obliquity else 1.0, 0.0)
+    # (P, N, M): the only full-size work is the pattern lookup and the sum of squares
+    f32 = np.float32
+    x = np.sqrt((sa.astype(f32)[None, None, :] - ux.astype(f32)[:, :, None]) ** 2 + (uy.astype(f32) ** 2)[:, :, None])
+    x *= k_a.astype(f32)[:, None, None]
+    pat = _pattern_lookup(x, c)
+    pat *= pat  # power pattern
+    pat *= wb.astype(f32)[:, :, None]
+    tot = np.sqrt(np.einsum("pnm,pnm->pm", pat, pat).astype(float)) * wa[None, :]  # (P, M)
     tdb = 10 * np.log10(np.maximum(tot, 1e-30))
     peak = tdb.max(axis=1)
     # field in the cut: |a| <= row_max
