@@ -128,6 +128,21 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "min_received_power_dbm": Key(NUM, ge=-250.0, le=0.0, doc="minimum detectable power (dBm)"),
         "cross_polarized": Key(bool, doc="Tx and Rx orthogonally polarized"),
     },
+    "link": {
+        "lens_loss_db": Key(NUM, ge=-60.0, le=0.0, doc="override: round-trip lens dielectric loss (dB)"),
+        "patch_efficiency_db": Key(NUM, ge=-60.0, le=0.0, doc="override: round-trip patch radiation efficiency (dB)"),
+        "cross_pol_conversion_db": Key(NUM, ge=-60.0, le=0.0, doc="override: cross-polarization conversion (dB)"),
+        "modulation_efficiency_db": Key(NUM, ge=-60.0, le=0.0, doc="override: switch modulation efficiency (dB)"),
+        "square_wave_fundamental_db": Key(NUM, ge=-60.0, le=0.0, doc="override: power in one f_m sideband (dB)"),
+        "duty_cycle": Key(NUM, default=0.5, gt=0.0, lt=1.0, doc="switch drive duty cycle"),
+        "patch_xpd_db": Key(NUM, default=20.0, gt=0.0, le=60.0, doc="patch cross-polar discrimination (dB)"),
+        "window": Key(str, default="hann", choices=("hann", "hamming", "blackman", "rectangular"), doc="range-FFT window"),
+        "false_alarm_probability": Key(NUM, default=1e-6, gt=0.0, lt=0.5, doc="false-alarm probability per range cell"),
+        "detection_probability": Key(NUM, default=0.9, gt=0.0, lt=1.0, doc="detection probability for the range"),
+        "detection_snr_db": Key(NUM, ge=-20.0, le=60.0, doc="override: required per-bin SNR (dB)"),
+        "min_power_from": Key(str, default="auto", choices=("auto", "profile", "receiver"),
+                              doc="P_r,min for the range: radar's stated value, receiver model, or auto"),
+    },
 }
 """Every key a design file may hold, by section ("" is the top level)."""
 

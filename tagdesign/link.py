@@ -1,0 +1,755 @@
+"""The link budget: modulated RCS vs direction, the radar equation (eq. 14), SNR and range vs orientation.
+
+Everything here is a pure function of SI values (W, m, Hz, s, rad; gains and loss factors are
+linear power ratios unless the name ends in ``_db``/``_dbi``/``_dbm``/``_dbsm``).
+
+The chain, from the tag to a detection:
+
+1. **Modulated RCS** ``σ(θ, φ) = λ² G_tag(θ, φ)² / (4π) × L``: ``G_tag`` is the tag's one-way
+   gain towards the radar (the pixel-array beam model, with or without the lens) and ``L`` the
+   product of the named, sourced terms of a :class:`LossBudget` (lens dielectric loss, patch
+   efficiency, cross-polarization conversion, switch modulation efficiency and the power in one
+   f_m sideband of the square-wave modulation). Every term can be overridden from the design
+   file's ``[link]`` section or replaced by a measurement (:meth:`LossBudget.replace`).
+2. **Radar equation** (paper eq. 14) ``P_r = P_t G_t G_r λ² σ / ((4π)³ R⁴)`` and its inverse for
+   the maximum range at a minimum detectable power, and for the RCS behind a measured power.
+3. **Receiver**: thermal noise ``k T0 B F`` in the IF bandwidth, the coherent FFT gain of one
+   chirp (N samples, window loss), the per-bin noise floor, and the SNR a square-law detector
+   needs for a false-alarm and a detection probability → the minimum detectable power.
+4. **SNR vs distance** and **maximum range vs tag rotation** in the azimuth and elevation planes
+   (paper Fig. 15), and the coverage angle over which the range stays above half its peak.
+
+The square-wave term, derived
+-----------------------------
+The oscillator drives the switch with a 0/1 square wave ``d(t)`` of duty ``D``, so the pixel's
+reflection is ``Γ(t) = Γ_off + (Γ_on − Γ_off) d(t)``. The Fourier coefficient of ``d`` at
+``+f_m`` is ``c₁ = sin(πD)/π · e^{-jπD}``, so one sideband carries the amplitude
+``(Γ_on − Γ_off) sin(πD)/π`` and the power ``|Γ_on − Γ_off|² sin²(πD)/π²``. Writing the switch's
+modulation efficiency as ``η_mod = |Γ_on − Γ_off|²/4`` (1 for an ideal +1/−1 switch, the
+pixel-array convention), the power in **one** f_m sideband, relative to a perfect reflector, is
+``η_mod × (2 sin(πD)/π)²``: for a 50 % duty cycle ``(2/π)² = 0.405 = −3.92 dB`` per sideband
+(the other sideband carries as much again; odd harmonics carry the rest). The radar measures
+each of the two peaks ``f_m ± f_b`` as one sideband, so this is the factor the link uses.
+
+References
+----------
+DragonFly paper: section 4 (lens and pixels), 6.1 (RCS and range vs orientation, Fig. 15, the
+reference-target normalisation), 6.2 (cross-polarization, Fig. 16), 7.3 (eq. 14, Table 2).
+Skolnik, *Radar Handbook*, 3rd ed., ch. 1 (radar equation, ``k T0 B F`` with T0 = 290 K).
+Richards, *Fundamentals of Radar Signal Processing*, 2nd ed., ch. 6 (detection in complex
+Gaussian noise: ``P_FA = exp(−T/σ²)``, ``P_D = Q₁(√(2χ), √(2T/σ²))``), ch. 5 (window losses).
+Harris, "On the use of windows for harmonic analysis with the DFT", Proc. IEEE 66(1), 1978 (ENBW).
+Albersheim's equation (Tufts & Cann 1983) for the cross-check of the required SNR.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+
+import numpy as np
+from scipy import optimize, signal, stats
+
+from .errors import DesignError, DesignWarning
+
+if TYPE_CHECKING:  # pragma: no cover
+    from firmware_config.radar import RadarProfile
+
+    from .design import Design
+
+K_BOLTZMANN = 1.380649e-23
+"""Boltzmann constant (J/K), exact SI value."""
+T0_K = 290.0
+"""Reference temperature of the noise-figure definition (K), IEEE standard."""
+
+# Paper Table 2 ("Wireless Link Parameters"), verbatim; the paper's text says these give "about
+# 85 m" through eq. 14, but they give 79.3 m (see :func:`table2_max_range_m`).
+TABLE2 = {
+    "tx_power_dbm": 10.0,
+    "min_received_power_dbm": -135.0,
+    "tx_gain_dbi": 10.0,
+    "rx_gain_dbi": 12.0,
+    "rcs_m2": 0.01,
+    "wavelength_m": 0.0125,
+}
+"""The paper's Table 2 link parameters (dBm, dBi, m², m)."""
+PAPER_MAX_RANGE_STATED_M = 85.0
+"""The maximum range the paper's text attributes to Table 2 (m) (section 7.3)."""
+PAPER_COVERAGE_LENS_DEG = 100.0
+"""Paper section 6.1: angle over which the range stays above half its peak with the lens (deg)."""
+PAPER_COVERAGE_BARE_DEG = 10.0
+"""Paper section 6.1: the same without the lens (deg)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Units
+# --------------------------------------------------------------------------------------------
+def db10(x: float | np.ndarray) -> float | np.ndarray:
+    """Power ratio → dB, ``10 log10(x)``; 0 → −inf without a warning."""
+    with np.errstate(divide="ignore"):
+        return 10.0 * np.log10(x)
+
+
+def from_db(x_db: float | np.ndarray) -> float | np.ndarray:
+    """dB → power ratio, ``10^(x/10)``."""
+    return 10.0 ** (np.asarray(x_db, dtype=float) / 10.0) if np.ndim(x_db) else 10.0 ** (x_db / 10.0)
+
+
+def dbm_to_w(p_dbm: float | np.ndarray) -> float | np.ndarray:
+    """Power in dBm → W."""
+    return from_db(p_dbm) * 1e-3
+
+
+def w_to_dbm(p_w: float | np.ndarray) -> float | np.ndarray:
+    """Power in W → dBm."""
+    return db10(np.asarray(p_w) * 1e3) if np.ndim(p_w) else db10(p_w * 1e3)
+
+
+# --------------------------------------------------------------------------------------------
+# The radar equation (eq. 14) and RCS
+# --------------------------------------------------------------------------------------------
+def received_power_w(pt_w: float, gt: float, gr: float, wavelength_m: float, rcs_m2: float | np.ndarray,
+                     distance_m: float | np.ndarray) -> float | np.ndarray:
+    """Power received from a target, the radar equation solved for ``P_r``.
+
+    ``P_r = P_t G_t G_r λ² σ / ((4π)³ R⁴)``.
+
+    Parameters
+    ----------
+    pt_w : float
+        Transmit power at the antenna port (W).
+    gt, gr : float
+        Transmit and receive antenna gains (linear).
+    wavelength_m : float
+        Wavelength λ (m).
+    rcs_m2 : float or ndarray
+        Radar cross-section σ (m²); for a tag, the modulated RCS of one sideband.
+    distance_m : float or ndarray
+        One-way distance R (m), > 0.
+
+    Returns
+    -------
+    float or ndarray
+        Received power (W), broadcast over ``rcs_m2`` and ``distance_m``.
+
+    References
+    ----------
+    DragonFly eq. 14.
+    """
+    return pt_w * gt * gr * wavelength_m**2 * np.asarray(rcs_m2) / ((4 * np.pi) ** 3 * np.asarray(distance_m, dtype=float) ** 4)
+
+
+def max_range_m(pt_w: float, gt: float, gr: float, wavelength_m: float, rcs_m2: float | np.ndarray,
+                p_min_w: float) -> float | np.ndarray:
+    """Maximum range at which the received power equals ``p_min_w`` (paper eq. 14).
+
+    ``R = (P_t G_t G_r λ² σ / ((4π)³ P_r,min))^(1/4)``.
+
+    Parameters
+    ----------
+    pt_w : float
+        Transmit power (W).
+    gt, gr : float
+        Antenna gains (linear).
+    wavelength_m : float
+        Wavelength (m).
+    rcs_m2 : float or ndarray
+        RCS (m²), >= 0.
+    p_min_w : float
+        Minimum detectable received power (W), > 0.
+
+    Returns
+    -------
+    float or ndarray
+        Maximum range (m).
+
+    References
+    ----------
+    DragonFly eq. 14, Table 2.
+    """
+    return (pt_w * gt * gr * wavelength_m**2 * np.asarray(rcs_m2) / ((4 * np.pi) ** 3 * p_min_w)) ** 0.25
+
+
+def table2_max_range_m() -> float:
+    """Eq. 14 with the paper's Table 2 values verbatim (m): 79.3 m (the paper's text says "about 85 m").
+
+    References
+    ----------
+    DragonFly section 7.3, eq. 14, Table 2.
+    """
+    t = TABLE2
+    return float(max_range_m(dbm_to_w(t["tx_power_dbm"]), from_db(t["tx_gain_dbi"]), from_db(t["rx_gain_dbi"]),
+                             t["wavelength_m"], t["rcs_m2"], dbm_to_w(t["min_received_power_dbm"])))
+
+
+def rcs_from_received_power(pr_w: float | np.ndarray, distance_m: float | np.ndarray, pt_w: float, gt: float,
+                            gr: float, wavelength_m: float) -> float | np.ndarray:
+    """RCS behind a received power, eq. 14 inverted: ``σ = P_r (4π)³ R⁴ / (P_t G_t G_r λ²)`` (m²).
+
+    Needs an absolutely calibrated receiver; with an uncalibrated one use
+    :func:`rcs_from_measurement` and a reference target instead.
+
+    Parameters
+    ----------
+    pr_w : float or ndarray
+        Received power (W).
+    distance_m : float or ndarray
+        One-way distance (m).
+    pt_w : float
+        Transmit power (W).
+    gt, gr : float
+        Antenna gains (linear).
+    wavelength_m : float
+        Wavelength (m).
+
+    Returns
+    -------
+    float or ndarray
+        RCS (m²).
+    """
+    return np.asarray(pr_w) * (4 * np.pi) ** 3 * np.asarray(distance_m, dtype=float) ** 4 / (pt_w * gt * gr * wavelength_m**2)
+
+
+def rcs_from_measurement(power: float | np.ndarray, distance_m: float | np.ndarray, ref_power: float,
+                         ref_distance_m: float, ref_rcs_m2: float) -> float | np.ndarray:
+    """RCS from a measured power, calibrated by a reference target of known RCS at a known distance.
+
+    Through eq. 14 the unknown transmit power, antenna gains, λ and receiver gain cancel:
+    ``σ = σ_ref (P / P_ref) (R / R_ref)⁴``. This is the paper's normalisation (section 6.1: a
+    cross-polarized reference tag of known RCS; the target's power is the sum of the range-FFT
+    bins it occupies).
+
+    Parameters
+    ----------
+    power : float or ndarray
+        Measured power of the target (linear, any unit, e.g. summed ``|FFT|²`` of its bins);
+        for a tag, the power of one modulation sideband.
+    distance_m : float or ndarray
+        Distance of the target (m).
+    ref_power : float
+        Measured power of the reference target, same unit and processing as ``power``.
+    ref_distance_m : float
+        Distance of the reference target (m).
+    ref_rcs_m2 : float
+        Known RCS of the reference (m²).
+
+    Returns
+    -------
+    float or ndarray
+        RCS of the target (m²).
+
+    Raises
+    ------
+    ValueError
+        If a reference figure is not positive and finite.
+
+    References
+    ----------
+    DragonFly eq. 14 and section 6.1.
+    """
+    for name, v in (("ref_power", ref_power), ("ref_distance_m", ref_distance_m), ("ref_rcs_m2", ref_rcs_m2)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"rcs_from_measurement: {name} = {v!r}; allowed: a positive finite number")
+    return ref_rcs_m2 * (np.asarray(power) / ref_power) * (np.asarray(distance_m, dtype=float) / ref_distance_m) ** 4
+
+
+def rcs_from_gain(gain: float | np.ndarray, wavelength_m: float) -> float | np.ndarray:
+    """Monostatic RCS of a retro-reflecting aperture of one-way gain ``G``: ``σ = λ² G² / (4π)`` (m²).
+
+    With ``G = 4πA/λ²`` (a flat plate of area A at normal incidence) this is ``4πA²/λ²``.
+
+    Parameters
+    ----------
+    gain : float or ndarray
+        One-way gain towards the radar (linear).
+    wavelength_m : float
+        Wavelength (m).
+
+    Returns
+    -------
+    float or ndarray
+        RCS (m²).
+    """
+    return wavelength_m**2 * np.asarray(gain, dtype=float) ** 2 / (4 * np.pi)
+
+
+# --------------------------------------------------------------------------------------------
+# Receiver: noise, FFT processing gain, detection
+# --------------------------------------------------------------------------------------------
+def noise_floor_dbm(bandwidth_hz: float | np.ndarray, noise_figure_db: float) -> float | np.ndarray:
+    """Thermal noise referred to the receiver input, ``k T0 B F`` (dBm), T0 = 290 K.
+
+    Equals ``−173.98 dBm/Hz + NF + 10 log10(B)``.
+
+    Parameters
+    ----------
+    bandwidth_hz : float or ndarray
+        Noise bandwidth B (Hz).
+    noise_figure_db : float
+        Receiver noise figure (dB).
+
+    Returns
+    -------
+    float or ndarray
+        Noise power (dBm).
+    """
+    return w_to_dbm(K_BOLTZMANN * T0_K * np.asarray(bandwidth_hz, dtype=float)) + noise_figure_db
+
+
+WINDOWS = ("hann", "hamming", "blackman", "rectangular")
+"""Range-FFT windows the link budget knows (names for :func:`scipy.signal.get_window`, 'rectangular' = boxcar)."""
+
+
+def window_figures(n_samples: int, window: str = "hann") -> tuple[float, float]:
+    """Coherent gain and equivalent noise bandwidth of an FFT window.
+
+    Parameters
+    ----------
+    n_samples : int
+        Window length N.
+    window : str
+        One of :data:`WINDOWS`.
+
+    Returns
+    -------
+    coherent_gain : float
+        ``Σw / N`` (amplitude; 0.5 for Hann).
+    enbw_bins : float
+        Equivalent noise bandwidth ``N Σw² / (Σw)²`` in bins (1.5 for Hann); its dB value is the
+        window's SNR loss against a rectangular window.
+
+    Raises
+    ------
+    ValueError
+        For an unknown window name.
+
+    References
+    ----------
+    Harris 1978, Table 1.
+    """
+    if window not in WINDOWS:
+        raise ValueError(f"window {window!r} is not known; allowed: {', '.join(WINDOWS)}")
+    w = signal.get_window("boxcar" if window == "rectangular" else window, int(n_samples), fftbins=True)
+    s1, s2 = float(np.sum(w)), float(np.sum(w * w))
+    return s1 / n_samples, n_samples * s2 / s1**2
+
+
+def processing_gain_db(n_samples: int, window: str = "hann", complex_sampling: bool = True) -> float:
+    """SNR gain of one chirp's range FFT: from the whole sampled IF band to one bin (dB).
+
+    The IF noise bandwidth is ``f_S`` for I/Q sampling and ``f_S/2`` for real sampling, and one
+    FFT bin after a window of ENBW ``β`` bins collects ``β f_S/N`` of it, so the gain is
+    ``N/β`` (complex) or ``N/(2β)`` (real) — the coherent gain over N samples less the window
+    loss ``10 log10 β``.
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples per chirp N.
+    window : str
+        Window (:data:`WINDOWS`).
+    complex_sampling : bool
+        I/Q (True) or real (False) sampling.
+
+    Returns
+    -------
+    float
+        Processing gain (dB).
+    """
+    _, enbw = window_figures(n_samples, window)
+    return float(db10(n_samples / enbw / (1.0 if complex_sampling else 2.0)))
+
+
+def threshold_factor(pfa: float) -> float:
+    """Square-law threshold over the mean noise power of one cell for a false-alarm probability.
+
+    In complex Gaussian noise the power of an FFT bin is exponential, so ``P_FA = exp(−T/σ²)``
+    and ``T/σ² = −ln P_FA``.
+
+    Parameters
+    ----------
+    pfa : float
+        False-alarm probability per cell, 0 < pfa < 1.
+
+    Returns
+    -------
+    float
+        Threshold factor ``T/σ²`` (linear).
+    """
+    return -math.log(pfa)
+
+
+def detection_probability(snr: float | np.ndarray, pfa: float) -> float | np.ndarray:
+    """Probability that a steady tone of per-bin SNR ``snr`` crosses the square-law threshold.
+
+    ``P_D = Q₁(√(2χ), √(2T/σ²))``, evaluated as the survival function of a non-central χ² with
+    2 degrees of freedom (Richards ch. 6; Swerling 0 target).
+
+    Parameters
+    ----------
+    snr : float or ndarray
+        Per-bin SNR χ (linear).
+    pfa : float
+        False-alarm probability per cell.
+
+    Returns
+    -------
+    float or ndarray
+        Detection probability.
+    """
+    return stats.ncx2.sf(2.0 * threshold_factor(pfa), 2, 2.0 * np.maximum(np.asarray(snr, dtype=float), 1e-300))
+
+
+def required_snr_db(pfa: float = 1e-6, pd: float = 0.9) -> float:
+    """Per-bin SNR a square-law detector needs for ``pd`` at ``pfa`` (dB), single chirp, steady tag.
+
+    Parameters
+    ----------
+    pfa : float
+        False-alarm probability per cell (default 1e-6).
+    pd : float
+        Detection probability (default 0.9, the paper's Table 1 "90 % detection").
+
+    Returns
+    -------
+    float
+        Required SNR (dB); about 13.2 dB for the defaults (Albersheim: 13.1 dB).
+
+    Raises
+    ------
+    ValueError
+        Unless 0 < pfa < pd < 1.
+    """
+    if not (0.0 < pfa < pd < 1.0):
+        raise ValueError(f"need 0 < false-alarm probability < detection probability < 1; got pfa={pfa!r}, pd={pd!r}")
+    f = lambda s_db: float(detection_probability(from_db(s_db), pfa)) - pd  # noqa: E731
+    return float(optimize.brentq(f, -30.0, 60.0, xtol=1e-6))
+
+
+@dataclass(frozen=True)
+class ReceiverFigures:
+    """The receiver side of the link for one radar profile (one Rx channel, one chirp).
+
+    Attributes
+    ----------
+    noise_figure_db : float
+        Receiver noise figure (dB).
+    if_bandwidth_hz : float
+        Noise bandwidth of the sampled IF: f_S (I/Q) or f_S/2 (real) (Hz).
+    noise_if_dbm : float
+        ``k T0 B F`` over that bandwidth (dBm).
+    chirp_duration_s : float
+        Sampled chirp time N/f_S (s).
+    window : str
+        Range-FFT window.
+    coherent_gain : float
+        Window amplitude coherent gain Σw/N.
+    enbw_bins : float
+        Window equivalent noise bandwidth (bins).
+    processing_gain_db : float
+        :func:`processing_gain_db` (dB).
+    noise_per_bin_dbm : float
+        Noise in one FFT bin referred to the input, ``noise_if − processing gain`` (dBm).
+    real_sampling_loss_db : float
+        SNR loss of an I-only (real) receiver against I/Q: the image band's noise folds onto the
+        signal, 3.01 dB (0 for I/Q) (dB, >= 0).
+    false_alarm_probability, detection_probability : float
+        Detection settings.
+    required_snr_db : float
+        Per-bin SNR the detector needs (dB).
+    min_detectable_dbm : float
+        ``noise_per_bin + real-sampling loss + required SNR`` (dBm): the receiver's P_r,min.
+    """
+
+    noise_figure_db: float
+    if_bandwidth_hz: float
+    noise_if_dbm: float
+    chirp_duration_s: float
+    window: str
+    coherent_gain: float
+    enbw_bins: float
+    processing_gain_db: float
+    noise_per_bin_dbm: float
+    real_sampling_loss_db: float
+    false_alarm_probability: float
+    detection_probability: float
+    required_snr_db: float
+    min_detectable_dbm: float
+
+
+def receiver_figures(profile: "RadarProfile", window: str = "hann", pfa: float = 1e-6, pd: float = 0.9,
+                     detection_snr_db: float | None = None) -> ReceiverFigures:
+    """Noise floor, processing gain and minimum detectable power of one chirp on one Rx channel.
+
+    Parameters
+    ----------
+    profile : RadarProfile
+        Radar (noise figure, ADC rate, samples per chirp, I/Q or real sampling).
+    window : str
+        Range-FFT window (:data:`WINDOWS`).
+    pfa, pd : float
+        False-alarm probability per range cell and detection probability.
+    detection_snr_db : float, optional
+        Use this required SNR (dB) instead of the one computed from ``pfa`` and ``pd``.
+
+    Returns
+    -------
+    ReceiverFigures
+    """
+    n, fs = profile.n_samples, profile.sample_rate_hz
+    b_if = fs if profile.complex_sampling else 0.5 * fs
+    n_if = float(noise_floor_dbm(b_if, profile.noise_figure_db))
+    cg, enbw = window_figures(n, window)
+    g = processing_gain_db(n, window, profile.complex_sampling)
+    real_loss = 0.0 if profile.complex_sampling else float(db10(2.0))
+    req = required_snr_db(pfa, pd) if detection_snr_db is None else float(detection_snr_db)
+    per_bin = n_if - g
+    return ReceiverFigures(
+        noise_figure_db=profile.noise_figure_db, if_bandwidth_hz=b_if, noise_if_dbm=n_if, chirp_duration_s=n / fs,
+        window=window, coherent_gain=cg, enbw_bins=enbw, processing_gain_db=g, noise_per_bin_dbm=per_bin,
+        real_sampling_loss_db=real_loss, false_alarm_probability=pfa, detection_probability=pd, required_snr_db=req,
+        min_detectable_dbm=per_bin + real_loss + req)
+
+
+def snr_from_power_db(pr_dbm: float | np.ndarray, rx: ReceiverFigures) -> float | np.ndarray:
+    """Per-bin SNR of one chirp on one Rx channel for a received sideband power (dB).
+
+    Parameters
+    ----------
+    pr_dbm : float or ndarray
+        Received power of one modulation sideband at the Rx port (dBm).
+    rx : ReceiverFigures
+        Receiver figures.
+
+    Returns
+    -------
+    float or ndarray
+        SNR after the range FFT (dB).
+    """
+    return np.asarray(pr_dbm) - rx.noise_per_bin_dbm - rx.real_sampling_loss_db if np.ndim(pr_dbm) else \
+        pr_dbm - rx.noise_per_bin_dbm - rx.real_sampling_loss_db
+
+
+# --------------------------------------------------------------------------------------------
+# The loss budget
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BudgetTerm:
+    """One named, sourced factor of the modulated-RCS loss budget.
+
+    Attributes
+    ----------
+    key : str
+        Identifier (``lens_loss``, ``patch_efficiency``, ``cross_pol_conversion``,
+        ``modulation_efficiency``, ``square_wave_fundamental`` or a new one); the design-file
+        override is ``[link] <key>_db``.
+    name : str
+        What it is, for the report.
+    factor : float
+        Linear power factor (> 0; a loss is < 1), round trip where the term is crossed twice.
+    source : str
+        Where the value comes from (model and its inputs, the design file, or a measurement file).
+    measured : bool
+        True if the value comes from a measurement.
+    """
+
+    key: str
+    name: str
+    factor: float
+    source: str
+    measured: bool = False
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.factor) and self.factor > 0):
+            raise ValueError(f"budget term {self.key!r}: factor = {self.factor!r}; allowed: a positive finite power ratio")
+
+    @property
+    def db(self) -> float:
+        """The factor in dB."""
+        return float(db10(self.factor))
+
+    @classmethod
+    def from_db(cls, key: str, name: str, value_db: float, source: str, measured: bool = False) -> "BudgetTerm":
+        """A term given in dB."""
+        return cls(key, name, float(from_db(value_db)), source, measured)
+
+
+@dataclass(frozen=True)
+class LossBudget:
+    """An ordered set of :class:`BudgetTerm` whose product multiplies ``λ²G²/4π`` into the modulated RCS."""
+
+    terms: tuple[BudgetTerm, ...] = ()
+
+    @property
+    def total(self) -> float:
+        """Product of the factors (linear)."""
+        return float(np.prod([t.factor for t in self.terms])) if self.terms else 1.0
+
+    @property
+    def total_db(self) -> float:
+        """Sum of the terms in dB."""
+        return float(db10(self.total))
+
+    def keys(self) -> list[str]:
+        """Term keys in order."""
+        return [t.key for t in self.terms]
+
+    def get(self, key: str) -> BudgetTerm:
+        """The term ``key``; KeyError names the known keys."""
+        for t in self.terms:
+            if t.key == key:
+                return t
+        raise KeyError(f"no budget term {key!r}; terms: {', '.join(self.keys())}")
+
+    def replace(self, key: str, *, factor: float | None = None, value_db: float | None = None, source: str,
+                measured: bool = True, name: str | None = None) -> "LossBudget":
+        """A copy with term ``key`` replaced (or appended if new), e.g. by a measured value.
+
+        Parameters
+        ----------
+        key : str
+            Term to replace.
+        factor : float, optional
+            New linear factor; or give ``value_db``.
+        value_db : float, optional
+            New value (dB).
+        source : str
+            Where the new value comes from (e.g. the Touchstone file names); required.
+        measured : bool
+            Mark the term as measured (default True).
+        name : str, optional
+            New description (default: keep the old one).
+
+        Returns
+        -------
+        LossBudget
+        """
+        if (factor is None) == (value_db is None):
+            raise ValueError("LossBudget.replace: give exactly one of factor, value_db")
+        if not source:
+            raise ValueError("LossBudget.replace: a source string is required (what measured or set this value)")
+        f = float(factor) if factor is not None else float(from_db(value_db))
+        terms = list(self.terms)
+        for i, t in enumerate(terms):
+            if t.key == key:
+                terms[i] = BudgetTerm(key, name or t.name, f, source, measured)
+                return LossBudget(tuple(terms))
+        return LossBudget(tuple(terms) + (BudgetTerm(key, name or key, f, source, measured),))
+
+    def with_term(self, term: BudgetTerm) -> "LossBudget":
+        """A copy with ``term`` replacing the term of the same key (or appended)."""
+        return self.replace(term.key, factor=term.factor, source=term.source, measured=term.measured, name=term.name)
+
+    def without(self, key: str) -> "LossBudget":
+        """A copy without term ``key`` (e.g. the lens loss for the bare array)."""
+        return LossBudget(tuple(t for t in self.terms if t.key != key))
+
+    def rows(self) -> list[tuple[str, str, float, float, str]]:
+        """(key, name, factor, dB, source) per term, then the total."""
+        out = [(t.key, t.name + (" (measured)" if t.measured else ""), t.factor, t.db, t.source) for t in self.terms]
+        out.append(("total", "product of the terms", self.total, self.total_db, "computed"))
+        return out
+
+
+def square_wave_sideband_fraction(duty: float = 0.5) -> float:
+    """Power in one f_m sideband of a 0/1 square-wave-switched reflection, relative to η_mod.
+
+    ``(2 sin(πD)/π)²``, ``(2/π)² = 0.405`` (−3.92 dB) for a 50 % duty cycle; with
+    ``η_mod = |Γ_on − Γ_off|²/4`` the sideband power is ``η_mod × (2 sin(πD)/π)²`` (see the module
+    docstring for the derivation).
+
+    Parameters
+    ----------
+    duty : float
+        Fraction of the period the switch is on, 0 < D < 1.
+
+    Returns
+    -------
+    float
+        Linear power fraction.
+    """
+    if not (0.0 < duty < 1.0):
+        raise ValueError(f"duty cycle {duty!r}; allowed: 0 < duty < 1")
+    return (2.0 * math.sin(math.pi * duty) / math.pi) ** 2
+
+
+def cross_pol_conversion_factor(xpd_db: float) -> float:
+    """Round-trip fraction of power a cross-polarizing pixel keeps in the wanted polarizations.
+
+    A patch with cross-polar discrimination XPD receives the incident (H) wave on its H port with
+    ``1/(1 + 10^(−XPD/10))`` of the power and re-radiates the switched signal from its V port with
+    the same fraction in V; the rest goes to the co-polarized channel the cross-polarized radar
+    rejects.
+
+    Parameters
+    ----------
+    xpd_db : float
+        Cross-polar discrimination of the pixel's patch (dB, > 0).
+
+    Returns
+    -------
+    float
+        Linear power factor (≤ 1).
+    """
+    return (1.0 / (1.0 + from_db(-xpd_db))) ** 2
+
+
+def modulated_rcs_m2(gain: float | np.ndarray, wavelength_m: float, budget: LossBudget) -> float | np.ndarray:
+    """Modulated RCS of one sideband: ``σ = λ² G² / (4π) × L`` (m²).
+
+    Parameters
+    ----------
+    gain : float or ndarray
+        Tag one-way gain towards the radar (linear), any shape.
+    wavelength_m : float
+        Wavelength (m).
+    budget : LossBudget
+        Loss budget; its :attr:`LossBudget.total` is ``L``.
+
+    Returns
+    -------
+    float or ndarray
+        RCS (m²), same shape as ``gain``.
+    """
+    return rcs_from_gain(gain, wavelength_m) * budget.total
+
+
+def coverage_angle_rad(angles_rad: Sequence[float] | np.ndarray, values: Sequence[float] | np.ndarray,
+                       fraction: float = 0.5) -> float:
+    """Width of the contiguous angular span around the peak where ``values ≥ fraction × peak`` (rad).
+
+    Edges are interpolated linearly between samples; a span that reaches the end of the sampled
+    angles stops there (the result is then a lower bound).
+
+    Parameters
+    ----------
+    angles_rad : array, shape (n,)
+        Ascending angles (rad).
+    values : array, shape (n,)
+        Values at those angles (e.g. maximum range, m), >= 0.
+    fraction : float
+        Level relative to the peak (0.5: half the peak range, paper section 6.1).
+
+    Returns
+    -------
+    float
+        Coverage angle (rad).
+    """
+    a = np.asarray(angles_rad, dtype=float)
+    v = np.asarray(values, dtype=float)
+    if a.shape != v.shape or a.ndim != 1 or a.size < 2:
+        raise ValueError("coverage_angle_rad: angles and values must be 1-D arrays of the same length >= 2")
+    k = int(np.nanargmax(v))
+    level = fraction * v[k]
+    above = v >= level
+    i = k
+    while i > 0 and above[i - 1]:
+        i -= 1
+    j = k
+    while j < a.size - 1 and above[j + 1]:
+        j += 1
+    lo = a[i] if i == 0 else a[i - 1] + (level - v[i - 1]) / (v[i] - v[i - 1]) * (a[i] - a[i - 1])
+    hi = a[j] if j == a.size - 1 else a[j] + (v[j] - level) / (v[j] - v[j + 1]) * (a[j + 1] - a[j])
+    return float(hi - lo)
