@@ -753,3 +753,372 @@ def coverage_angle_rad(angles_rad: Sequence[float] | np.ndarray, values: Sequenc
     lo = a[i] if i == 0 else a[i - 1] + (level - v[i - 1]) / (v[i] - v[i - 1]) * (a[i] - a[i - 1])
     hi = a[j] if j == a.size - 1 else a[j] + (v[j] - level) / (v[j] - v[j + 1]) * (a[j + 1] - a[j])
     return float(hi - lo)
+
+
+# --------------------------------------------------------------------------------------------
+# A design's link: settings from [link], the budget terms, RCS, SNR, range vs orientation
+# --------------------------------------------------------------------------------------------
+TERM_KEYS = ("lens_loss", "patch_efficiency", "cross_pol_conversion", "modulation_efficiency", "square_wave_fundamental")
+"""The standard budget terms, in the order the signal meets them; ``[link] <key>_db`` overrides each."""
+
+
+@dataclass(frozen=True)
+class LinkSettings:
+    """The design file's ``[link]`` section (validated by :mod:`tagdesign.design`), SI / linear.
+
+    Attributes
+    ----------
+    overrides_db : dict
+        ``{term key: value (dB)}`` for the terms the file sets.
+    duty_cycle : float
+        Switch drive duty cycle (0..1).
+    patch_xpd_db : float
+        Cross-polar discrimination of the pixel patch (dB).
+    window : str
+        Range-FFT window.
+    false_alarm_probability, detection_probability : float
+        Detector settings (per range cell; for the maximum range).
+    detection_snr_db : float or None
+        Required per-bin SNR override (dB).
+    min_power_from : str
+        ``auto`` (the radar's stated P_r,min if it has one, else the receiver model), ``profile``
+        or ``receiver``.
+    source : str
+        The design file, for the terms' source strings.
+    """
+
+    overrides_db: Mapping[str, float] = field(default_factory=dict)
+    duty_cycle: float = 0.5
+    patch_xpd_db: float = 20.0
+    window: str = "hann"
+    false_alarm_probability: float = 1e-6
+    detection_probability: float = 0.9
+    detection_snr_db: float | None = None
+    min_power_from: str = "auto"
+    source: str = "<design>"
+
+
+def link_settings(design: "Design") -> LinkSettings:
+    """The ``[link]`` settings of a design (defaults where the file is silent).
+
+    Raises
+    ------
+    DesignError
+        If the false-alarm probability is not below the detection probability.
+    """
+    d = dict(design.raw.get("link", {}) or {})
+    src = design.source_label
+    s = LinkSettings(
+        overrides_db={k: float(d[f"{k}_db"]) for k in TERM_KEYS if f"{k}_db" in d},
+        duty_cycle=float(d.get("duty_cycle", 0.5)), patch_xpd_db=float(d.get("patch_xpd_db", 20.0)),
+        window=str(d.get("window", "hann")), false_alarm_probability=float(d.get("false_alarm_probability", 1e-6)),
+        detection_probability=float(d.get("detection_probability", 0.9)),
+        detection_snr_db=float(d["detection_snr_db"]) if "detection_snr_db" in d else None,
+        min_power_from=str(d.get("min_power_from", "auto")), source=src)
+    if not s.false_alarm_probability < s.detection_probability:
+        raise DesignError(src, "[link] false_alarm_probability", s.false_alarm_probability,
+                          f"below [link] detection_probability = {s.detection_probability:g}")
+    if s.min_power_from == "profile" and design.radar.min_received_power_dbm is None:
+        raise DesignError(src, "[link] min_power_from", "profile",
+                          f"'receiver' or 'auto': radar profile {design.radar.name!r} states no min_received_power_dbm "
+                          "(set [radar] min_received_power_dbm)", problem="the radar states no minimum power")
+    return s
+
+
+def min_detectable_dbm(design: "Design", settings: LinkSettings | None = None) -> tuple[float, str]:
+    """The minimum detectable power the range uses, and where it comes from.
+
+    Returns
+    -------
+    (p_min_dbm, source) : (float, str)
+    """
+    s = settings or link_settings(design)
+    r = design.radar
+    if s.min_power_from == "profile" or (s.min_power_from == "auto" and r.min_received_power_dbm is not None):
+        return float(r.min_received_power_dbm), f"radar profile {r.name!r} (stated)"
+    rx = receiver_figures(r, s.window, s.false_alarm_probability, s.detection_probability, s.detection_snr_db)
+    return rx.min_detectable_dbm, (f"receiver model: NF {r.noise_figure_db:g} dB, {s.window} window, "
+                                   f"P_FA {s.false_alarm_probability:g}, P_D {s.detection_probability:g}")
+
+
+def design_receiver(design: "Design", settings: LinkSettings | None = None) -> ReceiverFigures:
+    """:func:`receiver_figures` of the design's radar with its ``[link]`` detector settings."""
+    s = settings or link_settings(design)
+    return receiver_figures(design.radar, s.window, s.false_alarm_probability, s.detection_probability,
+                            s.detection_snr_db)
+
+
+def radar_terms(design: "Design") -> tuple[float, float, float, float]:
+    """(P_t (W), G_t, G_r (linear), λ (m)) of a design's radar at the tag's carrier."""
+    r = design.radar
+    return float(dbm_to_w(r.tx_power_dbm)), float(from_db(r.tx_gain_dbi)), float(from_db(r.rx_gain_dbi)), \
+        design.tag.wavelength_m
+
+
+def square_wave_term(design: "Design", settings: LinkSettings | None = None) -> BudgetTerm:
+    """The square-wave fundamental term: power in one f_m sideband (see module docstring)."""
+    s = settings or link_settings(design)
+    return BudgetTerm("square_wave_fundamental", "square wave: power in one f_m sideband, (2 sin(πD)/π)²",
+                      square_wave_sideband_fraction(s.duty_cycle),
+                      f"derived: 0/1 drive of duty D = {s.duty_cycle:g}, relative to η_mod = |ΔΓ|²/4 (tagdesign.link)")
+
+
+def cross_pol_term(design: "Design", settings: LinkSettings | None = None) -> BudgetTerm:
+    """Round-trip polarization purity of the pixel (:func:`cross_pol_conversion_factor`)."""
+    s = settings or link_settings(design)
+    kind = "cross-polarization conversion" if design.radar.cross_polarized else "co-polarization purity"
+    return BudgetTerm("cross_pol_conversion", f"{kind} (patch XPD {s.patch_xpd_db:g} dB, in and out)",
+                      cross_pol_conversion_factor(s.patch_xpd_db),
+                      f"[link] patch_xpd_db = {s.patch_xpd_db:g} dB: typical probe-fed square patch, assumed; "
+                      "replace by a measured pattern")
+
+
+def apply_overrides(budget: LossBudget, settings: LinkSettings) -> LossBudget:
+    """The budget with the design file's ``[link] <term>_db`` overrides applied (source: the file)."""
+    for k, v in settings.overrides_db.items():
+        budget = budget.replace(k, value_db=v, source=f"{settings.source}: [link] {k}_db = {v:g}", measured=False)
+    return budget
+
+
+GainFn = Any
+"""A callable ``gain(az_rad, el_rad) -> linear one-way gain`` (arrays broadcast), e.g. a bound beam model."""
+
+
+@dataclass(frozen=True)
+class OrientationCut:
+    """RCS and maximum range vs tag rotation in one plane, with and without the lens (paper Fig. 15).
+
+    Angles are the radar's direction in the tag's frame (az positive towards the tag's +x,
+    el positive up); rotating the tag by +θ puts the radar at −θ, which for these symmetric
+    patterns is the same curve mirrored.
+
+    Attributes
+    ----------
+    plane : str
+        ``azimuth`` (el = 0) or ``elevation`` (az = 0).
+    angles_rad : ndarray, shape (n,)
+        Angles (rad).
+    rcs_lens_m2, rcs_bare_m2 : ndarray, shape (n,)
+        Modulated RCS of one sideband with the lens and of the bare array (m²).
+    range_lens_m, range_bare_m : ndarray, shape (n,)
+        Maximum range by eq. 14 at ``p_min_dbm`` (m).
+    coverage_lens_rad, coverage_bare_rad : float
+        Span around the peak where the range stays above half its peak (rad).
+    p_min_dbm : float
+        Minimum detectable power used (dBm).
+    """
+
+    plane: str
+    angles_rad: np.ndarray
+    rcs_lens_m2: np.ndarray
+    rcs_bare_m2: np.ndarray
+    range_lens_m: np.ndarray
+    range_bare_m: np.ndarray
+    coverage_lens_rad: float
+    coverage_bare_rad: float
+    p_min_dbm: float
+
+
+def orientation_cut(design: "Design", plane: str, gain_lens: GainFn, gain_bare: GainFn, budget_lens: LossBudget,
+                    budget_bare: LossBudget, angles_rad: np.ndarray | None = None,
+                    p_min_dbm: float | None = None, fraction: float = 0.5) -> OrientationCut:
+    """RCS and eq. 14 range vs rotation in one plane, lens and no lens.
+
+    Parameters
+    ----------
+    design : Design
+        The design (radar figures, wavelength, ``[link]`` settings).
+    plane : str
+        ``azimuth`` or ``elevation``.
+    gain_lens, gain_bare : callable
+        ``gain(az_rad, el_rad)`` one-way linear gain of the lens tag and of the bare array.
+    budget_lens, budget_bare : LossBudget
+        Loss budgets (the bare array's has no lens term).
+    angles_rad : ndarray, optional
+        Angles (rad); default −70°..70° in 0.25° steps (the paper's measured span).
+    p_min_dbm : float, optional
+        Minimum detectable power (dBm); default :func:`min_detectable_dbm`.
+    fraction : float
+        Range level for the coverage angle (0.5).
+
+    Returns
+    -------
+    OrientationCut
+    """
+    if plane not in ("azimuth", "elevation"):
+        raise ValueError(f"plane {plane!r}; allowed: azimuth, elevation")
+    a = np.radians(np.arange(-70.0, 70.0 + 1e-9, 0.25)) if angles_rad is None else np.asarray(angles_rad, float)
+    az, el = (a, np.zeros_like(a)) if plane == "azimuth" else (np.zeros_like(a), a)
+    if p_min_dbm is None:
+        p_min_dbm = min_detectable_dbm(design)[0]
+    pt, gt, gr, lam = radar_terms(design)
+    s_l = modulated_rcs_m2(np.asarray(gain_lens(az, el), float), lam, budget_lens)
+    s_b = modulated_rcs_m2(np.asarray(gain_bare(az, el), float), lam, budget_bare)
+    pmin = float(dbm_to_w(p_min_dbm))
+    r_l = max_range_m(pt, gt, gr, lam, s_l, pmin)
+    r_b = max_range_m(pt, gt, gr, lam, s_b, pmin)
+    return OrientationCut(plane, a, s_l, s_b, r_l, r_b, coverage_angle_rad(a, r_l, fraction),
+                          coverage_angle_rad(a, r_b, fraction), float(p_min_dbm))
+
+
+def snr_vs_distance_db(design: "Design", rcs_m2: float, distance_m: np.ndarray | float,
+                       rx: ReceiverFigures | None = None, n_channels: int = 1) -> np.ndarray | float:
+    """Per-chirp post-FFT SNR vs distance for a given modulated RCS (dB).
+
+    Parameters
+    ----------
+    design : Design
+        Radar figures and wavelength.
+    rcs_m2 : float
+        Modulated RCS of one sideband (m²).
+    distance_m : float or ndarray
+        Distance (m).
+    rx : ReceiverFigures, optional
+        Receiver (default :func:`design_receiver`).
+    n_channels : int
+        Rx channels combined coherently (1: one channel, the range FFT only; the angle FFT over
+        all n_rx adds 10 log10(n_rx)).
+
+    Returns
+    -------
+    float or ndarray
+        SNR of one sideband peak (dB).
+    """
+    rx = rx or design_receiver(design)
+    pt, gt, gr, lam = radar_terms(design)
+    pr_dbm = w_to_dbm(received_power_w(pt, gt, gr, lam, rcs_m2, distance_m))
+    out = snr_from_power_db(pr_dbm, rx) + db10(float(n_channels))
+    return float(out) if np.ndim(out) == 0 else out
+
+
+@dataclass(frozen=True)
+class DesignLink:
+    """Everything the link needs for one design: gain patterns, budgets, receiver, P_r,min.
+
+    Build it with :func:`design_link`; its methods are the per-direction figures.
+
+    Attributes
+    ----------
+    design : Design
+    settings : LinkSettings
+    gain_lens, gain_bare : callable
+        ``gain(az_rad, el_rad)`` one-way linear gain with the lens and of the bare array.
+    budget : LossBudget
+        Loss budget with the lens.
+    budget_bare : LossBudget
+        The same without the lens term.
+    rx : ReceiverFigures
+    p_min_dbm : float
+        Minimum detectable power used for the ranges (dBm).
+    p_min_source : str
+        Where it comes from.
+    notes : tuple of str
+        Caveats gathered while building the terms (shown in the report).
+    """
+
+    design: "Design"
+    settings: LinkSettings
+    gain_lens: GainFn
+    gain_bare: GainFn
+    budget: LossBudget
+    budget_bare: LossBudget
+    rx: ReceiverFigures
+    p_min_dbm: float
+    p_min_source: str
+    notes: tuple[str, ...] = ()
+
+    def rcs_m2(self, az_rad: float | np.ndarray = 0.0, el_rad: float | np.ndarray = 0.0,
+               lens: bool = True) -> float | np.ndarray:
+        """Modulated RCS of one sideband towards (az, el) (m²)."""
+        g = (self.gain_lens if lens else self.gain_bare)(np.asarray(az_rad, float), np.asarray(el_rad, float))
+        out = modulated_rcs_m2(g, self.design.tag.wavelength_m, self.budget if lens else self.budget_bare)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def received_power_dbm(self, distance_m: float | np.ndarray, az_rad: float = 0.0, el_rad: float = 0.0,
+                           lens: bool = True) -> float | np.ndarray:
+        """Received power of one sideband at the Rx port (dBm)."""
+        pt, gt, gr, lam = radar_terms(self.design)
+        out = w_to_dbm(received_power_w(pt, gt, gr, lam, self.rcs_m2(az_rad, el_rad, lens), distance_m))
+        return float(out) if np.ndim(out) == 0 else out
+
+    def snr_db(self, distance_m: float | np.ndarray, az_rad: float = 0.0, el_rad: float = 0.0, lens: bool = True,
+               n_channels: int = 1) -> float | np.ndarray:
+        """Per-chirp post-FFT SNR of one sideband peak on ``n_channels`` coherently combined Rx (dB)."""
+        return snr_vs_distance_db(self.design, self.rcs_m2(az_rad, el_rad, lens), distance_m, self.rx, n_channels)
+
+    def max_range_m(self, az_rad: float | np.ndarray = 0.0, el_rad: float | np.ndarray = 0.0,
+                    lens: bool = True, p_min_dbm: float | None = None) -> float | np.ndarray:
+        """Eq. 14 maximum range towards (az, el) at ``p_min_dbm`` (default :attr:`p_min_dbm`) (m)."""
+        pt, gt, gr, lam = radar_terms(self.design)
+        out = max_range_m(pt, gt, gr, lam, self.rcs_m2(az_rad, el_rad, lens),
+                          float(dbm_to_w(self.p_min_dbm if p_min_dbm is None else p_min_dbm)))
+        return float(out) if np.ndim(out) == 0 else out
+
+    def cut(self, plane: str, angles_rad: np.ndarray | None = None) -> OrientationCut:
+        """:func:`orientation_cut` in ``plane`` (``azimuth``/``elevation``)."""
+        return orientation_cut(self.design, plane, self.gain_lens, self.gain_bare, self.budget, self.budget_bare,
+                               angles_rad, self.p_min_dbm)
+
+    def with_budget(self, budget: LossBudget) -> "DesignLink":
+        """A copy using ``budget`` (its bare-array budget is ``budget`` without the lens term)."""
+        return replace(self, budget=budget, budget_bare=budget.without("lens_loss"))
+
+    def with_term(self, term: BudgetTerm) -> "DesignLink":
+        """A copy with one budget term replaced (e.g. a measured one) in both budgets (not the
+        lens term in the bare one)."""
+        bare = self.budget_bare if term.key == "lens_loss" else self.budget_bare.with_term(term)
+        return replace(self, budget=self.budget.with_term(term), budget_bare=bare)
+
+
+def link_summary(dl: DesignLink, cuts: Mapping[str, OrientationCut] | None = None) -> dict[str, Any]:
+    """Key figures of a design's link (units in the key names), as in ``summary.json``.
+
+    Parameters
+    ----------
+    dl : DesignLink
+    cuts : dict, optional
+        ``{"azimuth": cut, "elevation": cut}``; computed if not given.
+
+    Returns
+    -------
+    dict
+        ``peak_rcs_m2``, ``peak_rcs_dbsm`` (with lens, max over both planes), ``peak_gain_dbi``,
+        ``peak_rcs_bare_dbsm``, ``max_range_m`` (at the peak, at :attr:`DesignLink.p_min_dbm`),
+        ``max_range_receiver_m`` (at the receiver model's P_r,min), ``max_range_table2_m`` (eq. 14
+        with Table 2), ``coverage_angle_deg`` (the narrower of the two planes, with lens),
+        ``coverage_angle_{azimuth,elevation}[_bare]_deg``, receiver figures and the budget in dB.
+    """
+    cuts = dict(cuts) if cuts is not None else {p: dl.cut(p) for p in ("azimuth", "elevation")}
+    d = dl.design
+    lam = d.tag.wavelength_m
+    peak = max(float(np.max(c.rcs_lens_m2)) for c in cuts.values())
+    peak_bare = max(float(np.max(c.rcs_bare_m2)) for c in cuts.values())
+    pt, gt, gr, _ = radar_terms(d)
+    g_peak = math.sqrt(peak / dl.budget.total * 4 * math.pi) / lam
+    r_peak = float(max_range_m(pt, gt, gr, lam, peak, float(dbm_to_w(dl.p_min_dbm))))
+    r_rx = float(max_range_m(pt, gt, gr, lam, peak, float(dbm_to_w(dl.rx.min_detectable_dbm))))
+    deg = math.degrees
+    out: dict[str, Any] = {
+        "peak_rcs_m2": peak,
+        "peak_rcs_dbsm": float(db10(peak)),
+        "peak_gain_dbi": float(db10(g_peak)),
+        "peak_rcs_bare_dbsm": float(db10(peak_bare)),
+        "paper_rcs_dbsm": float(db10(TABLE2["rcs_m2"])),
+        "max_range_m": r_peak,
+        "max_range_receiver_m": r_rx,
+        "max_range_table2_m": table2_max_range_m(),
+        "p_min_dbm": dl.p_min_dbm,
+        "p_min_source": dl.p_min_source,
+        "coverage_angle_deg": min(deg(c.coverage_lens_rad) for c in cuts.values()),
+        "coverage_angle_bare_deg": min(deg(c.coverage_bare_rad) for c in cuts.values()),
+        "noise_per_bin_dbm": dl.rx.noise_per_bin_dbm,
+        "processing_gain_db": dl.rx.processing_gain_db,
+        "required_snr_db": dl.rx.required_snr_db,
+        "min_detectable_receiver_dbm": dl.rx.min_detectable_dbm,
+        "snr_at_10m_db": float(dl.snr_db(10.0)),
+        "loss_budget_db": {t.key: t.db for t in dl.budget.terms} | {"total": dl.budget.total_db},
+    }
+    for p, c in cuts.items():
+        out[f"coverage_angle_{p}_deg"] = deg(c.coverage_lens_rad)
+        out[f"coverage_angle_{p}_bare_deg"] = deg(c.coverage_bare_rad)
+    return out

@@ -1,0 +1,115 @@
+"""``tagdesign link [FILE] [--distance-m D] [--azimuth-deg A --elevation-deg E]``: print the link budget."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from .. import link as L
+from ..design import load_design
+from ..errors import DesignError
+
+ORDER = 40
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("link", help="print the link budget: modulated RCS, eq. 14 range, SNR, coverage",
+                       description="Print the link budget of a design and its radar: the loss budget of the "
+                       "modulated RCS (every term with its source), the receiver noise floor, FFT processing gain "
+                       "and detection threshold, eq. 14 maximum range (also with the paper's Table 2 values), "
+                       "and the coverage angles with and without the lens; with --distance-m, the received power, "
+                       "SNR and detection probability at that distance and orientation. Exit 2 on bad input.")
+    p.add_argument("file", type=Path, nargs="?", help="design file (.toml); default: built-in DragonFly design")
+    p.add_argument("--distance-m", type=float, help="distance from the radar to the tag (m)")
+    p.add_argument("--azimuth-deg", type=float, default=0.0, help="radar direction in the tag's azimuth plane (deg)")
+    p.add_argument("--elevation-deg", type=float, default=0.0, help="radar direction in the tag's elevation plane (deg)")
+    p.set_defaults(func=run)
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    if args.distance_m is not None and not (math.isfinite(args.distance_m) and 0 < args.distance_m <= 1e5):
+        raise DesignError("command line", "--distance-m", args.distance_m, "a distance > 0 and <= 100000 m")
+    for name in ("azimuth_deg", "elevation_deg"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and -90.0 < v < 90.0):
+            raise DesignError("command line", "--" + name.replace("_", "-"), v, "an angle between -90 and 90 deg (exclusive)")
+
+
+def _row(label: str, value, unit: str = "", note: str = "") -> str:
+    v = f"{value:.4g}" if isinstance(value, float) else str(value)
+    return f"  {label:<46s} {v:>11s} {unit:<6s} {note}".rstrip()
+
+
+def run(args: argparse.Namespace) -> int:
+    _check_args(args)
+    d = load_design(args.file)
+    dl = L.design_link(d)
+    r = d.radar
+    print(f"{d.source_label}: link budget of {d.name!r} with radar {r.name!r}")
+
+    print("\n[radar]")
+    print(_row("transmit power P_t", r.tx_power_dbm, "dBm"))
+    print(_row("Tx / Rx antenna gain", f"{r.tx_gain_dbi:g} / {r.rx_gain_dbi:g}", "dBi"))
+    print(_row("wavelength at the tag carrier", d.tag.wavelength_m * 1e3, "mm"))
+    print(_row("polarization", "cross" if r.cross_polarized else "co"))
+
+    rx = dl.rx
+    print("\n[receiver] one chirp, one Rx channel")
+    print(_row("noise figure", rx.noise_figure_db, "dB"))
+    print(_row(f"IF noise bandwidth ({'f_S, I/Q' if r.complex_sampling else 'f_S/2, real'})", rx.if_bandwidth_hz / 1e3, "kHz"))
+    print(_row("noise floor kT0·B·F", rx.noise_if_dbm, "dBm"))
+    print(_row(f"FFT processing gain (N = {r.n_samples}, {rx.window})", rx.processing_gain_db, "dB",
+               f"window ENBW {rx.enbw_bins:.3g} bins"))
+    print(_row("noise per FFT bin", rx.noise_per_bin_dbm, "dBm"))
+    if rx.real_sampling_loss_db:
+        print(_row("real (I-only) sampling loss vs I/Q", rx.real_sampling_loss_db, "dB"))
+    print(_row(f"required SNR (P_FA {rx.false_alarm_probability:g}, P_D {rx.detection_probability:g})",
+               rx.required_snr_db, "dB"))
+    print(_row("minimum detectable power, receiver model", rx.min_detectable_dbm, "dBm"))
+    if r.min_received_power_dbm is not None:
+        print(_row("minimum received power stated by the radar", float(r.min_received_power_dbm), "dBm"))
+    print(_row("P_r,min used for the ranges", dl.p_min_dbm, "dBm", dl.p_min_source))
+
+    print("\n[table 2] eq. 14 with the paper's values (P_t 10 dBm, G_t 10 dBi, G_r 12 dBi, λ 12.5 mm, "
+          "σ 0.01 m², P_r -135 dBm)")
+    print(_row("maximum range", L.table2_max_range_m(), "m",
+               f"(the paper's text says about {L.PAPER_MAX_RANGE_STATED_M:g} m)"))
+
+    print("\n[loss budget] modulated RCS σ = λ² G² / 4π × Π terms (one sideband)")
+    for key, name, factor, db, source in dl.budget.rows():
+        print(f"  {key:<24s} {db:8.2f} dB  {name}" + (f"\n  {'':<24s} {'':>8s}     source: {source}" if key != "total" else ""))
+    for n in dl.notes:
+        print(f"  note: {n}")
+
+    s = L.link_summary(dl)
+    print("\n[tag]")
+    print(_row("peak gain with lens", s["peak_gain_dbi"], "dBi"))
+    print(_row("peak modulated RCS with lens", s["peak_rcs_dbsm"], "dBsm", f"= {s['peak_rcs_m2']:.3g} m² (paper: 0.01 m²)"))
+    print(_row("peak modulated RCS, bare array", s["peak_rcs_bare_dbsm"], "dBsm"))
+    print(_row("maximum range at the peak (eq. 14)", s["max_range_m"], "m"))
+    print(_row("maximum range at the peak, receiver-model P_r,min", s["max_range_receiver_m"], "m"))
+    print(_row("coverage (range > half peak), azimuth: lens / bare",
+               f"{s['coverage_angle_azimuth_deg']:.0f} / {s['coverage_angle_azimuth_bare_deg']:.0f}", "deg",
+               f"(paper: ~{L.PAPER_COVERAGE_LENS_DEG:g} / ~{L.PAPER_COVERAGE_BARE_DEG:g})"))
+    print(_row("coverage (range > half peak), elevation: lens / bare",
+               f"{s['coverage_angle_elevation_deg']:.0f} / {s['coverage_angle_elevation_bare_deg']:.0f}", "deg"))
+
+    az, el = math.radians(args.azimuth_deg), math.radians(args.elevation_deg)
+    if args.distance_m is not None or args.azimuth_deg or args.elevation_deg:
+        dist = args.distance_m
+        print(f"\n[at azimuth {args.azimuth_deg:g} deg, elevation {args.elevation_deg:g} deg"
+              + (f", {dist:g} m]" if dist is not None else "]"))
+        rcs = dl.rcs_m2(az, el)
+        print(_row("tag gain towards the radar", float(L.db10(dl.gain_lens(az, el))), "dBi"))
+        print(_row("modulated RCS", float(L.db10(rcs)), "dBsm", f"= {rcs:.3g} m²"))
+        print(_row("maximum range (eq. 14)", dl.max_range_m(az, el), "m"))
+        if dist is not None:
+            snr = dl.snr_db(dist, az, el)
+            print(_row("received power, one sideband", dl.received_power_dbm(dist, az, el), "dBm"))
+            print(_row("SNR after the range FFT, one Rx channel", snr, "dB"))
+            print(_row(f"SNR after the angle FFT over {r.n_rx} Rx", dl.snr_db(dist, az, el, n_channels=r.n_rx), "dB"))
+            print(_row("detection probability per chirp, one channel",
+                       float(L.detection_probability(L.from_db(snr), rx.false_alarm_probability)), "",
+                       f"(P_FA {rx.false_alarm_probability:g})"))
+    return 0

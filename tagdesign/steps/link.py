@@ -1,0 +1,153 @@
+"""Build step "link" (order 40): the loss budget, SNR vs distance and range vs tag orientation (paper Fig. 15)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import link as L
+from ..build import BuildContext, BuildStep, StepResult
+from ..report import fmt, table
+
+
+def _plots(ctx: BuildContext, dl: L.DesignLink, cuts: dict[str, L.OrientationCut]) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    arts = []
+    for plane, c in cuts.items():
+        deg = np.degrees(c.angles_rad)
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.4), sharex=True)
+        ax1.plot(deg, L.db10(c.rcs_lens_m2), label="with lens")
+        ax1.plot(deg, L.db10(c.rcs_bare_m2), label="bare array (no lens)")
+        ax1.axhline(L.db10(L.TABLE2["rcs_m2"]), color="0.5", ls=":", lw=1, label="paper Table 2: 0.01 m²")
+        ax1.set_ylabel("modulated RCS, one sideband (dBsm)")
+        ax1.grid(alpha=0.3)
+        ax1.legend(fontsize=8)
+        ax2.plot(deg, c.range_lens_m, label=f"with lens: {math.degrees(c.coverage_lens_rad):.0f}° above half")
+        ax2.plot(deg, c.range_bare_m, label=f"bare array: {math.degrees(c.coverage_bare_rad):.0f}° above half")
+        for r, col in ((c.range_lens_m, "C0"), (c.range_bare_m, "C1")):
+            ax2.axhline(0.5 * float(np.max(r)), color=col, ls="--", lw=0.8)
+        ax2.set_xlabel(f"tag rotation in the {plane} plane (deg)")
+        ax2.set_ylabel("maximum range, eq. 14 (m)")
+        ax2.set_title(f"P_r,min = {c.p_min_dbm:.1f} dBm ({dl.p_min_source})", fontsize=8)
+        ax2.grid(alpha=0.3)
+        ax2.legend(fontsize=8)
+        fig.suptitle(f"{dl.design.name}: RCS and maximum range vs {plane} (paper Fig. 15 form)")
+        fig.tight_layout()
+        rel = f"link/range_vs_{plane}.png"
+        fig.savefig(ctx.path(rel), dpi=120)
+        plt.close(fig)
+        arts.append(rel)
+
+    r_max = max(float(np.max(cuts["azimuth"].range_lens_m)), L.table2_max_range_m())
+    dist = np.geomspace(0.5, 2.0 * r_max, 300)
+    fig, ax = plt.subplots(figsize=(7.0, 4.4))
+    for az_deg, ls in ((0.0, "-"), (30.0, "--"), (50.0, ":")):
+        ax.semilogx(dist, dl.snr_db(dist, math.radians(az_deg), 0.0), ls=ls, color="C0",
+                    label=f"with lens, azimuth {az_deg:g}°")
+    ax.semilogx(dist, dl.snr_db(dist, 0.0, 0.0, lens=False), color="C1", label="bare array, boresight")
+    ax.axhline(dl.rx.required_snr_db, color="k", lw=1,
+               label=f"required {dl.rx.required_snr_db:.1f} dB (P_FA {dl.rx.false_alarm_probability:g}, "
+               f"P_D {dl.rx.detection_probability:g})")
+    ax.axhline(0.0, color="0.5", lw=0.8, ls=":")
+    ax.set_xlabel("distance (m)")
+    ax.set_ylabel("SNR per chirp after the range FFT, one Rx (dB)")
+    ax.set_title(f"{dl.design.name}: SNR vs distance (one sideband, {dl.rx.window} window)", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    rel = "link/snr_vs_distance.png"
+    fig.savefig(ctx.path(rel), dpi=120)
+    plt.close(fig)
+    arts.append(rel)
+    return arts
+
+
+def _comparison(s: dict) -> str:
+    rcs_diff = s["peak_rcs_dbsm"] - s["paper_rcs_dbsm"]
+    cov = s["coverage_angle_deg"]
+    cov_bare = s["coverage_angle_bare_deg"]
+    return (
+        f"**Against the paper.** The model's peak modulated RCS is {s['peak_rcs_dbsm']:.1f} dBsm "
+        f"({s['peak_rcs_m2']:.3g} m²), {abs(rcs_diff):.1f} dB {'above' if rcs_diff > 0 else 'below'} the paper's "
+        f"0.01 m² (−20 dBsm, Table 2, measured against a reference tag). The coverage over which the range stays "
+        f"above half its peak is {s['coverage_angle_azimuth_deg']:.0f}° in azimuth and "
+        f"{s['coverage_angle_elevation_deg']:.0f}° in elevation with the lens (paper: ~{L.PAPER_COVERAGE_LENS_DEG:g}°), "
+        f"and {s['coverage_angle_azimuth_bare_deg']:.0f}° / {s['coverage_angle_elevation_bare_deg']:.0f}° for the "
+        f"bare array (paper: ~{L.PAPER_COVERAGE_BARE_DEG:g}°): the lens widens it {cov / max(cov_bare, 1e-9):.1f}×. "
+        f"Eq. 14 with Table 2's own values gives {s['max_range_table2_m']:.1f} m, not the \"about "
+        f"{L.PAPER_MAX_RANGE_STATED_M:g} m\" the paper writes; the paper measured 55 m."
+    )
+
+
+def run(ctx: BuildContext) -> StepResult:
+    d = ctx.design
+    arr = ctx.results.get("array")
+    lens = ctx.results.get("lens")
+    dl = L.design_link(d, array_data=arr.data if arr is not None else None,
+                       lens_data=lens.data if lens is not None else None)
+    ctx.progress(0, 3, "link budget")
+    cuts = {p: dl.cut(p) for p in ("azimuth", "elevation")}
+    ctx.progress(1, 3, "link budget")
+    s = L.link_summary(dl, cuts)
+    arts = _plots(ctx, dl, cuts)
+    ctx.progress(3, 3, "link budget")
+
+    rx = dl.rx
+    r = d.radar
+    budget_rows = [[k, n, fmt(f), f"{db:+.2f}", src] for k, n, f, db, src in dl.budget.rows()]
+    md = [
+        "Modulated RCS of one f_m sideband, σ(θ, φ) = λ² G_tag(θ, φ)² / 4π × Π terms, with the tag gain from "
+        "the pixel-array beam model; the radar equation (eq. 14) gives the range. Derivations and units: "
+        "`docs/link-budget.md`.\n",
+        "**Loss budget** (round trip where the wave crosses a part twice):\n",
+        table(budget_rows, header=("term", "what", "factor", "dB", "source")),
+    ]
+    if dl.notes:
+        md.append("\n".join(f"- {n}" for n in dl.notes) + "\n")
+    md += [
+        f"**Receiver** (radar `{r.name}`, one chirp of {r.n_samples} {'I/Q' if r.complex_sampling else 'real'} "
+        f"samples at {r.sample_rate_hz / 1e6:g} Msps, one Rx channel):\n",
+        table([
+            ("noise figure", rx.noise_figure_db, "dB"),
+            ("IF noise bandwidth", rx.if_bandwidth_hz / 1e3, "kHz"),
+            ("noise floor kT0·B·F", rx.noise_if_dbm, "dBm"),
+            (f"FFT processing gain ({rx.window}, ENBW {rx.enbw_bins:.3g} bins)", rx.processing_gain_db, "dB"),
+            ("noise per FFT bin", rx.noise_per_bin_dbm, "dBm"),
+            ("real (I-only) sampling loss", rx.real_sampling_loss_db, "dB"),
+            (f"required SNR (P_FA {rx.false_alarm_probability:g} per cell, P_D {rx.detection_probability:g})",
+             rx.required_snr_db, "dB"),
+            ("minimum detectable power, receiver model", rx.min_detectable_dbm, "dBm"),
+            ("minimum received power stated by the radar",
+             r.min_received_power_dbm if r.min_received_power_dbm is not None else "none", "dBm"),
+            (f"P_r,min used for the ranges ({dl.p_min_source})", dl.p_min_dbm, "dBm"),
+        ]),
+        "**Key figures:**\n",
+        table([
+            ("peak tag gain (lens)", s["peak_gain_dbi"], "dBi"),
+            ("peak modulated RCS (lens)", s["peak_rcs_dbsm"], "dBsm"),
+            ("peak modulated RCS (bare array)", s["peak_rcs_bare_dbsm"], "dBsm"),
+            ("maximum range at the peak (eq. 14, P_r,min used)", s["max_range_m"], "m"),
+            ("maximum range at the peak (receiver-model P_r,min)", s["max_range_receiver_m"], "m"),
+            ("eq. 14 with Table 2 values", s["max_range_table2_m"], "m"),
+            ("coverage, azimuth: lens / bare", f"{s['coverage_angle_azimuth_deg']:.1f} / "
+             f"{s['coverage_angle_azimuth_bare_deg']:.1f}", "deg"),
+            ("coverage, elevation: lens / bare", f"{s['coverage_angle_elevation_deg']:.1f} / "
+             f"{s['coverage_angle_elevation_bare_deg']:.1f}", "deg"),
+            ("SNR at 10 m, boresight (one Rx, one chirp)", s["snr_at_10m_db"], "dB"),
+        ]),
+        _comparison(s) + "\n",
+        "![RCS and range vs azimuth](link/range_vs_azimuth.png)\n",
+        "![RCS and range vs elevation](link/range_vs_elevation.png)\n",
+        "![SNR vs distance](link/snr_vs_distance.png)\n",
+    ]
+    summary = dict(s)
+    summary["comparison_with_paper"] = _comparison(s)
+    return StepResult(summary=summary, report_md="\n".join(md), artifacts=arts, data=dl, title="Link budget")
+
+
+STEP = BuildStep(name="link", order=40, run=run, description="loss budget, SNR vs distance, range vs orientation")
