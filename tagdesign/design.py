@@ -130,6 +130,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "link": {
         "lens_loss_db": Key(NUM, ge=-60.0, le=0.0, doc="override: round-trip lens dielectric loss (dB)"),
+        "lens_reflection_db": Key(NUM, ge=-60.0, le=0.0, doc="override: round-trip lens surface reflections (dB)"),
         "patch_efficiency_db": Key(NUM, ge=-60.0, le=0.0, doc="override: round-trip patch radiation efficiency (dB)"),
         "cross_pol_conversion_db": Key(NUM, ge=-60.0, le=0.0, doc="override: cross-polarization conversion (dB)"),
         "modulation_efficiency_db": Key(NUM, ge=-60.0, le=0.0, doc="override: switch modulation efficiency (dB)"),

@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -642,9 +643,9 @@ class LossBudget:
         """A copy with ``term`` replacing the term of the same key (or appended)."""
         return self.replace(term.key, factor=term.factor, source=term.source, measured=term.measured, name=term.name)
 
-    def without(self, key: str) -> "LossBudget":
-        """A copy without term ``key`` (e.g. the lens loss for the bare array)."""
-        return LossBudget(tuple(t for t in self.terms if t.key != key))
+    def without(self, *keys: str) -> "LossBudget":
+        """A copy without the terms ``keys`` (e.g. the lens terms for the bare array)."""
+        return LossBudget(tuple(t for t in self.terms if t.key not in keys))
 
     def rows(self) -> list[tuple[str, str, float, float, str]]:
         """(key, name, factor, dB, source) per term, then the total."""
@@ -758,7 +759,7 @@ def coverage_angle_rad(angles_rad: Sequence[float] | np.ndarray, values: Sequenc
 # --------------------------------------------------------------------------------------------
 # A design's link: settings from [link], the budget terms, RCS, SNR, range vs orientation
 # --------------------------------------------------------------------------------------------
-TERM_KEYS = ("lens_loss", "patch_efficiency", "cross_pol_conversion", "modulation_efficiency", "square_wave_fundamental")
+TERM_KEYS = ("lens_loss", "lens_reflection", "patch_efficiency", "cross_pol_conversion", "modulation_efficiency", "square_wave_fundamental")
 """The standard budget terms, in the order the signal meets them; ``[link] <key>_db`` overrides each."""
 
 
@@ -1061,12 +1062,12 @@ class DesignLink:
 
     def with_budget(self, budget: LossBudget) -> "DesignLink":
         """A copy using ``budget`` (its bare-array budget is ``budget`` without the lens term)."""
-        return replace(self, budget=budget, budget_bare=budget.without("lens_loss"))
+        return replace(self, budget=budget, budget_bare=budget.without(*LENS_KEYS))
 
     def with_term(self, term: BudgetTerm) -> "DesignLink":
         """A copy with one budget term replaced (e.g. a measured one) in both budgets (not the
         lens term in the bare one)."""
-        bare = self.budget_bare if term.key == "lens_loss" else self.budget_bare.with_term(term)
+        bare = self.budget_bare if term.key in LENS_KEYS else self.budget_bare.with_term(term)
         return replace(self, budget=self.budget.with_term(term), budget_bare=bare)
 
 
@@ -1122,3 +1123,355 @@ def link_summary(dl: DesignLink, cuts: Mapping[str, OrientationCut] | None = Non
         out[f"coverage_angle_{p}_deg"] = deg(c.coverage_lens_rad)
         out[f"coverage_angle_{p}_bare_deg"] = deg(c.coverage_bare_rad)
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Binding to the pixel-array beam model, the switch model and the lens
+# --------------------------------------------------------------------------------------------
+class BeamModelUnavailable(RuntimeError):
+    """The tag's beam model could not be built (the lens or pixel-array packages lack a piece)."""
+
+
+def _find_instance(obj: Any, cls: type, depth: int = 3) -> Any:
+    """The first instance of ``cls`` in ``obj`` or its attributes / mapping values (a step's data)."""
+    if obj is None or depth < 0:
+        return None
+    if isinstance(obj, cls):
+        return obj
+    vals: Iterable[Any]
+    if isinstance(obj, Mapping):
+        vals = obj.values()
+    elif hasattr(obj, "__dataclass_fields__"):
+        vals = (getattr(obj, f) for f in obj.__dataclass_fields__)
+    elif isinstance(obj, (list, tuple)):
+        vals = obj
+    else:
+        vals = (v for k, v in vars(obj).items() if not k.startswith("_")) if hasattr(obj, "__dict__") else ()
+    for v in vals:
+        r = _find_instance(v, cls, depth - 1)
+        if r is not None:
+            return r
+    return None
+
+
+def beam_model_for_design(design: "Design", array_data: Any = None) -> Any:
+    """The design's :class:`pixel_array.beams.TagBeamModel`.
+
+    Taken from the array build step's data when given, else built the way that step builds it.
+
+    Raises
+    ------
+    BeamModelUnavailable
+        If the lens/pixel-array pieces needed are missing.
+    """
+    from pixel_array.beams import TagBeamModel
+
+    m = _find_instance(array_data, TagBeamModel)
+    if m is not None:
+        return m
+    try:
+        from .steps.array import beam_model_for_design as _build  # the array step's own builder
+    except ImportError as exc:
+        raise BeamModelUnavailable(f"the pixel-array beam model for this design is not available ({exc})") from None
+    return _build(design)
+
+
+def switch_model_for_design(design: "Design", array_data: Any = None) -> Any:
+    """The design's :class:`pixel_array.switch.SwitchModel` (from the array step's data, or built).
+
+    Built from the design's Touchstone files ([switch] s2p_on/s2p_off, else CEL's measured
+    CE3520K3 data) behind a λ/4 stub on the board's substrate (paper section 4.2).
+    """
+    from pixel_array import switch as sw
+
+    m = _find_instance(array_data, sw.SwitchModel)
+    if m is not None:
+        return m
+    b = design.board
+    stub = sw.quarter_wave_stub(design.tag.frequency_hz, b.substrate.eps_r, b.thickness_m, b.substrate.loss_tangent)
+    return sw.load_switch(design.switch.s2p_on, design.switch.s2p_off, stub=stub, part=design.switch.part)
+
+
+def switch_term(design: "Design", switch_model: Any, source: str | None = None, measured: bool = False) -> BudgetTerm:
+    """The switch modulation-efficiency term from a :class:`pixel_array.switch.SwitchModel`.
+
+    A cross-polarized radar sees the port-to-port transfer keyed by the switch,
+    ``|T_on − T_off|²/4`` (:func:`pixel_array.switch.crosspol_modulation_efficiency`); a
+    co-polarized one the port reflection ``S11 = T − 1`` of the same junction, ``|S11_on − S11_off|²/4``.
+
+    Parameters
+    ----------
+    design : Design
+        Carrier frequency and radar polarization.
+    switch_model : SwitchModel
+        The switch's two states.
+    source : str, optional
+        Source string (default: the model's Touchstone files).
+    measured : bool
+        Mark the term as measured.
+
+    Returns
+    -------
+    BudgetTerm
+    """
+    from pixel_array import switch as sw
+
+    f = design.tag.frequency_hz
+    if design.radar.cross_polarized:
+        eta = sw.crosspol_modulation_efficiency(switch_model, f)
+        name = "switch modulation efficiency |T_on − T_off|²/4 (cross-polarized)"
+    else:
+        s_on = sw.crosspol_transfer(switch_model.gamma_on(f)) - 1.0
+        s_off = sw.crosspol_transfer(switch_model.gamma_off(f)) - 1.0
+        eta = float(np.abs(s_on - s_off) ** 2 / 4)
+        name = "switch modulation efficiency |S11_on − S11_off|²/4 (co-polarized)"
+    if source is None:
+        files = f"{Path(str(switch_model.on_path)).name} / {Path(str(switch_model.off_path)).name}"
+        stub = getattr(switch_model, "stub", None)
+        source = (f"pixel_array.switch: {switch_model.part} {'built-in CEL' if getattr(switch_model, 'builtin', False) else 'measured'} "
+                  f"S-parameters ({files}) at {f / 1e9:g} GHz"
+                  + (f", λ/4 stub {stub.length_m * 1e3:.2f} mm" if stub is not None else ""))
+    return BudgetTerm("modulation_efficiency", name, max(float(eta), 1e-30), source, measured)
+
+
+def switch_term_from_touchstone(design: "Design", s2p_on: str | Path, s2p_off: str | Path) -> BudgetTerm:
+    """The modulation-efficiency term from measured switch Touchstone files (bench verification).
+
+    The measured two-port states go behind the same λ/4 stub as the model's.
+
+    Raises
+    ------
+    pixel_array.errors.ArrayError
+        If a file is missing or not a 50 Ω two-port.
+    """
+    from pixel_array import switch as sw
+
+    stub = getattr(switch_model_for_design(design), "stub", None)
+    m = sw.load_switch(s2p_on, s2p_off, stub=stub, part=design.switch.part)
+    return switch_term(design, m, source=f"measured: {s2p_on} (ON), {s2p_off} (OFF)", measured=True)
+
+
+def patch_term(beam_model: Any) -> BudgetTerm:
+    """Round-trip patch radiation efficiency η² of the beam model's patches."""
+    eta = float(beam_model.patch_efficiency)
+    src = beam_model.info.get("patch_efficiency_source") if isinstance(beam_model.info, Mapping) else None
+    return BudgetTerm("patch_efficiency", f"patch radiation efficiency, receive and re-radiate (η = {eta:.3g})",
+                      eta**2, src or "pixel_array.beams.TagBeamModel.patch_efficiency")
+
+
+def dielectric_attenuation_np_per_m(eps_r: float, loss_tangent: float, wavelength_m: float) -> float:
+    """Power attenuation constant of a low-loss dielectric, ``α = k0 √εr tan δ`` (1/m, nepers of power).
+
+    A plane wave through thickness t keeps ``exp(−α t)`` of its power (``4.343 α t`` dB lost).
+    """
+    return 2 * math.pi / wavelength_m * math.sqrt(eps_r) * loss_tangent
+
+
+def lens_transmission(eps_r: float, loss_tangent: float, wavelength_m: float, aperture_m: float,
+                      center_thickness_m: float, radius_m: float, edge_illumination: float = 1.0,
+                      n_rings: int = 400) -> float:
+    """One-way gain factor of the lens's dielectric loss, weighted over the illuminated aperture.
+
+    The field through radius r is attenuated by ``exp(−α t(r)/2)`` with ``t(r) = t_c − 2 (R −
+    √(R² − r²))`` the biconvex thickness. The aperture's gain scales with the square of its
+    illumination-weighted mean field, so the factor is ``(∫ w e^{−α t/2} r dr / ∫ w r dr)²`` with
+    ``w(r) = C + (1 − C)(1 − (r/a)²)`` the parabolic-on-pedestal illumination (edge amplitude C)
+    of the beam model.
+
+    Parameters
+    ----------
+    eps_r, loss_tangent : float
+        Lens material.
+    wavelength_m : float
+        Free-space wavelength (m).
+    aperture_m : float
+        Clear aperture D (m).
+    center_thickness_m : float
+        Vertex-to-vertex thickness t_c (m).
+    radius_m : float
+        Radius of curvature of both surfaces R (m), R >= D/2.
+    edge_illumination : float
+        Aperture edge amplitude C (1 = uniform).
+    n_rings : int
+        Radial integration points.
+
+    Returns
+    -------
+    float
+        One-way power factor (<= 1); the round trip is its square.
+    """
+    a = aperture_m / 2
+    r = (np.arange(n_rings) + 0.5) / n_rings * a
+    t = np.clip(center_thickness_m - 2 * (radius_m - np.sqrt(np.maximum(radius_m**2 - r**2, 0.0))), 0.0, None)
+    w = edge_illumination + (1 - edge_illumination) * (1 - (r / a) ** 2)
+    amp = np.exp(-0.5 * dielectric_attenuation_np_per_m(eps_r, loss_tangent, wavelength_m) * t)
+    return float((np.sum(w * amp * r) / np.sum(w * r)) ** 2)
+
+
+def lens_reflection_factor(eps_r: float) -> float:
+    """Round-trip power kept past the lens's two surfaces at normal incidence, ``(1 − |Γ|²)⁴``.
+
+    ``Γ = (n − 1)/(n + 1)`` per surface (Fresnel); four crossings in and out. Multiple
+    reflections inside the lens add with a phase that varies over the aperture; this is their mean.
+    """
+    n = math.sqrt(eps_r)
+    return (1 - ((n - 1) / (n + 1)) ** 2) ** 4
+
+
+def lens_geometry_for_design(design: "Design", lens_data: Any = None) -> Any:
+    """The design's :class:`lens.equations.LensGeometry` (from the lens step's data, or built).
+
+    Raises
+    ------
+    BeamModelUnavailable
+        If the lens package cannot provide it.
+    """
+    try:
+        from lens.equations import LensGeometry
+    except ImportError as exc:
+        raise BeamModelUnavailable(f"the lens geometry is not available ({exc})") from None
+    g = _find_instance(lens_data, LensGeometry)
+    if g is not None:
+        return g
+    try:
+        from .steps.lens import lens_geometry_for_design as _build  # the lens step's own builder
+    except ImportError as exc:
+        raise BeamModelUnavailable(f"the lens geometry for this design is not available ({exc})") from None
+    return _build(design)
+
+
+def lens_terms(design: "Design", geom: Any, edge_illumination: float = 1.0) -> list[BudgetTerm]:
+    """The lens's two terms: dielectric loss (aperture-weighted, round trip) and surface reflections."""
+    mat = design.lens.material
+    lam = design.tag.wavelength_m
+    one_way = lens_transmission(mat.eps_r, mat.loss_tangent, lam, float(geom.aperture_m),
+                                float(geom.center_thickness_m), float(geom.radius_m), edge_illumination)
+    alpha_db_mm = 10 * math.log10(math.e) * dielectric_attenuation_np_per_m(mat.eps_r, mat.loss_tangent, lam) * 1e-3
+    return [
+        BudgetTerm("lens_loss", f"lens dielectric loss, in and out ({mat.name}, aperture-weighted)", one_way**2,
+                   f"α = k0 √εr tan δ = {alpha_db_mm:.4f} dB/mm (εr {mat.eps_r:g}, tan δ {mat.loss_tangent:g}: "
+                   f"{mat.source}) through the lens of {float(geom.center_thickness_m) * 1e3:.2f} mm centre thickness, "
+                   f"weighted by the beam model's illumination (edge {edge_illumination:.2f})"),
+        BudgetTerm("lens_reflection", "lens surface reflections, 2 surfaces in and out (normal incidence)",
+                   lens_reflection_factor(mat.eps_r), f"Fresnel |Γ|² = ((n−1)/(n+1))², n = √{mat.eps_r:g}"),
+    ]
+
+
+LENS_KEYS = ("lens_loss", "lens_reflection")
+"""Budget terms that belong to the lens (dropped for the bare array)."""
+
+
+_CACHE: dict[Any, DesignLink] = {}
+
+
+def design_link(design: "Design", array_data: Any = None, lens_data: Any = None,
+                replacements: Sequence[BudgetTerm] = ()) -> DesignLink:
+    """Build the link of a design: beam model, loss budget (with ``[link]`` overrides), receiver.
+
+    Parameters
+    ----------
+    design : Design
+        Validated design.
+    array_data, lens_data : Any, optional
+        The ``array`` and ``lens`` build steps' data (their models are reused rather than rebuilt).
+    replacements : sequence of BudgetTerm
+        Terms replacing the model's (e.g. measured), applied after the design file's overrides.
+
+    Returns
+    -------
+    DesignLink
+
+    Raises
+    ------
+    BeamModelUnavailable
+        If the lens or pixel-array model cannot be built.
+    DesignError
+        On inconsistent ``[link]`` settings.
+    """
+    try:
+        key = (design, tuple(sorted((design.raw.get("link") or {}).items())), id(array_data), id(lens_data),
+               tuple(replacements))
+        hash(key)
+    except TypeError:
+        key = None
+    if key is not None and key in _CACHE:
+        return _CACHE[key]
+    from pixel_array import beams
+
+    s = link_settings(design)
+    model = beam_model_for_design(design, array_data)
+    eta_p = float(model.patch_efficiency)
+    geom = lens_geometry_for_design(design, lens_data)
+    terms = [*lens_terms(design, geom, float(model.edge_illumination)), patch_term(model), cross_pol_term(design, s),
+             switch_term(design, switch_model_for_design(design, array_data)), square_wave_term(design, s)]
+    budget = apply_overrides(LossBudget(tuple(terms)), s)
+    for t in replacements:
+        budget = budget.with_term(t)
+    notes = []
+    if not design.radar.cross_polarized:
+        notes.append(f"radar {design.radar.name!r} is co-polarized: the tag's co-polarized port reflection is "
+                     "modulated, and static clutter is not suppressed (paper section 6.2)")
+    p_min, p_src = min_detectable_dbm(design, s)
+    # the patch efficiency is a budget term, so take it out of the model's gain (no double count)
+    gl = lambda az, el: beams.tag_gain(model, az, el) / eta_p  # noqa: E731
+    gb = lambda az, el: beams.bare_array_gain(model, az, el) / eta_p  # noqa: E731
+    dl = DesignLink(design=design, settings=s, gain_lens=gl, gain_bare=gb, budget=budget,
+                    budget_bare=budget.without(*LENS_KEYS), rx=design_receiver(design, s), p_min_dbm=p_min,
+                    p_min_source=p_src, notes=tuple(notes))
+    if key is not None:
+        _CACHE[key] = dl
+    return dl
+
+
+# --------------------------------------------------------------------------------------------
+# The contract for the capture simulator and bench verification
+# --------------------------------------------------------------------------------------------
+def predicted_rcs_m2(design: "Design", az_rad: float | np.ndarray = 0.0, el_rad: float | np.ndarray = 0.0, *,
+                     lens: bool = True, link: DesignLink | None = None) -> float | np.ndarray:
+    """The modulated RCS of one f_m sideband the design predicts towards (az, el) (m²).
+
+    Parameters
+    ----------
+    design : Design
+    az_rad, el_rad : float or ndarray
+        Radar direction in the tag frame (rad; az from the tag's +z towards +x, el towards +y).
+    lens : bool
+        With the lens (True) or the bare array.
+    link : DesignLink, optional
+        A prebuilt link (e.g. with measured terms); default :func:`design_link`.
+
+    Returns
+    -------
+    float or ndarray
+        RCS (m²).
+    """
+    return (link or design_link(design)).rcs_m2(az_rad, el_rad, lens)
+
+
+def snr_db(design: "Design", distance_m: float | np.ndarray, az_rad: float = 0.0, el_rad: float = 0.0, *,
+           lens: bool = True, n_channels: int = 1, link: DesignLink | None = None) -> float | np.ndarray:
+    """Per-chirp post-FFT SNR of one sideband peak on one Rx channel (dB).
+
+    SNR = P_r(one sideband) − noise per range-FFT bin (k T0 F ENBW / T) − real-sampling loss,
+    for the design's radar and ``[link]`` window.
+
+    Parameters
+    ----------
+    design : Design
+    distance_m : float or ndarray
+        Radar-to-tag distance (m).
+    az_rad, el_rad : float
+        Radar direction in the tag frame (rad).
+    lens : bool
+        With the lens or the bare array.
+    n_channels : int
+        Rx channels combined coherently (1 = after the range FFT only).
+    link : DesignLink, optional
+        Prebuilt link.
+
+    Returns
+    -------
+    float or ndarray
+        SNR (dB).
+    """
+    return (link or design_link(design)).snr_db(distance_m, az_rad, el_rad, lens, n_channels)

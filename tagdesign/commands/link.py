@@ -44,7 +44,9 @@ def _row(label: str, value, unit: str = "", note: str = "") -> str:
 def run(args: argparse.Namespace) -> int:
     _check_args(args)
     d = load_design(args.file)
-    dl = L.design_link(d)
+    settings = L.link_settings(d)
+    rx = L.design_receiver(d, settings)
+    p_min, p_src = L.min_detectable_dbm(d, settings)
     r = d.radar
     print(f"{d.source_label}: link budget of {d.name!r} with radar {r.name!r}")
 
@@ -54,7 +56,6 @@ def run(args: argparse.Namespace) -> int:
     print(_row("wavelength at the tag carrier", d.tag.wavelength_m * 1e3, "mm"))
     print(_row("polarization", "cross" if r.cross_polarized else "co"))
 
-    rx = dl.rx
     print("\n[receiver] one chirp, one Rx channel")
     print(_row("noise figure", rx.noise_figure_db, "dB"))
     print(_row(f"IF noise bandwidth ({'f_S, I/Q' if r.complex_sampling else 'f_S/2, real'})", rx.if_bandwidth_hz / 1e3, "kHz"))
@@ -69,13 +70,18 @@ def run(args: argparse.Namespace) -> int:
     print(_row("minimum detectable power, receiver model", rx.min_detectable_dbm, "dBm"))
     if r.min_received_power_dbm is not None:
         print(_row("minimum received power stated by the radar", float(r.min_received_power_dbm), "dBm"))
-    print(_row("P_r,min used for the ranges", dl.p_min_dbm, "dBm", dl.p_min_source))
+    print(_row("P_r,min used for the ranges", p_min, "dBm", p_src))
 
     print("\n[table 2] eq. 14 with the paper's values (P_t 10 dBm, G_t 10 dBi, G_r 12 dBi, λ 12.5 mm, "
           "σ 0.01 m², P_r -135 dBm)")
     print(_row("maximum range", L.table2_max_range_m(), "m",
                f"(the paper's text says about {L.PAPER_MAX_RANGE_STATED_M:g} m)"))
 
+    try:
+        dl = L.design_link(d)
+    except L.BeamModelUnavailable as exc:
+        print(f"\n[tag] not modelled: {exc}")
+        return 0
     print("\n[loss budget] modulated RCS σ = λ² G² / 4π × Π terms (one sideband)")
     for key, name, factor, db, source in dl.budget.rows():
         print(f"  {key:<24s} {db:8.2f} dB  {name}" + (f"\n  {'':<24s} {'':>8s}     source: {source}" if key != "total" else ""))

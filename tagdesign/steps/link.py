@@ -84,32 +84,9 @@ def _comparison(s: dict) -> str:
     )
 
 
-def run(ctx: BuildContext) -> StepResult:
-    d = ctx.design
-    arr = ctx.results.get("array")
-    lens = ctx.results.get("lens")
-    dl = L.design_link(d, array_data=arr.data if arr is not None else None,
-                       lens_data=lens.data if lens is not None else None)
-    ctx.progress(0, 3, "link budget")
-    cuts = {p: dl.cut(p) for p in ("azimuth", "elevation")}
-    ctx.progress(1, 3, "link budget")
-    s = L.link_summary(dl, cuts)
-    arts = _plots(ctx, dl, cuts)
-    ctx.progress(3, 3, "link budget")
-
-    rx = dl.rx
+def _receiver_md(d, rx: L.ReceiverFigures, p_min_dbm: float, p_min_source: str) -> str:
     r = d.radar
-    budget_rows = [[k, n, fmt(f), f"{db:+.2f}", src] for k, n, f, db, src in dl.budget.rows()]
-    md = [
-        "Modulated RCS of one f_m sideband, σ(θ, φ) = λ² G_tag(θ, φ)² / 4π × Π terms, with the tag gain from "
-        "the pixel-array beam model; the radar equation (eq. 14) gives the range. Derivations and units: "
-        "`docs/link-budget.md`.\n",
-        "**Loss budget** (round trip where the wave crosses a part twice):\n",
-        table(budget_rows, header=("term", "what", "factor", "dB", "source")),
-    ]
-    if dl.notes:
-        md.append("\n".join(f"- {n}" for n in dl.notes) + "\n")
-    md += [
+    return "\n".join([
         f"**Receiver** (radar `{r.name}`, one chirp of {r.n_samples} {'I/Q' if r.complex_sampling else 'real'} "
         f"samples at {r.sample_rate_hz / 1e6:g} Msps, one Rx channel):\n",
         table([
@@ -124,8 +101,55 @@ def run(ctx: BuildContext) -> StepResult:
             ("minimum detectable power, receiver model", rx.min_detectable_dbm, "dBm"),
             ("minimum received power stated by the radar",
              r.min_received_power_dbm if r.min_received_power_dbm is not None else "none", "dBm"),
-            (f"P_r,min used for the ranges ({dl.p_min_source})", dl.p_min_dbm, "dBm"),
+            (f"P_r,min used for the ranges ({p_min_source})", p_min_dbm, "dBm"),
         ]),
+    ])
+
+
+def _radar_only(ctx: BuildContext, why: str) -> StepResult:
+    d = ctx.design
+    s = L.link_settings(d)
+    rx = L.design_receiver(d, s)
+    p_min, p_src = L.min_detectable_dbm(d, s)
+    md = [f"**The tag's RCS could not be modelled:** {why}. The radar side of the link follows.\n",
+          _receiver_md(d, rx, p_min, p_src),
+          f"Eq. 14 with Table 2's values gives {L.table2_max_range_m():.1f} m (the paper writes \"about "
+          f"{L.PAPER_MAX_RANGE_STATED_M:g} m\").\n"]
+    summary = {"max_range_table2_m": L.table2_max_range_m(), "noise_per_bin_dbm": rx.noise_per_bin_dbm,
+               "processing_gain_db": rx.processing_gain_db, "required_snr_db": rx.required_snr_db,
+               "min_detectable_receiver_dbm": rx.min_detectable_dbm, "p_min_dbm": p_min,
+               "tag_model_unavailable": why}
+    return StepResult(summary=summary, report_md="\n".join(md), title="Link budget")
+
+
+def run(ctx: BuildContext) -> StepResult:
+    d = ctx.design
+    arr = ctx.results.get("array")
+    lens = ctx.results.get("lens")
+    try:
+        dl = L.design_link(d, array_data=arr.data if arr is not None else None,
+                           lens_data=lens.data if lens is not None else None)
+    except L.BeamModelUnavailable as exc:
+        return _radar_only(ctx, str(exc))
+    ctx.progress(0, 3, "link budget")
+    cuts = {p: dl.cut(p) for p in ("azimuth", "elevation")}
+    ctx.progress(1, 3, "link budget")
+    s = L.link_summary(dl, cuts)
+    arts = _plots(ctx, dl, cuts)
+    ctx.progress(3, 3, "link budget")
+
+    budget_rows = [[k, n, fmt(f), f"{db:+.2f}", src] for k, n, f, db, src in dl.budget.rows()]
+    md = [
+        "Modulated RCS of one f_m sideband, σ(θ, φ) = λ² G_tag(θ, φ)² / 4π × Π terms, with the tag gain from "
+        "the pixel-array beam model; the radar equation (eq. 14) gives the range. Derivations and units: "
+        "`docs/link-budget.md`.\n",
+        "**Loss budget** (round trip where the wave crosses a part twice):\n",
+        table(budget_rows, header=("term", "what", "factor", "dB", "source")),
+    ]
+    if dl.notes:
+        md.append("\n".join(f"- {n}" for n in dl.notes) + "\n")
+    md += [
+        _receiver_md(d, dl.rx, dl.p_min_dbm, dl.p_min_source),
         "**Key figures:**\n",
         table([
             ("peak tag gain (lens)", s["peak_gain_dbi"], "dBi"),

@@ -1,0 +1,156 @@
+"""Link budget of a design: the beam-model binding, overrides, coverage with and without the lens,
+the contract functions, the command and the build step."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from pixel_array import beams, grid
+from tagdesign import link as L
+from tagdesign.design import load_design, parse_design
+from tagdesign.errors import DesignError
+
+
+def _paraxial_model(design, patch_eff=0.8):
+    """A beam model of the paper's 29 pixels with paraxial beam directions (no lens package needed)."""
+    g = grid.grid_by_count(design.array.pitch_m, 29)
+    xy = g.xy_m
+    f = design.lens.focal_length_m
+    u = np.column_stack([-xy[:, 0], -xy[:, 1], np.full(len(xy), f)])
+    return beams.TagBeamModel.from_parameters(design.tag.wavelength_m, design.lens.aperture_m, xy, u,
+                                              board_distance_m=design.array.distance_m, patch_efficiency=patch_eff)
+
+
+def _link(design, model):
+    s = L.link_settings(design)
+    eta = model.patch_efficiency
+    budget = L.LossBudget((L.patch_term(model), L.cross_pol_term(design, s), L.square_wave_term(design, s),
+                           L.BudgetTerm.from_db("lens_loss", "lens", -0.3, "test")))
+    p_min, src = L.min_detectable_dbm(design, s)
+    return L.DesignLink(design, s, lambda a, e: beams.tag_gain(model, a, e) / eta,
+                        lambda a, e: beams.bare_array_gain(model, a, e) / eta, budget, budget.without(*L.LENS_KEYS),
+                        L.design_receiver(design, s), p_min, src)
+
+
+@pytest.fixture(scope="module")
+def design():
+    return load_design()
+
+
+@pytest.fixture(scope="module")
+def dl(design):
+    return _link(design, _paraxial_model(design))
+
+
+def test_lens_coverage_several_times_wider_than_bare(dl):
+    for plane in ("azimuth", "elevation"):
+        c = dl.cut(plane)
+        assert math.degrees(c.coverage_lens_rad) > 60
+        assert c.coverage_lens_rad > 4 * c.coverage_bare_rad
+        # half the range <=> RCS within 12 dB: check the edge against the RCS directly
+        k = int(np.argmax(c.range_lens_m))
+        assert c.range_lens_m[k] == pytest.approx(float(np.max(c.range_lens_m)))
+        assert np.allclose(c.range_lens_m / c.range_lens_m.max(), (c.rcs_lens_m2 / c.rcs_lens_m2.max()) ** 0.25)
+
+
+def test_patch_efficiency_is_counted_once(design):
+    m1, m2 = _paraxial_model(design, 1.0), _paraxial_model(design, 0.5)
+    d1, d2 = _link(design, m1), _link(design, m2)
+    # model gain carries η once (one way); the budget term carries η² -> RCS scales as η²
+    assert d2.rcs_m2() / d1.rcs_m2() == pytest.approx(0.25, rel=1e-9)
+    assert d2.budget.get("patch_efficiency").factor == pytest.approx(0.25)
+
+
+def test_rcs_range_snr_consistent_with_eq14(dl, design):
+    rcs = dl.rcs_m2(0.0, 0.0)
+    assert rcs == pytest.approx(L.rcs_from_gain(dl.gain_lens(0.0, 0.0), design.tag.wavelength_m) * dl.budget.total)
+    r = dl.max_range_m()
+    # at the maximum range the received power is exactly P_r,min
+    assert dl.received_power_dbm(r) == pytest.approx(dl.p_min_dbm, abs=1e-9)
+    # SNR falls 40 dB per decade and the angle FFT adds 10 log10(n_rx)
+    assert dl.snr_db(1.0) - dl.snr_db(10.0) == pytest.approx(40.0)
+    assert dl.snr_db(5.0, n_channels=8) - dl.snr_db(5.0) == pytest.approx(10 * math.log10(8))
+    assert dl.snr_db(5.0) == pytest.approx(dl.received_power_dbm(5.0) - dl.rx.noise_per_bin_dbm - dl.rx.real_sampling_loss_db)
+
+
+def test_link_summary_keys_and_budget(dl):
+    s = L.link_summary(dl)
+    for k in ("peak_rcs_dbsm", "peak_rcs_m2", "max_range_m", "coverage_angle_deg", "max_range_table2_m",
+              "coverage_angle_azimuth_deg", "coverage_angle_elevation_bare_deg", "snr_at_10m_db"):
+        assert k in s and s[k] is not None
+    assert s["peak_rcs_dbsm"] == pytest.approx(10 * math.log10(s["peak_rcs_m2"]))
+    assert sum(v for k, v in s["loss_budget_db"].items() if k != "total") == pytest.approx(s["loss_budget_db"]["total"])
+    assert s["max_range_table2_m"] == pytest.approx(79.26, abs=0.01)
+
+
+def test_measured_term_replaces_model_term(dl):
+    t = L.BudgetTerm.from_db("cross_pol_conversion", "xpol, measured", -1.0, "bench pattern.csv", measured=True)
+    d2 = dl.with_term(t)
+    assert L.db10(d2.rcs_m2() / dl.rcs_m2()) == pytest.approx(-1.0 - dl.budget.get("cross_pol_conversion").db)
+    assert d2.budget.get("cross_pol_conversion").source == "bench pattern.csv"
+    # a lens term never enters the bare array's budget
+    d3 = dl.with_term(L.BudgetTerm.from_db("lens_loss", "lens", -5.0, "m"))
+    assert d3.rcs_m2(lens=False) == pytest.approx(dl.rcs_m2(lens=False))
+
+
+def _with_link(extra: str):
+    from tagdesign.design import default_design_text
+    import tomllib
+
+    data = tomllib.loads(default_design_text() + "\n[link]\n" + extra)
+    return parse_design(data, source="t.toml")
+
+
+def test_link_section_overrides_and_errors():
+    d = _with_link("modulation_efficiency_db = -7.5\nduty_cycle = 0.25\nwindow = \"rectangular\"\n")
+    s = L.link_settings(d)
+    assert s.overrides_db == {"modulation_efficiency": -7.5}
+    b = L.apply_overrides(L.LossBudget((L.BudgetTerm("modulation_efficiency", "m", 0.1, "model"),)), s)
+    assert b.get("modulation_efficiency").db == pytest.approx(-7.5)
+    assert "t.toml" in b.get("modulation_efficiency").source
+    assert L.square_wave_term(d, s).factor == pytest.approx((2 * math.sin(math.pi / 4) / math.pi) ** 2)
+    assert L.design_receiver(d, s).enbw_bins == pytest.approx(1.0)
+    with pytest.raises(DesignError, match="detection_probability"):
+        L.link_settings(_with_link("false_alarm_probability = 0.3\ndetection_probability = 0.2\n"))
+    with pytest.raises(DesignError, match="window"):
+        _with_link("window = \"kaiser\"\n")
+    with pytest.raises(DesignError, match="lens_loss_db"):
+        _with_link("lens_loss_db = 3.0\n")
+
+
+def test_min_power_source_choice():
+    d = _with_link("min_power_from = \"receiver\"\n")
+    p, src = L.min_detectable_dbm(d)
+    assert p == pytest.approx(L.design_receiver(d).min_detectable_dbm) and "receiver" in src
+    p2, src2 = L.min_detectable_dbm(_with_link(""))
+    assert p2 == -135.0 and "stated" in src2
+
+
+def test_switch_term_from_builtin_data(design):
+    m = L.switch_model_for_design(design)
+    t = L.switch_term(design, m)
+    assert 0.0 < t.factor <= 0.25 + 1e-9  # cross-polarized on/off keying: at most 1/4
+    assert "CE3520K3" in t.source
+
+
+def test_lens_transmission_closed_forms():
+    # lossless lens: no loss; a flat slab (huge R): exp(-α t) exactly
+    assert L.lens_transmission(2.1, 0.0, 0.0125, 0.06, 0.02, 0.05) == pytest.approx(1.0)
+    alpha = L.dielectric_attenuation_np_per_m(2.1, 2e-4, 0.0125)
+    assert L.lens_transmission(2.1, 2e-4, 0.0125, 0.06, 0.02, 1e6) == pytest.approx(math.exp(-alpha * 0.02), rel=1e-6)
+    # PLA is much lossier than PTFE
+    assert L.lens_transmission(2.8, 0.015, 0.0125, 0.06, 0.02, 0.05) < L.lens_transmission(2.1, 2e-4, 0.0125, 0.06, 0.02, 0.05)
+    assert L.lens_reflection_factor(2.1) == pytest.approx((1 - ((2.1**0.5 - 1) / (2.1**0.5 + 1)) ** 2) ** 4)
+
+
+def test_link_command_prints_radar_side(cli):
+    rc, out, err = cli("link")
+    assert rc == 0, err
+    assert "79.26" in out and "85 m" in out
+    assert "noise per FFT bin" in out
+    rc, out, err = cli("link", "--distance-m", "-3")
+    assert rc == 2 and "--distance-m" in err and "Traceback" not in err
