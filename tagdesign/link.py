@@ -1475,3 +1475,20 @@ def snr_db(design: "Design", distance_m: float | np.ndarray, az_rad: float = 0.0
         SNR (dB).
     """
     return (link or design_link(design)).snr_db(distance_m, az_rad, el_rad, lens, n_channels)
+
+
+def max_range_for_rcs_m(design: "Design", rcs_m2: float | np.ndarray, p_min_dbm: float | None = None) -> float | np.ndarray:
+    """Eq. 14 maximum range of a tag of (e.g. measured) modulated RCS with the design's radar (m).
+
+    Parameters
+    ----------
+    design : Design
+    rcs_m2 : float or ndarray
+        Modulated RCS of one sideband (m²).
+    p_min_dbm : float, optional
+        Minimum detectable power (dBm); default :func:`min_detectable_dbm`.
+    """
+    pt, gt, gr, lam = radar_terms(design)
+    p = min_detectable_dbm(design)[0] if p_min_dbm is None else p_min_dbm
+    out = max_range_m(pt, gt, gr, lam, rcs_m2, float(dbm_to_w(p)))
+    return float(out) if np.ndim(out) == 0 else out

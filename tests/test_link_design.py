@@ -101,7 +101,8 @@ def _with_link(extra: str):
     from tagdesign.design import default_design_text
     import tomllib
 
-    data = tomllib.loads(default_design_text() + "\n[link]\n" + extra)
+    data = tomllib.loads(default_design_text())
+    data["link"] = tomllib.loads(extra)
     return parse_design(data, source="t.toml")
 
 
