@@ -1170,10 +1170,34 @@ def beam_model_for_design(design: "Design", array_data: Any = None) -> Any:
     if m is not None:
         return m
     try:
-        from .steps.array import beam_model_for_design as _build  # the array step's own builder
+        from .steps.array import beam_model_for_design as _build  # the array step's own builder, if it has one
+    except ImportError:
+        _build = None
+    if _build is not None:
+        return _build(design)
+    return _compose_beam_model(design)
+
+
+def _compose_beam_model(design: "Design") -> Any:
+    """The beam model from the public lens and pixel-array functions (when no array step data is at hand)."""
+    try:
+        from lens.raytrace import pixel_beam_map  # noqa: F401
     except ImportError as exc:
-        raise BeamModelUnavailable(f"the pixel-array beam model for this design is not available ({exc})") from None
-    return _build(design)
+        raise BeamModelUnavailable(f"the lens ray trace (pixel -> beam mapping) is not available ({exc})") from None
+    from pixel_array import beams, grid, patch
+
+    geom = lens_geometry_for_design(design)
+    a, b = design.array, design.board
+    dist = a.distance_m if a.distance_m is not None else float(geom.back_focal_distance_m)
+    if a.pixel_count is not None:
+        g = grid.grid_for_count(a.pitch_m, a.pixel_count, geom, dist)
+    else:
+        g = grid.grid_for_fov(a.pitch_m, a.field_of_view_rad, geom, dist,
+                              max_radius_m=0.5 * min(b.width_m, b.height_m) - 0.5 * a.pitch_m)
+    p = patch.square_patch(design.tag.frequency_hz, b.substrate.eps_r, b.thickness_m, b.substrate.loss_tangent)
+    return beams.tag_beam_model(geom, g.beam_map, g.xy_m, design.tag.wavelength_m, dist, feed_q=p.feed_q,
+                                patch_efficiency=p.radiation_efficiency, element_directivity=p.directivity,
+                                pixel_ids=g.ids)
 
 
 def switch_model_for_design(design: "Design", array_data: Any = None) -> Any:
@@ -1333,11 +1357,14 @@ def lens_geometry_for_design(design: "Design", lens_data: Any = None) -> Any:
     g = _find_instance(lens_data, LensGeometry)
     if g is not None:
         return g
-    try:
-        from .steps.lens import lens_geometry_for_design as _build  # the lens step's own builder
-    except ImportError as exc:
-        raise BeamModelUnavailable(f"the lens geometry for this design is not available ({exc})") from None
-    return _build(design)
+    from lens.equations import lens_geometry
+
+    ls = design.lens
+    kw = {k: getattr(ls, k) for k in ("radius_from", "edge_thickness_m", "center_thickness_m") if getattr(ls, k, None) is not None}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the design loader already warned about this lens
+        return lens_geometry(ls.material.eps_r, ls.focal_length_m, ls.aperture_m, ls.rim_m,
+                             wavelength_m=design.tag.wavelength_m, **kw)
 
 
 def lens_terms(design: "Design", geom: Any, edge_illumination: float = 1.0) -> list[BudgetTerm]:
