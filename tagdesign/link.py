@@ -1015,6 +1015,10 @@ class DesignLink:
         Where it comes from.
     notes : tuple of str
         Caveats gathered while building the terms (shown in the report).
+    beam_model : TagBeamModel or None
+        The pixel-array beam model the gains come from.
+    lens_geometry : LensGeometry or None
+        The lens the lens terms come from.
     """
 
     design: "Design"
@@ -1027,6 +1031,8 @@ class DesignLink:
     p_min_dbm: float
     p_min_source: str
     notes: tuple[str, ...] = ()
+    beam_model: Any = None
+    lens_geometry: Any = None
 
     def rcs_m2(self, az_rad: float | np.ndarray = 0.0, el_rad: float | np.ndarray = 0.0,
                lens: bool = True) -> float | np.ndarray:
@@ -1444,7 +1450,7 @@ def design_link(design: "Design", array_data: Any = None, lens_data: Any = None,
     gb = lambda az, el: beams.bare_array_gain(model, az, el) / eta_p  # noqa: E731
     dl = DesignLink(design=design, settings=s, gain_lens=gl, gain_bare=gb, budget=budget,
                     budget_bare=budget.without(*LENS_KEYS), rx=design_receiver(design, s), p_min_dbm=p_min,
-                    p_min_source=p_src, notes=tuple(notes))
+                    p_min_source=p_src, notes=tuple(notes), beam_model=model, lens_geometry=geom)
     if key is not None:
         _CACHE[key] = dl
     return dl

@@ -155,3 +155,57 @@ def test_link_command_prints_radar_side(cli):
     assert "noise per FFT bin" in out
     rc, out, err = cli("link", "--distance-m", "-3")
     assert rc == 2 and "--distance-m" in err and "Traceback" not in err
+
+
+def test_default_design_full_chain_lens_vs_bare():
+    """Through the real lens ray trace and pixel-array model: the lens widens the coverage several times."""
+    d = load_design()
+    dl = L.design_link(d)
+    assert dl.beam_model is not None and dl.lens_geometry is not None
+    s = L.link_summary(dl)
+    for plane in ("azimuth", "elevation"):
+        assert s[f"coverage_angle_{plane}_deg"] > 3 * s[f"coverage_angle_{plane}_bare_deg"]
+    # every standard term is in the budget with a source, and they multiply to the total
+    assert set(L.TERM_KEYS) <= set(dl.budget.keys())
+    assert all(t.source for t in dl.budget.terms)
+    assert dl.budget.total == pytest.approx(float(np.prod([t.factor for t in dl.budget.terms])))
+    assert "lens_loss" not in dl.budget_bare.keys()
+    # contract functions agree with the link object
+    assert L.predicted_rcs_m2(d) == pytest.approx(dl.rcs_m2())
+    assert L.snr_db(d, 7.0, 0.1, 0.0) == pytest.approx(dl.snr_db(7.0, 0.1, 0.0))
+    # a measured RCS through the calibration gives back the implied range
+    r = L.max_range_for_rcs_m(d, dl.rcs_m2())
+    assert r == pytest.approx(dl.max_range_m())
+
+
+def test_build_step_report_and_summary(tmp_path):
+    import json
+    import re
+
+    from tagdesign.build import run_build
+
+    out = tmp_path / "b"
+    run_build(load_design(), out, only=["design", "link"])
+    s = json.loads((out / "summary.json").read_text())["link"]
+    for k in ("peak_rcs_dbsm", "max_range_m", "coverage_angle_deg", "max_range_table2_m"):
+        assert isinstance(s[k], float)
+    rep = (out / "report.md").read_text()
+    assert "Against the paper" in rep and "0.01 m²" in rep and "100°" in rep
+    for png in ("link/range_vs_azimuth.png", "link/range_vs_elevation.png", "link/snr_vs_distance.png"):
+        assert (out / png).stat().st_size > 10_000 and png in rep
+    # the budget table rows keep 5 cells even with |ΔΓ|² formulas inside
+    rows = [ln for ln in rep.splitlines() if ln.startswith("| modulation_efficiency")]
+    assert rows and len(re.split(r"(?<!\\)\|", rows[0])) == 7
+
+
+def test_link_command_with_orientation_and_copol_radar(tmp_path, cli):
+    rc, out, err = cli("link", "--distance-m", "7", "--azimuth-deg", "30")
+    assert rc == 0, err
+    assert "SNR after the range FFT" in out and "loss budget" in out
+    from tagdesign.design import default_design_text
+
+    f = tmp_path / "co.toml"
+    f.write_text(default_design_text().replace('profile = "dragonfly-24ghz"', 'profile = "tinyrad-24ghz"'))
+    rc, out, err = cli("link", f)
+    assert rc == 0, err
+    assert "co-polarized" in out

@@ -67,6 +67,11 @@ def _plots(ctx: BuildContext, dl: L.DesignLink, cuts: dict[str, L.OrientationCut
     return arts
 
 
+def _cell(text: str) -> str:
+    """A Markdown table cell: pipes in formulas (|ΔΓ|²) escaped."""
+    return str(text).replace("|", "\\|")
+
+
 def _comparison(s: dict) -> str:
     rcs_diff = s["peak_rcs_dbsm"] - s["paper_rcs_dbsm"]
     cov = s["coverage_angle_deg"]
@@ -79,9 +84,23 @@ def _comparison(s: dict) -> str:
         f"{s['coverage_angle_elevation_deg']:.0f}° in elevation with the lens (paper: ~{L.PAPER_COVERAGE_LENS_DEG:g}°), "
         f"and {s['coverage_angle_azimuth_bare_deg']:.0f}° / {s['coverage_angle_elevation_bare_deg']:.0f}° for the "
         f"bare array (paper: ~{L.PAPER_COVERAGE_BARE_DEG:g}°): the lens widens it {cov / max(cov_bare, 1e-9):.1f}×. "
+        + _bare_note(s) +
         f"Eq. 14 with Table 2's own values gives {s['max_range_table2_m']:.1f} m, not the \"about "
         f"{L.PAPER_MAX_RANGE_STATED_M:g} m\" the paper writes; the paper measured 55 m."
     )
+
+
+def _bare_note(s: dict) -> str:
+    gap = s["peak_rcs_bare_dbsm"] - s["peak_rcs_dbsm"]
+    if gap <= 0:
+        return (f"At its peak the lens tag's RCS is {-gap:.1f} dB above the bare array's (the paper reports about "
+                "10 dB on average across 100°). ")
+    need = s["lens_aperture_mm"] * 10 ** ((s["paper_rcs_dbsm"] - s["peak_rcs_dbsm"]) / 40)
+    return (f"Note that at boresight the bare array's RCS is {gap:.1f} dB *above* the lens tag's: the lens aperture "
+            f"(D = {s['lens_aperture_mm']:.3g} mm, ideal gain (πD/λ)² = {s['lens_ideal_gain_dbi']:.1f} dBi) collects "
+            f"less than the {s['n_pixels']} patches summed coherently without it (peak gain "
+            f"{s['peak_gain_bare_dbi']:.1f} dBi), whereas the paper's lens adds about 10 dB over its bare array. "
+            f"Since σ ∝ G² ∝ D⁴, reaching the paper's 0.01 m² at the same efficiencies would take D ≈ {need:.0f} mm. ")
 
 
 def _receiver_md(d, rx: L.ReceiverFigures, p_min_dbm: float, p_min_source: str) -> str:
@@ -122,6 +141,14 @@ def _radar_only(ctx: BuildContext, why: str) -> StepResult:
     return StepResult(summary=summary, report_md="\n".join(md), title="Link budget")
 
 
+def _aperture_figures(d, dl: L.DesignLink) -> dict:
+    lam = d.tag.wavelength_m
+    aperture = float(getattr(dl.lens_geometry, "aperture_m", d.lens.aperture_m))
+    g_bare = float(np.max(dl.gain_bare(np.radians(np.arange(-70, 70.01, 0.25)), 0.0)))
+    return {"lens_aperture_mm": aperture * 1e3, "lens_ideal_gain_dbi": float(L.db10((math.pi * aperture / lam) ** 2)),
+            "peak_gain_bare_dbi": float(L.db10(g_bare)), "n_pixels": int(getattr(dl.beam_model, "n_pixels", 0))}
+
+
 def run(ctx: BuildContext) -> StepResult:
     d = ctx.design
     arr = ctx.results.get("array")
@@ -131,14 +158,14 @@ def run(ctx: BuildContext) -> StepResult:
                            lens_data=lens.data if lens is not None else None)
     except L.BeamModelUnavailable as exc:
         return _radar_only(ctx, str(exc))
-    ctx.progress(0, 3, "link budget")
     cuts = {p: dl.cut(p) for p in ("azimuth", "elevation")}
     ctx.progress(1, 3, "link budget")
     s = L.link_summary(dl, cuts)
+    s.update(_aperture_figures(d, dl))
     arts = _plots(ctx, dl, cuts)
     ctx.progress(3, 3, "link budget")
 
-    budget_rows = [[k, n, fmt(f), f"{db:+.2f}", src] for k, n, f, db, src in dl.budget.rows()]
+    budget_rows = [[k, _cell(n), fmt(f), f"{db:+.2f}", _cell(src)] for k, n, f, db, src in dl.budget.rows()]
     md = [
         "Modulated RCS of one f_m sideband, σ(θ, φ) = λ² G_tag(θ, φ)² / 4π × Π terms, with the tag gain from "
         "the pixel-array beam model; the radar equation (eq. 14) gives the range. Derivations and units: "
