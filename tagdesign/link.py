@@ -1525,3 +1525,19 @@ def max_range_for_rcs_m(design: "Design", rcs_m2: float | np.ndarray, p_min_dbm:
     p = min_detectable_dbm(design)[0] if p_min_dbm is None else p_min_dbm
     out = max_range_m(pt, gt, gr, lam, rcs_m2, float(dbm_to_w(p)))
     return float(out) if np.ndim(out) == 0 else out
+
+
+def stated_power_snr_db(design: "Design", rx: ReceiverFigures | None = None) -> tuple[float, float] | None:
+    """The per-bin SNR and per-chirp detection probability at the radar's stated P_r,min.
+
+    Returns
+    -------
+    (snr_db, pd) or None
+        None if the profile states no minimum received power.
+    """
+    p = design.radar.min_received_power_dbm
+    if p is None:
+        return None
+    rx = rx or design_receiver(design)
+    snr = float(snr_from_power_db(float(p), rx))
+    return snr, float(detection_probability(from_db(snr), rx.false_alarm_probability))

@@ -209,3 +209,17 @@ def test_link_command_with_orientation_and_copol_radar(tmp_path, cli):
     rc, out, err = cli("link", f)
     assert rc == 0, err
     assert "co-polarized" in out
+
+
+def test_switch_term_from_measured_touchstone_files():
+    """The bench path: measured files replace the model term; CEL's files as 'measured' reproduce it."""
+    from pixel_array.switch import OFF_FILE, ON_FILE, builtin_data_dir
+
+    d = load_design()
+    on, off = builtin_data_dir() / ON_FILE, builtin_data_dir() / OFF_FILE
+    t = L.switch_term_from_touchstone(d, on, off)
+    assert t.measured and str(on) in t.source
+    model = L.switch_term(d, L.switch_model_for_design(d))
+    assert t.factor == pytest.approx(model.factor, rel=1e-9)
+    # swapping the states leaves |ΔT|² unchanged
+    assert L.switch_term_from_touchstone(d, off, on).factor == pytest.approx(t.factor, rel=1e-9)

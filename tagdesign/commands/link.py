@@ -71,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
     if r.min_received_power_dbm is not None:
         print(_row("minimum received power stated by the radar", float(r.min_received_power_dbm), "dBm"))
     print(_row("P_r,min used for the ranges", p_min, "dBm", p_src))
+    sp = L.stated_power_snr_db(d, rx)
+    if sp is not None:
+        print(_row("per-bin SNR at the stated minimum power", sp[0], "dB",
+                   f"single-chirp P_D {sp[1]:.2g}: ranges with it are optimistic"))
 
     print("\n[table 2] eq. 14 with the paper's values (P_t 10 dBm, G_t 10 dBi, G_r 12 dBi, λ 12.5 mm, "
           "σ 0.01 m², P_r -135 dBm)")

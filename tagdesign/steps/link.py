@@ -122,7 +122,18 @@ def _receiver_md(d, rx: L.ReceiverFigures, p_min_dbm: float, p_min_source: str) 
              r.min_received_power_dbm if r.min_received_power_dbm is not None else "none", "dBm"),
             (f"P_r,min used for the ranges ({p_min_source})", p_min_dbm, "dBm"),
         ]),
-    ])
+    ] + _stated_note(d, rx))
+
+
+def _stated_note(d, rx: L.ReceiverFigures) -> list[str]:
+    sp = L.stated_power_snr_db(d, rx)
+    if sp is None:
+        return []
+    return [f"The radar's stated minimum received power ({d.radar.min_received_power_dbm:g} dBm, Table 2) is a per-bin "
+            f"SNR of {sp[0]:.1f} dB for this receiver (one chirp, one channel): a single-chirp detection probability of "
+            f"only {sp[1]:.2g} at P_FA {rx.false_alarm_probability:g} ({sp[0] + 10 * math.log10(d.radar.n_rx):.1f} dB "
+            f"after the angle FFT over {d.radar.n_rx} Rx), so ranges computed with it are optimistic unless the noise "
+            f"figure is well below the profile's {rx.noise_figure_db:g} dB; the receiver model's {rx.min_detectable_dbm:.1f} dBm gives P_D {rx.detection_probability:g}.\n"]
 
 
 def _radar_only(ctx: BuildContext, why: str) -> StepResult:
