@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 from scipy import optimize, signal, stats
 
-from .errors import DesignError, DesignWarning
+from .errors import DesignError
 
 if TYPE_CHECKING:  # pragma: no cover
     from firmware_config.radar import RadarProfile
@@ -1138,12 +1138,23 @@ class BeamModelUnavailable(RuntimeError):
     """The tag's beam model could not be built (the lens or pixel-array packages lack a piece)."""
 
 
+_PREFERRED = ("model", "beam_model", "tag_model", "switch", "switch_model", "geometry", "geom", "lens_geometry", "lens")
+
+
 def _find_instance(obj: Any, cls: type, depth: int = 3) -> Any:
-    """The first instance of ``cls`` in ``obj`` or its attributes / mapping values (a step's data)."""
+    """The instance of ``cls`` in ``obj`` or its attributes / mapping values (a step's data).
+
+    Attributes or keys with the usual names (``model``, ``beam_model``, ``switch``, ``geometry``...)
+    are looked at first, so a step that also carries comparison models hands over its main one.
+    """
     if obj is None or depth < 0:
         return None
     if isinstance(obj, cls):
         return obj
+    for name in _PREFERRED:
+        v = obj.get(name) if isinstance(obj, Mapping) else getattr(obj, name, None)
+        if isinstance(v, cls):
+            return v
     vals: Iterable[Any]
     if isinstance(obj, Mapping):
         vals = obj.values()

@@ -4,7 +4,6 @@ the contract functions, the command and the build step."""
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 import pytest
