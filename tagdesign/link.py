@@ -1229,7 +1229,10 @@ def switch_model_for_design(design: "Design", array_data: Any = None) -> Any:
     if m is not None:
         return m
     b = design.board
-    stub = sw.quarter_wave_stub(design.tag.frequency_hz, b.substrate.eps_r, b.thickness_m, b.substrate.loss_tangent)
+    # the stubs sit on the bottom (switch) layer over its own dielectric ([board] bottom_dielectric_mm)
+    h_mm = (design.raw.get("board") or {}).get("bottom_dielectric_mm")
+    h = getattr(b, "bottom_dielectric_m", None) or (h_mm * 1e-3 if h_mm else b.thickness_m)
+    stub = sw.quarter_wave_stub(design.tag.frequency_hz, b.substrate.eps_r, h, b.substrate.loss_tangent)
     return sw.load_switch(design.switch.s2p_on, design.switch.s2p_off, stub=stub, part=design.switch.part)
 
 
