@@ -1138,7 +1138,7 @@ class BeamModelUnavailable(RuntimeError):
     """The tag's beam model could not be built (the lens or pixel-array packages lack a piece)."""
 
 
-_PREFERRED = ("model", "beam_model", "tag_model", "switch", "switch_model", "geometry", "geom", "lens_geometry", "lens")
+_PREFERRED = ("tag_beam_model", "model", "beam_model", "tag_model", "switch", "switch_model", "geometry", "geom", "lens_geometry", "lens")
 
 
 def _find_instance(obj: Any, cls: type, depth: int = 3) -> Any:
@@ -1171,10 +1171,14 @@ def _find_instance(obj: Any, cls: type, depth: int = 3) -> Any:
     return None
 
 
-def beam_model_for_design(design: "Design", array_data: Any = None) -> Any:
-    """The design's :class:`pixel_array.beams.TagBeamModel`.
+def array_build_for_design(design: "Design", array_data: Any = None, lens_data: Any = None) -> Any:
+    """The pixel-array step's build of the design: its data when given, else built the same way.
 
-    Taken from the array build step's data when given, else built the way that step builds it.
+    Returns
+    -------
+    object
+        Holding the :class:`pixel_array.beams.TagBeamModel`, the switch model and the lens geometry
+        (``tagdesign.steps.array.ArrayBuild``).
 
     Raises
     ------
@@ -1183,57 +1187,36 @@ def beam_model_for_design(design: "Design", array_data: Any = None) -> Any:
     """
     from pixel_array.beams import TagBeamModel
 
-    m = _find_instance(array_data, TagBeamModel)
-    if m is not None:
-        return m
+    if _find_instance(array_data, TagBeamModel) is not None:
+        return array_data
     try:
-        from .steps.array import beam_model_for_design as _build  # the array step's own builder, if it has one
-    except ImportError:
-        _build = None
-    if _build is not None:
-        return _build(design)
-    return _compose_beam_model(design)
-
-
-def _compose_beam_model(design: "Design") -> Any:
-    """The beam model from the public lens and pixel-array functions (when no array step data is at hand)."""
-    try:
-        from lens.raytrace import pixel_beam_map  # noqa: F401
+        from .steps.array import build_array
     except ImportError as exc:
-        raise BeamModelUnavailable(f"the lens ray trace (pixel -> beam mapping) is not available ({exc})") from None
-    from pixel_array import beams, grid, patch
+        raise BeamModelUnavailable(f"the pixel-array beam model for this design is not available ({exc})") from None
+    return build_array(design, lens_data)
 
-    geom = lens_geometry_for_design(design)
-    a, b = design.array, design.board
-    dist = a.distance_m if a.distance_m is not None else float(geom.back_focal_distance_m)
-    if a.pixel_count is not None:
-        g = grid.grid_for_count(a.pitch_m, a.pixel_count, geom, dist)
-    else:
-        g = grid.grid_for_fov(a.pitch_m, a.field_of_view_rad, geom, dist,
-                              max_radius_m=0.5 * min(b.width_m, b.height_m) - 0.5 * a.pitch_m)
-    p = patch.square_patch(design.tag.frequency_hz, b.substrate.eps_r, b.thickness_m, b.substrate.loss_tangent)
-    return beams.tag_beam_model(geom, g.beam_map, g.xy_m, design.tag.wavelength_m, dist, feed_q=p.feed_q,
-                                patch_efficiency=p.radiation_efficiency, element_directivity=p.directivity,
-                                pixel_ids=g.ids)
+
+def beam_model_for_design(design: "Design", array_data: Any = None, lens_data: Any = None) -> Any:
+    """The design's :class:`pixel_array.beams.TagBeamModel` (from the array step's data, or built)."""
+    from pixel_array.beams import TagBeamModel
+
+    return _find_instance(array_build_for_design(design, array_data, lens_data), TagBeamModel)
 
 
 def switch_model_for_design(design: "Design", array_data: Any = None) -> Any:
-    """The design's :class:`pixel_array.switch.SwitchModel` (from the array step's data, or built).
+    """The design's :class:`pixel_array.switch.SwitchModel` behind its λ/4 stub (from the array step).
 
     Built from the design's Touchstone files ([switch] s2p_on/s2p_off, else CEL's measured
-    CE3520K3 data) behind a λ/4 stub on the board's substrate (paper section 4.2).
+    CE3520K3 data) on the bottom dielectric (paper section 4.2), as the array step builds it.
     """
     from pixel_array import switch as sw
 
     m = _find_instance(array_data, sw.SwitchModel)
     if m is not None:
         return m
-    b = design.board
-    # the stubs sit on the bottom (switch) layer over its own dielectric ([board] bottom_dielectric_mm)
-    h_mm = (design.raw.get("board") or {}).get("bottom_dielectric_mm")
-    h = getattr(b, "bottom_dielectric_m", None) or (h_mm * 1e-3 if h_mm else b.thickness_m)
-    stub = sw.quarter_wave_stub(design.tag.frequency_hz, b.substrate.eps_r, h, b.substrate.loss_tangent)
-    return sw.load_switch(design.switch.s2p_on, design.switch.s2p_off, stub=stub, part=design.switch.part)
+    from .steps.array import build_array_light  # no ray trace needed for the switch
+
+    return build_array_light(design).switch_model
 
 
 def switch_term(design: "Design", switch_model: Any, source: str | None = None, measured: bool = False) -> BudgetTerm:
@@ -1363,28 +1346,11 @@ def lens_reflection_factor(eps_r: float) -> float:
 
 
 def lens_geometry_for_design(design: "Design", lens_data: Any = None) -> Any:
-    """The design's :class:`lens.equations.LensGeometry` (from the lens step's data, or built).
+    """The design's :class:`lens.equations.LensGeometry` (from the lens step's data, or built as the
+    array step builds it)."""
+    from .steps.array import lens_geometry_for
 
-    Raises
-    ------
-    BeamModelUnavailable
-        If the lens package cannot provide it.
-    """
-    try:
-        from lens.equations import LensGeometry
-    except ImportError as exc:
-        raise BeamModelUnavailable(f"the lens geometry is not available ({exc})") from None
-    g = _find_instance(lens_data, LensGeometry)
-    if g is not None:
-        return g
-    from lens.equations import lens_geometry
-
-    ls = design.lens
-    kw = {k: getattr(ls, k) for k in ("radius_from", "edge_thickness_m", "center_thickness_m") if getattr(ls, k, None) is not None}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the design loader already warned about this lens
-        return lens_geometry(ls.material.eps_r, ls.focal_length_m, ls.aperture_m, ls.rim_m,
-                             wavelength_m=design.tag.wavelength_m, **kw)
+    return lens_geometry_for(design, lens_data)
 
 
 def lens_terms(design: "Design", geom: Any, edge_illumination: float = 1.0) -> list[BudgetTerm]:
@@ -1445,12 +1411,18 @@ def design_link(design: "Design", array_data: Any = None, lens_data: Any = None,
         return _CACHE[key]
     from pixel_array import beams
 
+    from lens.equations import LensGeometry
+    from pixel_array.switch import SwitchModel
+
     s = link_settings(design)
-    model = beam_model_for_design(design, array_data)
+    ab = array_build_for_design(design, array_data, lens_data)
+    model = _find_instance(ab, beams.TagBeamModel)
     eta_p = float(model.patch_efficiency)
-    geom = lens_geometry_for_design(design, lens_data)
+    geom = _find_instance(lens_data, LensGeometry) or _find_instance(ab, LensGeometry) or \
+        lens_geometry_for_design(design, lens_data)
+    switch = _find_instance(ab, SwitchModel) or switch_model_for_design(design)
     terms = [*lens_terms(design, geom, float(model.edge_illumination)), patch_term(model), cross_pol_term(design, s),
-             switch_term(design, switch_model_for_design(design, array_data)), square_wave_term(design, s)]
+             switch_term(design, switch), square_wave_term(design, s)]
     budget = apply_overrides(LossBudget(tuple(terms)), s)
     for t in replacements:
         budget = budget.with_term(t)
