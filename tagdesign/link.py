@@ -1401,12 +1401,14 @@ def design_link(design: "Design", array_data: Any = None, lens_data: Any = None,
     DesignError
         On inconsistent ``[link]`` settings.
     """
-    try:
-        key = (design, tuple(sorted((design.raw.get("link") or {}).items())), id(array_data), id(lens_data),
-               tuple(replacements))
-        hash(key)
-    except TypeError:
-        key = None
+    # cache only self-built links: the design's SI fields plus every raw key (some live only in raw)
+    key = None
+    if array_data is None and lens_data is None:
+        try:
+            key = (design, repr(sorted((k, sorted(v.items())) for k, v in design.raw.items())), tuple(replacements))
+            hash(key)
+        except TypeError:
+            key = None
     if key is not None and key in _CACHE:
         return _CACHE[key]
     from pixel_array import beams
@@ -1438,6 +1440,8 @@ def design_link(design: "Design", array_data: Any = None, lens_data: Any = None,
                     budget_bare=budget.without(*LENS_KEYS), rx=design_receiver(design, s), p_min_dbm=p_min,
                     p_min_source=p_src, notes=tuple(notes), beam_model=model, lens_geometry=geom)
     if key is not None:
+        if len(_CACHE) >= 8:
+            _CACHE.pop(next(iter(_CACHE)))
         _CACHE[key] = dl
     return dl
 

@@ -222,3 +222,18 @@ def test_switch_term_from_measured_touchstone_files():
     assert t.factor == pytest.approx(model.factor, rel=1e-9)
     # swapping the states leaves |ΔT|² unchanged
     assert L.switch_term_from_touchstone(d, off, on).factor == pytest.approx(t.factor, rel=1e-9)
+
+
+def test_design_link_cache_sees_raw_only_keys():
+    import tomllib
+
+    from tagdesign.design import default_design_text
+
+    data = tomllib.loads(default_design_text())
+    d1 = parse_design(data, source="a.toml")
+    data["board"]["bottom_dielectric_mm"] = 0.5
+    d2 = parse_design(data, source="a.toml")
+    t1 = L.design_link(d1).budget.get("modulation_efficiency")
+    t2 = L.design_link(d2).budget.get("modulation_efficiency")
+    assert t1.source != t2.source  # a different stub length
+    assert L.design_link(d1) is L.design_link(d1)
