@@ -24,10 +24,11 @@ from typing import Any
 
 import numpy as np
 
+from .beams import azel_from_direction
 from .errors import ArrayError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PixelGrid:
     """Pixel positions and their beams.
 
@@ -70,14 +71,19 @@ class PixelGrid:
         return (float(np.ptp(self.xy_m[:, 0])), float(np.ptp(self.xy_m[:, 1])))
 
     def rows(self) -> list[dict[str, Any]]:
-        """One dict per pixel: id, i, j, x_mm, y_mm and (if known) az_deg, el_deg, off_axis_deg, efficiency."""
+        """One dict per pixel: id, i, j, x_mm, y_mm and (if known) az_deg, el_deg, off_axis_deg, efficiency, defocus_mm.
+
+        Azimuth and elevation follow :mod:`pixel_array.beams` (el = asin u_y; the lens BeamMap's
+        ``elevation_rad`` is the projected angle atan2(u_y, u_z) instead).
+        """
         out = []
         bm = self.beam_map
         for k, pid in enumerate(self.ids):
             r: dict[str, Any] = {"id": pid, "i": int(self.ij[k, 0]), "j": int(self.ij[k, 1]),
                                  "x_mm": float(self.xy_m[k, 0] * 1e3), "y_mm": float(self.xy_m[k, 1] * 1e3)}
             if bm is not None:
-                r.update(az_deg=math.degrees(float(bm.azimuth_rad[k])), el_deg=math.degrees(float(bm.elevation_rad[k])),
+                az, el = azel_from_direction(self.directions[k])
+                r.update(az_deg=math.degrees(float(az)), el_deg=math.degrees(float(el)),
                          off_axis_deg=math.degrees(float(bm.off_axis_rad[k])), efficiency=float(bm.efficiency[k]),
                          defocus_mm=float(bm.defocus_m[k]) * 1e3)
             out.append(r)
@@ -214,12 +220,23 @@ def grid_for_fov(pitch_m: float, field_of_view_rad: float, geom, board_distance_
     """
     if not 0 < field_of_view_rad < math.pi:
         raise ArrayError(f"grid: field_of_view = {math.degrees(field_of_view_rad):g} deg; allowed: 0 < FOV < 180 deg")
-    cand = with_beams(candidates_within(pitch_m, max_radius_m), geom, board_distance_m)
+    from lens.errors import LensError
+
+    radius = max_radius_m
+    while True:
+        try:
+            cand = with_beams(candidates_within(pitch_m, radius), geom, board_distance_m)
+            break
+        except LensError:
+            # the outermost candidates send no rays through the lens: they cannot serve any field of view
+            radius -= pitch_m
+            if radius < 0:
+                raise
     off = np.asarray(cand.beam_map.off_axis_rad, float)
     keep = off <= field_of_view_rad / 2 * (1 + 1e-9)
     if np.all(keep) and np.max(off) < field_of_view_rad / 2:
         raise ArrayError(f"grid: a {math.degrees(field_of_view_rad):g} deg field of view needs pixels beyond "
-                         f"{max_radius_m * 1e3:.1f} mm from the axis (the widest beam that fits is "
+                         f"{radius * 1e3:.1f} mm from the axis (the widest beam that fits is "
                          f"{math.degrees(2 * np.max(off)):.1f} deg full); allowed: a smaller field_of_view_deg, "
                          "a shorter focal length or a larger board")
     idx = np.nonzero(keep)[0]
