@@ -172,3 +172,45 @@ def test_beam_map_bad_input():
         rt.pixel_beam_map(g2, np.zeros((1, 2)), 20e-3)
     with pytest.raises(LensError, match="almost none"):
         rt.pixel_beam_map(g, np.array([[0.5, 0.0]]), 20e-3)
+
+
+def test_aperture_solid_angle_closed_form():
+    # slow lens, on-axis pixel: Omega = solid angle of the disc at the rim plane, less the thin outer ring of rays
+    # that diverge onto the edge (equal-area rays, nearly equal solid angle each at this distance)
+    g = lens_geometry(2.1, 60e-3, 16e-3, radius_from="back_focal_distance", edge_thickness_m=1e-3, wavelength_m=LAM)
+    d = 40e-3
+    bm = rt.pixel_beam_map(g, np.zeros((1, 2)), d, n_rays=2000)
+    L = d + g.rim_plane_back_m
+    disc = 2 * np.pi * (1 - L / np.hypot(L, g.semi_aperture_m))
+    assert bm.transmitted_fraction[0] > 0.97
+    assert bm.aperture_solid_angle_sr[0] == pytest.approx(disc * bm.transmitted_fraction[0], rel=0.01)
+    # farther off axis the lens subtends less
+    bm2 = rt.pixel_beam_map(g, np.array([[0.0, 0.0], [10e-3, 0.0]]), d)
+    assert bm2.aperture_solid_angle_sr[1] < bm2.aperture_solid_angle_sr[0]
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(eps_r=st.floats(1.5, 6.0), f_mm=st.floats(5.0, 200.0), d_frac=st.floats(0.05, 0.9),
+       edge_mm=st.floats(0.0, 3.0))
+def test_paraxial_focus_property(eps_r, f_mm, d_frac, edge_mm):
+    # any buildable eq. 13 lens: the traced paraxial focus is the thick-lens back focal distance
+    R = 2 * f_mm * 1e-3 * (eps_r**0.5 - 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LensWarning)
+        g = lens_geometry(eps_r, f_mm * 1e-3, 2 * R * d_frac, radius_from="eq13", edge_thickness_m=edge_mm * 1e-3)
+    assert rt.paraxial_focus_distance_m(g) == pytest.approx(g.back_focal_distance_m, rel=1e-6)
+
+
+def test_fresnel_transmission_normal_incidence_and_falloff():
+    from lens.materials import surface_reflection_loss_db
+
+    g = _paper_lens()
+    tr = rt._axial_bundle(g, np.array([1e-6, 0.5 * g.semi_aperture_m, 0.95 * g.semi_aperture_m]))
+    t = rt.fresnel_transmission(tr)
+    assert -10 * np.log10(t[0]) == pytest.approx(surface_reflection_loss_db(2.1), rel=1e-9)
+    assert t[0] > t[1] > t[2]  # steeper incidence towards the edge reflects more
+    bm = rt.pixel_beam_map(g, np.array([[0.0, 0.0], [22.05e-3, 0.0]]), 20e-3)
+    assert 0 < bm.fresnel_transmission[1] < bm.fresnel_transmission[0] < 1
