@@ -909,6 +909,12 @@ class OrientationCut:
         Minimum detectable power used (dBm).
     """
 
+    @property
+    def lens_span_at_edge(self) -> bool:
+        """True if the lens coverage reaches the sampled angles' end (then it is a lower bound)."""
+        r = self.range_lens_m
+        return bool(r[0] >= 0.5 * r.max() or r[-1] >= 0.5 * r.max())
+
     plane: str
     angles_rad: np.ndarray
     rcs_lens_m2: np.ndarray
@@ -936,7 +942,7 @@ def orientation_cut(design: "Design", plane: str, gain_lens: GainFn, gain_bare: 
     budget_lens, budget_bare : LossBudget
         Loss budgets (the bare array's has no lens term).
     angles_rad : ndarray, optional
-        Angles (rad); default −70°..70° in 0.25° steps (the paper's measured span).
+        Angles (rad); default −89.5°..89.5° in 0.25° steps (the paper measured −70°..70°).
     p_min_dbm : float, optional
         Minimum detectable power (dBm); default :func:`min_detectable_dbm`.
     fraction : float
@@ -948,7 +954,7 @@ def orientation_cut(design: "Design", plane: str, gain_lens: GainFn, gain_bare: 
     """
     if plane not in ("azimuth", "elevation"):
         raise ValueError(f"plane {plane!r}; allowed: azimuth, elevation")
-    a = np.radians(np.arange(-70.0, 70.0 + 1e-9, 0.25)) if angles_rad is None else np.asarray(angles_rad, float)
+    a = np.radians(np.arange(-89.5, 89.5 + 1e-9, 0.25)) if angles_rad is None else np.asarray(angles_rad, float)
     az, el = (a, np.zeros_like(a)) if plane == "azimuth" else (np.zeros_like(a), a)
     if p_min_dbm is None:
         p_min_dbm = min_detectable_dbm(design)[0]
@@ -1118,6 +1124,7 @@ def link_summary(dl: DesignLink, cuts: Mapping[str, OrientationCut] | None = Non
         "p_min_source": dl.p_min_source,
         "coverage_angle_deg": min(deg(c.coverage_lens_rad) for c in cuts.values()),
         "coverage_angle_bare_deg": min(deg(c.coverage_bare_rad) for c in cuts.values()),
+        "coverage_angle_is_lower_bound": any(c.lens_span_at_edge for c in cuts.values()),
         "noise_per_bin_dbm": dl.rx.noise_per_bin_dbm,
         "processing_gain_db": dl.rx.processing_gain_db,
         "required_snr_db": dl.rx.required_snr_db,

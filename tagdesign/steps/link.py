@@ -26,7 +26,7 @@ def _plots(ctx: BuildContext, dl: L.DesignLink, cuts: dict[str, L.OrientationCut
         ax1.axhline(L.db10(L.TABLE2["rcs_m2"]), color="0.5", ls=":", lw=1, label="paper Table 2: 0.01 m²")
         ax1.set_ylabel("modulated RCS, one sideband (dBsm)")
         ax1.grid(alpha=0.3)
-        ax1.legend(fontsize=8)
+        ax1.legend(fontsize=8, loc="upper right", framealpha=0.9)
         ax2.plot(deg, c.range_lens_m, label=f"with lens: {math.degrees(c.coverage_lens_rad):.0f}° above half")
         ax2.plot(deg, c.range_bare_m, label=f"bare array: {math.degrees(c.coverage_bare_rad):.0f}° above half")
         for r, col in ((c.range_lens_m, "C0"), (c.range_bare_m, "C1")):
@@ -80,7 +80,8 @@ def _comparison(s: dict) -> str:
         f"**Against the paper.** The model's peak modulated RCS is {s['peak_rcs_dbsm']:.1f} dBsm "
         f"({s['peak_rcs_m2']:.3g} m²), {abs(rcs_diff):.1f} dB {'above' if rcs_diff > 0 else 'below'} the paper's "
         f"0.01 m² (−20 dBsm, Table 2, measured against a reference tag). The coverage over which the range stays "
-        f"above half its peak is {s['coverage_angle_azimuth_deg']:.0f}° in azimuth and "
+        f"above half its peak is {'at least ' if s['coverage_angle_is_lower_bound'] else ''}"
+        f"{s['coverage_angle_azimuth_deg']:.0f}° in azimuth and "
         f"{s['coverage_angle_elevation_deg']:.0f}° in elevation with the lens (paper: ~{L.PAPER_COVERAGE_LENS_DEG:g}°), "
         f"and {s['coverage_angle_azimuth_bare_deg']:.0f}° / {s['coverage_angle_elevation_bare_deg']:.0f}° for the "
         f"bare array (paper: ~{L.PAPER_COVERAGE_BARE_DEG:g}°): the lens widens it {cov / max(cov_bare, 1e-9):.1f}×. "
