@@ -624,9 +624,783 @@ def nb04():
     ]
 
 
+# ---------------------------------------------------------------------------------------------
+# 02 - field of view vs pixel count
+# ---------------------------------------------------------------------------------------------
+def nb02():
+    return [
+        md("""
+        # 02 · Field of view against pixel count and pitch
+
+        Every pixel is one FET switch, two vias and a patch: cost, power and board area. The lens
+        turns each pixel into a beam; the tag's pattern is the squared sum of those beams (paper,
+        section 4.2), so the questions are how wide the pixels' beams reach (coverage), how deep the
+        pattern dips between neighbouring beams (overlap level, minimum gain) and how many pixels
+        that takes. This notebook sweeps pixel count and pitch for the default lens, picks a design
+        and compares it with the paper's choice of 29 pixels on a 7.35 mm grid.
+        """),
+        setup_code("""
+        import math
+        from dataclasses import replace
+        """),
+        md("""
+        ## 1. The sweep
+
+        `default_sweep_spec` is the sweep `tagdesign build` runs around a design; we narrow it to the
+        default lens (F = 20 mm, board 20 mm behind it) at two apertures, four pitches and every
+        ring-complete pixel count up to 69, sampled every degree in azimuth. Each lens is ray-traced
+        once along a radius; every design point is then evaluated analytically.
+        """),
+        code("""
+        from tagdesign.design import load_design
+        from tagdesign.steps.array import build_array_light, default_sweep_spec
+        from pixel_array.grid import ring_counts
+        from pixel_array.sweep import run_sweep
+
+        design = load_design()
+        spec = default_sweep_spec(design, build_array_light(design))
+        spec = replace(spec, pitches_m=(3.675e-3, 5.5e-3, 7.35e-3, 9.2e-3), pixel_counts=tuple(ring_counts(69)),
+                       focal_lengths_m=(design.lens.focal_length_m,), apertures_m=(20e-3, 30e-3),
+                       az_step_rad=math.radians(1.0))
+        result = run_sweep(spec)
+        c = result.columns
+        print(f"{result.n_points} design points ({int(c['valid'].sum())} buildable), "
+              f"{result.timings_s['lens_tables']:.2f} s of ray tracing + {result.timings_s['evaluate']:.2f} s of evaluation; "
+              f"coverage = contiguous width within {spec.drop_db:g} dB of the peak")
+        """),
+        md("""
+        Coverage, overlap and minimum gain against pixel count, one line per pitch. The overlap level is
+        where the central pixel's beam meets its neighbour's, relative to the beam peak (0 dB: the
+        beams are wider than their spacing); the minimum gain is the lowest point of the tag pattern
+        across the field the beams span.
+        """),
+        code("""
+        panels = (("field_of_view_deg", f"coverage within {spec.drop_db:g} dB (deg)"),
+                  ("overlap_level_db", "overlap level (dB)"),
+                  ("min_gain_in_field_dbi", "minimum gain in the field (dBi)"),
+                  ("peak_gain_dbi", "peak gain (dBi)"))
+        for d_mm in (20.0, 30.0):
+            fig, axs = plt.subplots(1, 4, figsize=(15, 3.4))
+            for ax, (key, label) in zip(axs, panels):
+                for p_mm, col in zip(sorted(set(c["pitch_mm"])), ("C0", "C1", "C2", "C3")):
+                    sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], d_mm) & c["valid"].astype(bool)
+                    ax.plot(c["pixel_count"][sel], c[key][sel], "o-", ms=3, color=col, label=f"{p_mm:.4g} mm")
+                ax.axvline(29, color="k", lw=0.6, ls=":")
+                ax.set_xlabel("pixel count (= switches)")
+                ax.set_ylabel(label)
+                ax.grid(alpha=0.3)
+            axs[0].legend(title="pitch", fontsize=7)
+            fig.suptitle(f"F = {design.lens.focal_length_m * 1e3:g} mm PTFE lens, D = {d_mm:g} mm (dotted: the paper's 29 pixels)")
+            fig.tight_layout()
+            show(fig)
+        """),
+        md("""
+        With the default 20 mm (1.6 λ) lens each beam is about 37° wide, wider than the ~18° step
+        between neighbouring beams at 7.35 mm, so the beams overlap high above their −3 dB points and
+        extra pixels buy coverage, not a smoother pattern. A wider lens narrows the beams and raises the
+        peak gain, and then the pitch starts to set the overlap (the paper's "halving the pitch improves
+        the overlap by about 3 dB" is for its larger lens; see `docs/pixel-array.md`). The overlap level
+        of the central pixel and its neighbour, per pitch and aperture:
+        """),
+        code("""
+        from tagdesign.report import table
+
+        rows = []
+        for p_mm in sorted(set(c["pitch_mm"])):
+            row = [p_mm]
+            for d_mm in (20.0, 30.0):
+                sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], d_mm) & (c["pixel_count"] > 1)
+                row.append(np.nanmedian(c["overlap_level_db"][sel]))
+            rows.append(row)
+        display(Markdown(table(rows, header=("pitch (mm)", "overlap, D = 20 mm (dB)", "overlap, D = 30 mm (dB)"))))
+        """),
+        md("""
+        Coverage is mostly a matter of how far out the pixels go: plotted against the array radius
+        (centre to outermost pixel) instead of the pixel count, the pitches come close together.
+        """),
+        code("""
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for p_mm, col in zip(sorted(set(c["pitch_mm"])), ("C0", "C1", "C2", "C3")):
+            sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], 20.0) & c["valid"].astype(bool)
+            ax.plot(c["extent_mm"][sel], c["field_of_view_deg"][sel], "o-", ms=3, color=col, label=f"pitch {p_mm:.4g} mm")
+        ax.set_xlabel("array radius, centre to outermost pixel (mm)")
+        ax.set_ylabel(f"coverage within {spec.drop_db:g} dB (deg)")
+        ax.set_title("D = 20 mm")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        show(fig)
+        """),
+        md("""
+        ## 2. Pick a design
+
+        A rule an engineer might use: reach at least 100° of coverage (the paper's figure) with the
+        pattern never more than 3 dB below its peak inside the field, with the fewest switches; among
+        equal counts, the higher minimum gain.
+        """),
+        code("""
+        target_fov_deg, max_ripple_db = 100.0, 3.0
+        ok = (c["valid"].astype(bool) & np.isclose(c["aperture_mm"], 20.0)
+              & (c["field_of_view_deg"] >= target_fov_deg) & (c["ripple_db"] <= max_ripple_db))
+        idx = np.flatnonzero(ok)
+        best = idx[np.lexsort((-c["min_gain_in_field_dbi"][idx], c["pixel_count"][idx]))[0]]
+        paper = np.flatnonzero(np.isclose(c["pitch_mm"], 7.35) & (c["pixel_count"] == 29) & np.isclose(c["aperture_mm"], 20.0))[0]
+        cols = ("pitch_mm", "pixel_count", "extent_mm", "field_of_view_deg", "overlap_level_db",
+                "min_gain_in_field_dbi", "ripple_db", "peak_gain_dbi")
+        display(Markdown(table([["pick"] + [c[k][best] for k in cols], ["paper"] + [c[k][paper] for k in cols]],
+                               header=("", "pitch (mm)", "pixels", "radius (mm)", "coverage (deg)", "overlap (dB)",
+                                       "min gain (dBi)", "ripple (dB)", "peak (dBi)"))))
+        pick_pitch_mm, pick_count = float(c["pitch_mm"][best]), int(c["pixel_count"][best])
+        """),
+        md("""
+        ## 3. The pick against the paper's 29 pixels, in full 2D
+
+        The sweep evaluates the azimuth cut only. For the two candidates we build the full beam
+        model (every pixel's ray-traced beam, the patch's illumination of the lens, spill-over) and
+        compute the 2D figures: coverage in both cuts, the solid angle within 6 dB, the worst
+        overlap between any two neighbours.
+        """),
+        code("""
+        import tomllib
+        from tagdesign.design import default_design_text, parse_design
+        from tagdesign.steps.array import build_array
+        from pixel_array import beams
+
+        def with_array(pitch_mm, pixel_count):
+            data = tomllib.loads(default_design_text())
+            data["array"].update(pitch_mm=pitch_mm, pixel_count=pixel_count)
+            return parse_design(data)
+
+        candidates = {f"pick: {pick_count} px at {pick_pitch_mm:.4g} mm": with_array(pick_pitch_mm, pick_count),
+                      "paper: 29 px at 7.35 mm": with_array(7.35, 29)}
+        models, rows = {}, []
+        for label, d in candidates.items():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # e.g. an incomplete outer ring
+                ab = build_array(d)
+            m = beams.pattern_metrics(ab.tag_beam_model, d.array.pitch_m, drop_db=6.0)
+            models[label] = ab.tag_beam_model
+            rows.append([label, m.peak_gain_dbi, math.degrees(m.coverage_az_rad), math.degrees(m.coverage_el_rad),
+                         m.coverage_solid_angle_sr, m.overlap_db, m.overlap_worst_db, m.min_gain_in_field_dbi,
+                         ab.grid.n_pixels])
+        display(Markdown(table(rows, header=("design", "peak (dBi)", "coverage az (deg)", "coverage el (deg)",
+                                             "solid angle (sr)", "overlap (dB)", "worst overlap (dB)",
+                                             "min gain (dBi)", "switches"))))
+        """),
+        code("""
+        fig, axs = plt.subplots(1, 3, figsize=(15, 4.2))
+        for label, model in models.items():
+            a, az_cut, el_cut = beams.cuts(model, step_rad=math.radians(0.5))
+            axs[0].plot(np.degrees(a), beams.to_db(az_cut), label=label)
+        axs[0].set_xlabel("azimuth (deg), el = 0")
+        axs[0].set_ylabel("tag gain (dBi)")
+        axs[0].set_ylim(-10, 15)
+        axs[0].grid(alpha=0.3)
+        axs[0].legend(fontsize=8)
+        for ax, (label, model) in zip(axs[1:], models.items()):
+            az, el, g = beams.grid_2d(model, step_rad=math.radians(2.0))
+            g_db = beams.to_db(g)
+            im = ax.pcolormesh(np.degrees(az), np.degrees(el), g_db, vmin=np.nanmax(g_db) - 20, vmax=np.nanmax(g_db),
+                               shading="auto")
+            ax.contour(np.degrees(az), np.degrees(el), g_db, levels=[np.nanmax(g_db) - 6], colors="w", linewidths=1)
+            ax.set_aspect("equal")
+            ax.set_title(label + " (white: -6 dB)", fontsize=9)
+            ax.set_xlabel("azimuth (deg)")
+            ax.set_ylabel("elevation (deg)")
+            fig.colorbar(im, ax=ax, label="dBi")
+        fig.tight_layout()
+        show(fig)
+        """),
+        md("""
+        ## What to take away
+
+        * With this small lens the beams overlap generously at any practical pitch, so coverage is set
+          by the array radius and the lens's pixel-to-beam mapping; the pixel count follows from the
+          pitch needed to fill that radius.
+        * The paper's 29 pixels on 7.35 mm fill a disc of three pitches' radius (22.05 mm). Compare its
+          row with the pick above: the extra switches buy the outer ring of coverage.
+        * To explore the paper's large-lens regime, rerun the sweep with `apertures_m=(30e-3, 40e-3)` and
+          longer `focal_lengths_m`; lenses that cannot be built (total internal reflection, a negative edge
+          thickness) come back with `valid = False`.
+        * The same sweep from the command line:
+          `tagdesign sweep --out sweep/ --pitch-mm 3.675,5.5,7.35,9.2 --pixel-counts 1:69:15`
+          (writes `sweep.csv` and plots).
+        """),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
+# 03 - link budget
+# ---------------------------------------------------------------------------------------------
+def nb03():
+    return [
+        md("""
+        # 03 · Link budget: RCS, range and orientation
+
+        How far away will the radar see this tag, and from which directions? The tag's modulated
+        radar cross-section σ = λ² G_tag² / (4π) × (the losses between the incoming wave and the
+        re-radiated f_m sideband) goes into the radar equation (paper eq. 14). This notebook looks
+        at the budget of the default design, its RCS over direction, its range as the tag rotates
+        (the paper's Fig. 15), with and without the lens, and what the lens material costs.
+        """),
+        setup_code("""
+        import math
+        import tomllib
+        """),
+        md("""
+        ## 1. The budget
+
+        `design_link` builds the tag's beam model (the pixel array through the lens, as the build
+        does) and the loss terms, each with its source, so you can see what is modelled, assumed or
+        measured. Every term can be overridden in the design file (`[link] modulation_efficiency_db
+        = -8.1`) or replaced by a measurement in code (`dl.with_term(...)`, notebook 06).
+        """),
+        code("""
+        from tagdesign.design import load_design
+        from tagdesign import link
+        from tagdesign.report import table
+
+        design = load_design()
+        dl = link.design_link(design)
+        display(Markdown(table([(k, name.replace("|", "\\|"), f, db) for k, name, f, db, src in dl.budget.rows()],
+                               header=("key", "term", "factor", "dB"))))
+        for k, name, f, db, src in dl.budget.rows()[:-1]:
+            print(f"{k:24s} {src[:140]}")
+        """),
+        md("""
+        The switch dominates: the CE3520K3 behind its λ/4 stub converts only about a tenth of the
+        power into the modulated, cross-polarized return, and a square-wave drive puts (2/π)² of what
+        is modulated into each f_m sideband.
+
+        ## 2. The radar equation and the receiver
+
+        P_r = P_t G_t G_r λ² σ / ((4π)³ R⁴). The paper's Table 2 numbers give a range we can check by
+        hand; the design's own numbers follow from the budget above.
+        """),
+        code("""
+        pt, gt, gr, lam = link.radar_terms(design)
+        print(f"Table 2 (10 dBm, 10/12 dBi, 0.01 m^2, -135 dBm): eq. 14 gives {link.table2_max_range_m():.1f} m "
+              "(the paper's text says about 85 m)")
+        hand = (pt * gt * gr * lam**2 * 0.01 / ((4 * math.pi) ** 3 * link.dbm_to_w(-135.0))) ** 0.25
+        print(f"  by hand with this design's radar terms (lambda {lam * 1e3:.2f} mm at the band centre): {hand:.1f} m")
+        rx = dl.rx
+        rows = [("peak modulated RCS (one sideband)", 10 * math.log10(dl.rcs_m2(0.0, 0.0)), "dBsm"),
+                ("peak tag gain", 10 * math.log10(dl.gain_lens(np.array(0.0), np.array(0.0))), "dBi"),
+                ("noise per FFT bin (one chirp, one Rx)", rx.noise_per_bin_dbm, "dBm"),
+                ("FFT processing gain", rx.processing_gain_db, "dB"),
+                ("SNR needed for Pd 0.9 at Pfa 1e-6", rx.required_snr_db, "dB"),
+                ("P_r,min used for ranges: " + dl.p_min_source, dl.p_min_dbm, "dBm"),
+                ("P_r,min of the receiver model (reliable single-chirp detection)", rx.min_detectable_dbm, "dBm"),
+                ("max range on boresight, stated P_r,min", dl.max_range_m(0.0, 0.0), "m"),
+                ("max range on boresight, receiver model", dl.max_range_m(0.0, 0.0, p_min_dbm=rx.min_detectable_dbm), "m")]
+        display(Markdown(table(rows)))
+        """),
+        md("""
+        The default design's 20 mm lens (1.6 λ, the widest F = 20 mm PTFE biconvex lens that does not
+        totally reflect its outer zone, see `docs/lens.md`) has a far smaller aperture than the paper's
+        tag, and σ grows as D⁴ for a lens tag: that is the gap to Table 2's 0.01 m².
+
+        SNR against distance, per chirp on one Rx channel and after coherently combining all 8:
+        """),
+        code("""
+        r = np.linspace(1.0, 40.0, 200)
+        fig, ax = plt.subplots(figsize=(7.5, 4))
+        for az_deg, ls in ((0, "-"), (45, "--")):
+            for n, col in ((1, "C0"), (design.radar.n_rx, "C1")):
+                ax.plot(r, dl.snr_db(r, math.radians(az_deg), 0.0, n_channels=n), ls, color=col,
+                        label=f"{n} Rx, tag turned {az_deg} deg")
+        ax.axhline(rx.required_snr_db, color="k", lw=0.8, ls=":")
+        ax.text(r[-1], rx.required_snr_db + 0.5, "Pd 0.9 / Pfa 1e-6", ha="right", fontsize=8)
+        ax.set_xlabel("distance (m)")
+        ax.set_ylabel("SNR after the range FFT (dB)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        show(fig)
+        """),
+        md("""
+        ## 3. RCS against direction
+
+        The modulated RCS over the whole front hemisphere, in the tag's frame (the direction the radar
+        is in, seen from the tag): with the lens it stays within a few dB over a wide cone; the bare
+        array of the same patches is a narrow, high lobe with deep nulls and grating lobes. Note the
+        peaks in the titles: with a 1.6 λ lens the bare array's boresight return is higher — this lens
+        buys coverage, not gain (`docs/pixel-array.md` discusses the apertures that buy both).
+        """),
+        code("""
+        a = np.radians(np.arange(-89.0, 89.1, 1.0))
+        AZ, EL = np.meshgrid(a, a)
+        fig, axs = plt.subplots(1, 2, figsize=(13, 5))
+        for ax, lens, title in ((axs[0], True, "with the lens"), (axs[1], False, "bare array (no lens)")):
+            s_db = 10 * np.log10(np.maximum(dl.rcs_m2(AZ, EL, lens=lens), 1e-30))
+            im = ax.pcolormesh(np.degrees(a), np.degrees(a), s_db, vmin=s_db.max() - 30, vmax=s_db.max(), shading="auto")
+            ax.contour(np.degrees(a), np.degrees(a), s_db, levels=[s_db.max() - 12], colors="w", linewidths=1)
+            ax.set_aspect("equal")
+            ax.set_xlabel("azimuth (deg)")
+            ax.set_ylabel("elevation (deg)")
+            ax.set_title(f"{title}: peak {s_db.max():.1f} dBsm (white: -12 dB = half range)", fontsize=9)
+            fig.colorbar(im, ax=ax, label="modulated RCS, one sideband (dBsm)")
+        fig.tight_layout()
+        show(fig)
+        """),
+        md("""
+        ## 4. Range against orientation (paper Fig. 15)
+
+        Rotate the tag in azimuth or elevation: the eq. 14 range at each angle, and the coverage —
+        the span where the range stays above half its peak (σ within 12 dB). The paper measured about
+        100° with the lens and about 10° without.
+        """),
+        code("""
+        cuts = {plane: dl.cut(plane) for plane in ("azimuth", "elevation")}
+        fig, axs = plt.subplots(1, 2, figsize=(13, 4), sharey=True)
+        for ax, (plane, cut) in zip(axs, cuts.items()):
+            ax.plot(np.degrees(cut.angles_rad), cut.range_lens_m, label=f"lens: {math.degrees(cut.coverage_lens_rad):.0f} deg"
+                    + (" (lower bound)" if cut.lens_span_at_edge else ""))
+            ax.plot(np.degrees(cut.angles_rad), cut.range_bare_m, label=f"bare array: {math.degrees(cut.coverage_bare_rad):.0f} deg")
+            ax.set_xlabel(f"tag rotation, {plane} (deg)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, title="coverage (range > half its peak)", loc="lower center")
+        axs[0].set_ylabel(f"max range at P_r,min = {dl.p_min_dbm:g} dBm (m)")
+        show(fig)
+        """),
+        md("""
+        ## 5. The lens material
+
+        Same focal length and aperture, five materials. A higher permittivity means a flatter lens for
+        the same focus but larger surface reflections; printed plastics add dielectric loss. The lens
+        geometry is re-derived for each material (the design's `radius_from = "back_focal_distance"`
+        keeps the focus on the board).
+        """),
+        code("""
+        from tagdesign.design import default_design_text, parse_design
+
+        rows, cut_by_mat = [], {}
+        for mat in ("PTFE", "HDPE", "Rexolite", "ABS", "PLA"):
+            data = tomllib.loads(default_design_text())
+            data["lens"]["material"] = mat
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                d = parse_design(data)
+                l = link.design_link(d)
+            cut = l.cut("azimuth")
+            cut_by_mat[mat] = cut
+            rows.append([mat, d.lens.material.eps_r, d.lens.material.loss_tangent, l.budget.get("lens_loss").db,
+                         l.budget.get("lens_reflection").db, 10 * math.log10(l.rcs_m2(0.0, 0.0)), l.max_range_m(0.0, 0.0),
+                         math.degrees(cut.coverage_lens_rad)])
+        display(Markdown(table(rows, header=("material", "eps_r", "tan d", "lens loss (dB, round trip)",
+                                             "reflections (dB, round trip)", "peak RCS (dBsm)", "max range (m)",
+                                             "coverage az (deg)"))))
+        fig, ax = plt.subplots(figsize=(7.5, 4))
+        for mat, cut in cut_by_mat.items():
+            ax.plot(np.degrees(cut.angles_rad), 10 * np.log10(cut.rcs_lens_m2), label=mat)
+        ax.set_xlabel("tag rotation, azimuth (deg)")
+        ax.set_ylabel("modulated RCS (dBsm)")
+        ax.set_ylim(10 * np.log10(cut_by_mat["PTFE"].rcs_lens_m2.max()) - 20, None)
+        ax.set_title("azimuth cut with the lens, per material")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        show(fig)
+        """),
+        md("""
+        Range goes as σ^¼: a decibel of RCS costs 1 − 10^(−1/40) ≈ 6 % of range, so a 3D-printed lens is
+        a fine prototype (compare the PLA and PTFE rows). Machined PTFE remains the low-loss,
+        low-reflection choice.
+
+        ## From the command line
+
+        ```sh
+        tagdesign link my-tag.toml --distance-m 10 --azimuth-deg 30
+        tagdesign build my-tag.toml --out build/     # "Link budget" section, plots, summary.json["link"]
+        ```
+
+        The terms, the receiver model and the detection criterion are described in `docs/link-budget.md`.
+        """),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
+# 05 - localize a flight
+# ---------------------------------------------------------------------------------------------
+def nb05():
+    return [
+        md("""
+        # 05 · Localize a drone flight
+
+        DragonFly localizes a tag in 3D from **one chirp** of one MIMO FMCW radar (paper section 3):
+        the tag's square-wave modulation moves it to f_m ± f_B, away from the clutter; the spacing
+        of the two peaks gives the range, the phase across the 8 Rx the azimuth, and the phase
+        step between the two time-divided Tx (Algorithm 1) the elevation. This notebook simulates a
+        drone-like flight as raw IF samples in a capture file, tracks it, compares the track with the
+        ground truth, and puts the two Doppler-space baselines (Millimetro, Hawkeye) on the same flight.
+        """),
+        setup_code("""
+        import math
+        from dataclasses import replace
+        out = Path(tempfile.mkdtemp(prefix="tagdesign-nb05-"))
+        """),
+        md("""
+        ## 1. Simulate the flight
+
+        The `drone` scenario: a random 3D flight about 7 m in front of the radar (speeds to 3 m/s,
+        accelerations to 5 m/s²), a room of clutter, the drone's body beside the tag, a floor 1.5 m
+        below the radar, and residual channel-calibration errors of 3° rms. A lens tag is
+        retro-directive, so the floor paths that go out one way and come back the other are weak:
+        we set them to 0.3 of the direct path (the scenario's default, 1, is an isotropic scatterer).
+        Four seconds keep this notebook quick; `tagdesign simulate --scenario drone` makes the 34 s
+        flight.
+        """),
+        code("""
+        from localizer.scenarios import make_scenario
+        from localizer.simulate import expected_snr_db, simulate_to_capture
+        from localizer.capture import CaptureReader
+
+        scenario = make_scenario("drone", seed=1, duration_s=4.0)
+        scenario = scenario.with_changes(multipath=tuple(replace(p, cross_path_gain=0.3) for p in scenario.multipath))
+        print(scenario.description)
+        print(f"radar {scenario.profile.name}: {scenario.profile.n_rx} Rx, Tx schedule {scenario.profile.tx_schedule}, "
+              f"one sampled chirp every {scenario.profile.tx_to_tx_s * 1e3:.2f} ms")
+        print(f"expected per-chirp SNR at the start: {expected_snr_db(scenario):.1f} dB")
+        capture = simulate_to_capture(scenario, out / "drone.h5", seed=1)
+        with CaptureReader(capture) as r:
+            print(f"{capture.name}: {r.n_chirps} chirps of {r.profile.n_rx} x {r.profile.n_samples} samples, "
+                  f"{capture.stat().st_size / 1e6:.1f} MB, plan {r.plan['tags']}")
+        """),
+        md("""
+        ## 2. Track it
+
+        `track_capture` reads the capture chunk by chunk and returns one `Fix` per chirp: range,
+        azimuth, elevation, position, SNR and radial velocity, with the ground truth when the capture
+        has it. `write_track_csv` writes the same CSV as `tagdesign track`.
+        """),
+        code("""
+        from localizer.pipeline import read_track_csv, track_capture, write_track_csv
+
+        with CaptureReader(capture) as r:
+            fixes = track_capture(r)
+        n = write_track_csv(out / "track.csv", fixes)
+        trk = read_track_csv(out / "track.csv")
+        print(f"{n} fixes written; columns: {', '.join(trk)}")
+
+        t = trk["t_s"]
+        pos = np.column_stack([trk["x_m"], trk["y_m"], trk["z_m"]])
+        truth = np.column_stack([trk["truth_x_m"], trk["truth_y_m"], trk["truth_z_m"]])
+        t_range = np.linalg.norm(truth, axis=1)
+        t_az = np.degrees(np.arctan2(truth[:, 0], truth[:, 1]))
+        t_el = np.degrees(np.arcsin(truth[:, 2] / t_range))
+        err = {"range (cm)": (trk["range_m"] - t_range) * 100, "azimuth (deg)": trk["azimuth_deg"] - t_az,
+               "elevation (deg)": trk["elevation_deg"] - t_el, "3D (cm)": np.linalg.norm(pos - truth, axis=1) * 100}
+        from tagdesign.report import table
+        display(Markdown(table([[k, np.nanmedian(np.abs(v)), np.nanpercentile(np.abs(v), 90)] for k, v in err.items()],
+                               header=("error", "median |error|", "90th percentile"))))
+        """),
+        code("""
+        fig, axs = plt.subplots(1, 3, figsize=(15, 4))
+        for ax, k, lab in zip(axs, (0, 1, 2), ("x (m)", "y (m)", "z (m)")):
+            ax.plot(t, truth[:, k], color="k", lw=2, alpha=0.4, label="truth")
+            ax.plot(t, pos[:, k], ".", ms=2, color="C0", label="DragonFly, one fix per chirp")
+            ax.set_xlabel("time (s)")
+            ax.set_ylabel(lab)
+            ax.grid(alpha=0.3)
+        axs[0].legend(fontsize=8)
+        fig.suptitle("the tracked flight against the simulator's ground truth")
+        fig.tight_layout()
+        show(fig)
+
+        fig, axs = plt.subplots(1, 2, figsize=(13, 3.8))
+        axs[0].plot(t, err["range (cm)"], lw=0.7, label="range (cm)")
+        axs[0].plot(t, (pos[:, 0] - truth[:, 0]) * 100, lw=0.7, label="x (cm)")
+        axs[0].plot(t, (pos[:, 2] - truth[:, 2]) * 100, lw=0.7, label="z (cm)")
+        axs[0].set_xlabel("time (s)")
+        axs[0].set_ylabel("error (cm)")
+        axs[0].grid(alpha=0.3)
+        axs[0].legend(fontsize=8)
+        e3 = np.sort(err["3D (cm)"][np.isfinite(err["3D (cm)"])])
+        axs[1].plot(e3, np.arange(1, e3.size + 1) / e3.size)
+        axs[1].set_xlabel("3D error (cm)")
+        axs[1].set_ylabel("fraction of fixes")
+        axs[1].set_title(f"CDF: median {np.median(e3):.1f} cm, 90 % {np.percentile(e3, 90):.1f} cm")
+        axs[1].grid(alpha=0.3)
+        show(fig)
+        """),
+        md("""
+        Range comes from the two sideband frequencies and is good to millimetres; the cross-range
+        errors come from the phases, which the residual calibration error and the floor bounce
+        disturb. The elevation is tracked through the ±7.2° ambiguity of the Tx pair (2λ apart) by
+        Algorithm 1 and the Kalman filters; `exception` marks the chirps where the section 3.3
+        hypothesis test overruled the simple unwrapping rule:
+        """),
+        code("""
+        print(f"radial speed up to {np.nanmax(np.abs(trk['radial_velocity_mps'])):.2f} m/s; "
+              f"{int(np.nansum(trk['exception']))} chirps with the exception handling engaged; "
+              f"median SNR {np.nanmedian(trk['snr_db']):.1f} dB")
+        """),
+        md("""
+        ## 3. The baselines
+
+        Millimetro and Hawkeye are Doppler-space methods: they gather many chirps per fix and find
+        the tag by how it modulates *across* chirps. They are written for their own radars and tags —
+        a slow-time on-off tag at 300 Hz on a TinyRad (Millimetro), a fast-time 150 kHz tag on long
+        8192-sample chirps (Hawkeye). Run on the DragonFly capture itself, they say why they cannot
+        use it:
+        """),
+        code("""
+        from localizer import baselines
+        from localizer.errors import LocalizerError
+
+        with CaptureReader(capture) as r:
+            for method in baselines.METHODS:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    try:
+                        fx = baselines.track_capture(r, method)
+                        res = f"{len(fx)} fix(es), range {', '.join(f'{f.range_m:.2f}' for f in fx[:3])} m (truth ~{t_range[0]:.2f} m)"
+                    except LocalizerError as e:
+                        res = f"error: {e}"
+                print(f"{method}: {res}")
+                for w in caught:
+                    print(f"  warning: {w.message}")
+        """),
+        md("""
+        For a fair comparison each method gets the **same flight and the same room** on its own radar
+        with its own tag (same 0.01 m² modulated RCS), as `benchmarks/compare_baselines.py` does. The
+        co-polarized radars run at 50 dB IF gain so the clutter does not clip their ADCs. Millimetro
+        gives a fix per 80-chirp frame (20.5 ms); Hawkeye in its mobile mode one per 40 long chirps.
+        """),
+        code("""
+        from localizer.baselines import profiles
+        from localizer.scenarios import Impairments, Scenario, Tag
+
+        flight = scenario.tags[0].trajectory
+        setups = {
+            "millimetro": (profiles.millimetro_profile(), profiles.MILLIMETRO_TAG_FMOD_HZ[0], 1.0, 2.0, None),
+            "hawkeye": (profiles.hawkeye_profile(), profiles.hawkeye_tag_fmod_hz()[0], 0.0, 1.0,
+                        baselines.hawkeye.HawkeyeConfig(mode="mobile")),
+        }
+        tracks = {"dragonfly": (t, trk["range_m"], t_range)}
+        rows = []
+        for method, (prof, f_mod, dc, dur, cfg) in setups.items():
+            sc = Scenario(f"drone-{method}", prof, (Tag("tag-01", f_mod, flight, dc_fraction=dc, co_polarized=True),),
+                          clutter=scenario.clutter, impairments=Impairments(if_gain_db=50.0), duration_s=dur)
+            path = simulate_to_capture(sc, out / f"{method}.h5", seed=1)
+            with CaptureReader(path) as r:
+                bf = baselines.as_track_fixes(baselines.track_capture(r, method, config=cfg), r)
+            tb = np.array([f.t_s for f in bf])
+            rb = np.array([f.range_m for f in bf])
+            truth_b = np.array([(f.truth_x_m, f.truth_y_m, f.truth_z_m) for f in bf]).reshape(-1, 3)
+            rt = np.linalg.norm(truth_b, axis=1)
+            tracks[method] = (tb, rb, rt)
+            chirps_per_fix = cfg.mobile_interval if cfg is not None else baselines.DEFAULT_FRAME_CHIRPS[method]
+            rows.append([method, f"{prof.name}, f_m {f_mod:g} Hz", chirps_per_fix * prof.chirp_period_s * 1e3, len(bf),
+                         np.mean(np.abs(rb - rt) < 1.0) if len(bf) else 0.0,
+                         np.nanmedian(np.abs(rb - rt)) * 100 if len(bf) else float("nan")])
+        e = np.abs(trk["range_m"] - t_range)
+        rows.insert(0, ["dragonfly", f"{scenario.profile.name}, f_m {scenario.tags[0].f_mod_hz:g} Hz",
+                        scenario.profile.chirp_duration_s * 1e3, len(t), np.mean(e < 1.0), np.nanmedian(e) * 100])
+        display(Markdown(table(rows, header=("method", "radar, tag", "radar time per fix (ms)", "fixes", "fixes within 1 m",
+                                             "median range error (cm)"))))
+        """),
+        code("""
+        fig, ax = plt.subplots(figsize=(10, 4))
+        ax.plot(t, t_range, color="k", lw=2, alpha=0.35, label="truth")
+        for (method, (tb, rb, rt)), style in zip(tracks.items(), (".", "o", "s")):
+            ax.plot(tb, rb, style, ms=2 if method == "dragonfly" else 4, label=method)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("range (m)")
+        ax.set_ylim(np.nanmin(t_range) - 1.5, np.nanmax(t_range) + 1.5)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title("the same flight seen by each method on its own radar")
+        show(fig)
+        """),
+        md("""
+        DragonFly gives a 3D fix every 6.8 ms from a single 3.4 ms chirp. The baselines aggregate many
+        chirps, so a moving tag smears across their frames (Millimetro: 2D only, its range error grows
+        with speed) or biases and then leaves the comb they integrate on (Hawkeye: range only, one Rx,
+        about 0.8 m of range-Doppler bias per m/s in mobile mode), as the paper argues in sections 3.1
+        and 7.2. `docs/benchmarks.md` has the full comparison against speed and
+        acceleration.
+
+        ## From the command line
+
+        ```sh
+        tagdesign simulate --scenario drone --out drone.h5
+        tagdesign track drone.h5 --out track.csv              # + track.stats.json, track.png
+        tagdesign track drone.h5 --method millimetro --out mm.csv
+        ```
+        """),
+    ]
+
+
+# ---------------------------------------------------------------------------------------------
+# 06 - bench-test a tag
+# ---------------------------------------------------------------------------------------------
+def nb06():
+    return [
+        md("""
+        # 06 · Bench-test a fabricated tag
+
+        A tag came back from the board house and the machinist: does it do what the design promised?
+        `tagdesign.verify` compares a bench capture of the tag with its design and gives one pass/fail
+        check per promise — modulation frequency (is the right R_SET fitted?), range and angles, how
+        steadily it is detected, SNR, modulated RCS and the range that implies — each with a reason.
+
+        There is no radar in this notebook, so the "fabricated" tags are simulated from first
+        principles (`localizer.simulate`): a good one, a reference target for calibrating the RCS, and
+        a tag with two assembly faults. On the bench, the captures come from the radar instead
+        (`tagdesign verify --port ...` records one live).
+        """),
+        setup_code("""
+        import math
+        out = Path(tempfile.mkdtemp(prefix="tagdesign-nb06-"))
+        """),
+        md("""
+        ## 1. What the design promises
+
+        The oscillator part fitted for the design's f_m, its worst-case frequency window, and the link
+        budget's modulated RCS towards a radar the tag faces.
+        """),
+        code("""
+        from tagdesign.design import load_design
+        from tagdesign import link
+        from tagdesign import verify as V
+        from firmware_config.ltc6906 import format_ohms, output_frequency_hz
+
+        design = load_design()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the 1.8 V supply warning: see notebook 04
+            planned = V.planned_setting(design)
+            window = V.frequency_window_hz(planned, V.verify_settings(design))
+        rcs_design = float(link.predicted_rcs_m2(design))
+        print(f"planned: R_SET {format_ohms(planned.r_set_ohm)}, N = {planned.divider_n} (DIV {planned.div_pin}) "
+              f"-> f_m {planned.achieved_hz / 1e3:.3f} kHz, accepted {window[0] / 1e3:.2f}-{window[1] / 1e3:.2f} kHz")
+        print(f"predicted modulated RCS (one sideband, boresight): {10 * math.log10(rcs_design):.1f} dBsm")
+        """),
+        md("""
+        ## 2. The bench captures
+
+        The tag 3 m in front of the radar, 10° to the right and 5° up, facing the radar; 30 chirps.
+        The good tag's oscillator runs 0.3 % fast (well inside its window). The faulty one has
+        453 kΩ fitted instead of 402 kΩ, and a switch that modulates 6 dB less than designed (a
+        cold solder joint, a wrong bias). A reference target of known RCS (−30 dBsm, e.g. a
+        calibrated reference tag) is recorded 2 m away, straight ahead, without touching the radar.
+        """),
+        code("""
+        from localizer.scenarios import make_scenario
+        from localizer.simulate import simulate_to_capture
+
+        bench = dict(distance_m=3.0, azimuth_deg=10.0, elevation_deg=5.0)
+
+        def bench_capture(name, f_mod_hz, rcs_m2, seed, **geometry):
+            sc = make_scenario("bench", seed=seed, f_mod_hz=f_mod_hz, rcs_m2=rcs_m2, **(geometry or bench))
+            return simulate_to_capture(sc, out / f"{name}.h5", seed=seed, n_chirps=30)
+
+        good = bench_capture("good", planned.achieved_hz * 1.003, rcs_design, seed=1)
+        f_wrong = output_frequency_hz(453e3, planned.divider_n)
+        faulty = bench_capture("faulty", f_wrong, rcs_design / 10 ** 0.6, seed=2)
+        reference = bench_capture("reference", 300e3, 10 ** -3.0, seed=3, distance_m=2.0, azimuth_deg=0.0, elevation_deg=0.0)
+        print("captures:", ", ".join(p.name for p in (good, faulty, reference)))
+        """),
+        md("""
+        ## 3. Verify the good tag
+
+        `measure_reference` measures the reference's sideband power; with it the tag's RCS follows from
+        the ratio of the two powers and distances (σ = σ_ref · P/P_ref · (R/R_ref)⁴), so the radar's
+        transmit power and gains cancel. `verify_capture` runs every check.
+        """),
+        code("""
+        from tagdesign.report import table
+
+        ref = V.measure_reference(reference, rcs_dbsm=-30.0, distance_m=2.0)
+        geometry = V.BenchGeometry(**bench)
+
+        def checks_table(v):
+            rows = [[c.status, c.name, c.measured, c.expected, f"{c.low:.4g} .. {c.high:.4g}" if c.passed is not None else "",
+                     c.unit] for c in v.checks]
+            return Markdown(table(rows, header=("", "check", "measured", "expected", "accepted", "unit")))
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            v_good = V.verify_capture(design, good, geometry, reference=ref)
+        print("verdict:", "PASS" if v_good.passed else "FAIL")
+        display(checks_table(v_good))
+        for c in v_good.checks:
+            print(f"[{c.status}] {c.name}: {c.reason}")
+        """),
+        md("""
+        The report writer adds the plots a bench engineer looks at: the chirp-averaged spectrum with
+        the planned f_m window, the per-chirp track, and the RCS against the model.
+        """),
+        code("""
+        from tagdesign import verify_report
+
+        report = verify_report.write_report(v_good, design, out / "good-report")
+        for png in sorted(report.parent.glob("*.png")):
+            print(png.name)
+            display(Image(filename=str(png)))
+        """),
+        md("""
+        ## 4. The faulty tag
+
+        Same bench, same reference. The checks fail, and the reasons say what to look for on the board:
+        """),
+        code("""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            v_bad = V.verify_capture(design, faulty, geometry, reference=ref)
+        print("verdict:", "PASS" if v_bad.passed else "FAIL")
+        display(checks_table(v_bad))
+        for c in v_bad.checks:
+            if c.passed is False:
+                print(f"[{c.status}] {c.name}: {c.reason}\\n")
+        """),
+        md("""
+        Which standard resistors (and DIV strappings) explain the measured frequency — a one-part fault
+        first:
+        """),
+        code("""
+        f_meas = v_bad.check("modulation_frequency").measured * 1e3
+        hyps = V.resistor_hypotheses(f_meas, planned, V.design_tolerances(design))
+        for h in hyps[:5]:
+            print(h.describe(planned))
+        """),
+        md("""
+        The spectra side by side: the good tag's pair sits in the planned window; the faulty tag's pair
+        is lower in frequency (larger R_SET) and weaker (the switch).
+        """),
+        code("""
+        fig, ax = plt.subplots(figsize=(10, 4))
+        for v, label in ((v_good, "good tag"), (v_bad, "faulty tag")):
+            s = v.spectrum
+            ax.plot(s.freqs_hz / 1e3, 10 * np.log10(s.upper / np.median(s.upper)), lw=0.7, label=label)
+        ax.axvspan(window[0] / 1e3, window[1] / 1e3, color="orange", alpha=0.25, label="planned f_m window")
+        ax.set_xlim(150, 320)
+        ax.set_xlabel("IF frequency (kHz)")
+        ax.set_ylabel("chirp-averaged power over the median (dB)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        show(fig)
+        """),
+        md("""
+        ## From the command line
+
+        ```sh
+        tagdesign verify my-tag.toml --capture bench.h5 --distance-m 3 --azimuth-deg 10 --elevation-deg 5 \\
+            --reference ref.h5 --reference-rcs-dbsm -30 --reference-distance-m 2 --out verify-report/
+        echo $?        # 0: every check passed, 1: a check failed, 2: bad input
+        ```
+
+        Add `--s11 patch.s1p` and `--switch-on on.s2p --switch-off off.s2p` to bring VNA measurements
+        into the prediction, and `--turntable DIR` for the coverage check. The bench procedure and what
+        each check means: `docs/verification.md`.
+        """),
+    ]
+
+
 NOTEBOOKS = {
     "01-design-and-export": nb01,
+    "02-fov-vs-pixel-count": nb02,
+    "03-link-budget": nb03,
     "04-oscillators-and-frequency-plan": nb04,
+    "05-localize-a-flight": nb05,
+    "06-bench-test-a-tag": nb06,
 }
 
 
