@@ -1404,14 +1404,22 @@ NOTEBOOKS = {
 }
 
 
-def build(stem: str) -> Path:
+def notebook(stem: str):
+    """The notebook ``stem`` as an nbformat object (no outputs, deterministic cell ids)."""
     nb = nbformat.v4.new_notebook()
     nb.cells = NOTEBOOKS[stem]()
+    for i, cell in enumerate(nb.cells):
+        cell.id = f"c{i:02d}"  # stable ids: regenerating gives the same file
     nb.metadata = {"kernelspec": {"name": "python3", "display_name": "Python 3 (ipykernel)", "language": "python"},
                    "language_info": {"name": "python"}}
     nbformat.validate(nb)
+    return nb
+
+
+def build(stem: str) -> Path:
+    """Write ``notebooks/<stem>.ipynb``; returns its path."""
     path = HERE / f"{stem}.ipynb"
-    nbformat.write(nb, path)
+    nbformat.write(notebook(stem), path)
     return path
 
 

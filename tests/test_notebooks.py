@@ -98,6 +98,26 @@ def test_all_notebooks_present_and_clean():
         assert kinds.count("markdown") >= 3 and kinds.count("code") >= 3, p.name
 
 
+def _generator():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_notebooks", NOTEBOOK_DIR / "make_notebooks.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_notebooks_match_generator():
+    """Each committed notebook is what notebooks/make_notebooks.py writes (edit the generator, re-run it)."""
+    gen = _generator()
+    for p in NOTEBOOKS:
+        assert p.stem in gen.NOTEBOOKS, f"{p.name} is not produced by make_notebooks.py"
+        want = gen.notebook(p.stem)
+        have = nbformat.read(p, as_version=4)
+        assert [(c.cell_type, c.source) for c in have.cells] == [(c.cell_type, c.source) for c in want.cells], (
+            f"{p.name} differs from make_notebooks.py: run python notebooks/make_notebooks.py {p.stem}")
+
+
 def test_own_kernelspec_runs(tmp_path, kernel_env):
     """The fallback kernelspec (written on the fly for sys.executable) starts and imports the repo."""
     nb = nbformat.v4.new_notebook()
