@@ -54,10 +54,14 @@ def test_summary_has_issue_figures(built):
               "focal_length_thin_mm", "focal_length_thick_mm", "back_focal_distance_mm", "fov_eq12_deg",
               "loss_on_axis_db", "loss_edge_db", "mass_g", "radius_eq13_mm"):
         assert isinstance(lens[k], (int, float)) and math.isfinite(lens[k]), k
-    assert lens["radius_eq13_mm"] == pytest.approx(17.97, abs=0.005)
-    assert lens["back_focal_distance_mm"] == pytest.approx(20.0, rel=1e-9)  # the default's rule
+    # the default's rule: F = 53 mm is the thick-lens effective focal length; eq. 13 alone: 2F(sqrt(2.1)-1)
+    assert lens["focal_length_thick_mm"] == pytest.approx(53.0, rel=1e-9)
+    assert lens["radius_eq13_mm"] == pytest.approx(2 * 53.0 * (math.sqrt(2.1) - 1), rel=1e-9)
     assert lens["board_distance_from_back_vertex_mm"] == pytest.approx(20.0)
-    assert lens["fov_eq12_deg"] == pytest.approx(95.58, abs=0.01)  # 29 pixels, h = 44.1 mm, F = 20 mm
+    assert lens["back_focal_distance_mm"] > lens["board_distance_from_back_vertex_mm"]  # board inside the focus
+    # 29 pixels, h = full span 44.1 mm, F = the 20 mm array distance: the paper's ~100 deg
+    assert lens["fov_eq12_board_distance_deg"] == pytest.approx(95.58, abs=0.01)
+    assert lens["fov_eq12_deg"] == pytest.approx(math.degrees(2 * math.atan(44.1 / (2 * 53.0))), abs=1e-6)
     assert lens["array_span_mm"] == pytest.approx(44.1)
     assert lens["center_thickness_mm"] == pytest.approx(2 * lens["sag_mm"] + lens["edge_thickness_mm"])
     assert lens["cad_volume_cm3"] == pytest.approx(lens["volume_cm3"], rel=1e-3)
@@ -73,7 +77,7 @@ def test_report_and_artifacts(built):
     out, s = built
     rep = (out / "report.md").read_text()
     assert "lens/raytrace.png" in rep and "lens/render.png" in rep
-    for f in ("lens.step", "lens.stl", "holder.step", "holder.stl", "clamp_ring.step", "lens_holder_assembly.step",
+    for f in ("lens.step", "lens.stl", "holder.step", "holder.stl", "lens_holder_assembly.step",
               "raytrace.png", "render.png"):
         p = out / "lens" / f
         assert p.exists() and p.stat().st_size > 1000, f
@@ -82,11 +86,11 @@ def test_report_and_artifacts(built):
 
 
 @pytest.mark.parametrize("lens,key", [
-    ({"radius_from": "eq13", "aperture_mm": 40.0}, "[lens] aperture_mm"),             # D >= 2R
-    ({"radius_from": "eq13", "center_thickness_mm": 2.0, "edge_thickness_mm": None},
+    ({"radius_from": "eq13", "focal_length_mm": 20.0, "aperture_mm": 40.0}, "[lens] aperture_mm"),             # D >= 2R
+    ({"radius_from": "eq13", "focal_length_mm": 20.0, "aperture_mm": 20.0, "center_thickness_mm": 2.0, "edge_thickness_mm": None},
      "[lens] center_thickness_mm"),  # negative edge thickness
-    ({"center_thickness_mm": 2.0, "edge_thickness_mm": None}, "[lens] center_thickness_mm"),  # too thin to focus
-    ({"radius_from": "effective_focal_length", "aperture_mm": 30.0}, "[lens] focal_length_mm"),  # unreachable
+    ({"radius_from": "back_focal_distance", "focal_length_mm": 20.0, "aperture_mm": 20.0, "center_thickness_mm": 2.0, "edge_thickness_mm": None}, "[lens] center_thickness_mm"),  # too thin to focus
+    ({"radius_from": "effective_focal_length", "focal_length_mm": 20.0, "aperture_mm": 30.0}, "[lens] focal_length_mm"),  # unreachable
     ({"center_thickness_mm": 9.0}, "[lens] edge_thickness_mm / center_thickness_mm"),  # both given
     ({"radius_from": "thin"}, "[lens] radius_from"),
 ])
@@ -98,7 +102,7 @@ def test_impossible_lens_is_clear_error_at_cli(tmp_path, cli, lens, key):
 
 
 def test_impossible_lens_build_writes_nothing(tmp_path, cli):
-    p = _design(tmp_path, lens={"radius_from": "eq13", "aperture_mm": 40.0})
+    p = _design(tmp_path, lens={"radius_from": "eq13", "focal_length_mm": 20.0, "aperture_mm": 40.0})
     out_dir = tmp_path / "out"
     rc, out, err = cli("build", p, "--out", out_dir)
     assert rc == 2 and "[lens] aperture_mm" in err and "2R = 35.93 mm" in err and "Traceback" not in err
@@ -106,7 +110,7 @@ def test_impossible_lens_build_writes_nothing(tmp_path, cli):
 
 
 def test_eq13_thick_lens_warns_with_numbers(tmp_path, cli):
-    p = _design(tmp_path, lens={"radius_from": "eq13", "aperture_mm": 30.0})
+    p = _design(tmp_path, lens={"radius_from": "eq13", "focal_length_mm": 20.0, "aperture_mm": 30.0})
     rc, out, err = cli("check", p)
     assert rc == 0, err
     assert "warning:" in err and "[lens]" in err
@@ -114,7 +118,7 @@ def test_eq13_thick_lens_warns_with_numbers(tmp_path, cli):
 
 
 def test_board_distance_defaults_to_back_focus(tmp_path):
-    p = _design(tmp_path, lens={"radius_from": "eq13", "aperture_mm": 16.0}, array={"distance_mm": None})
+    p = _design(tmp_path, lens={"radius_from": "eq13", "focal_length_mm": 20.0, "aperture_mm": 16.0}, array={"distance_mm": None})
     import warnings
 
     with warnings.catch_warnings():

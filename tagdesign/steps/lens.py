@@ -141,6 +141,8 @@ def run(ctx: BuildContext) -> StepResult:
 
     fov12_design = field_of_view_rad(geom.focal_length_design_m, span) if span > 0 else 0.0
     fov12_nodal = field_of_view_rad(nodal, span) if span > 0 else 0.0
+    # The paper's own reading: F in eq. 12 is the distance the array sits behind the lens (20 mm).
+    fov12_board = field_of_view_rad(dist, span) if span > 0 else 0.0
     outer = int(np.argmax(np.hypot(xy[:, 0], xy[:, 1])))
     summary = {
         "material": mat.name, "eps_r": mat.eps_r, "refractive_index": geom.refractive_index,
@@ -175,6 +177,7 @@ def run(ctx: BuildContext) -> StepResult:
         "pixels_traced": int(len(xy)),
         "fov_eq12_deg": math.degrees(fov12_design),
         "fov_eq12_nodal_deg": math.degrees(fov12_nodal),
+        "fov_eq12_board_distance_deg": math.degrees(fov12_board),
         "fov_traced_deg": math.degrees(fov_traced),
         "outer_pixel_beam_off_axis_deg": math.degrees(float(bm.off_axis_rad[outer])),
         "pixel_efficiency_mean": float(np.mean(bm.efficiency)),
@@ -219,6 +222,7 @@ def run(ctx: BuildContext) -> StepResult:
         ("pixel disc span h (outermost to outermost)", span * 1e3, "mm"),
         ("FOV eq. 12, 2 atan(h/2F) with the design F", math.degrees(fov12_design), "deg"),
         ("FOV eq. 12 with the board-to-principal-plane distance", math.degrees(fov12_nodal), "deg"),
+        ("FOV eq. 12 with the board-to-back-vertex distance (the paper's reading)", math.degrees(fov12_board), "deg"),
         ("FOV between ray-traced beams of the outermost pixels", math.degrees(fov_traced), "deg"),
         ("pixel efficiency mean / min", f"{np.mean(bm.efficiency):.3f} / {np.min(bm.efficiency):.3f}", ""),
         ("largest pixel defocus", np.max(np.abs(bm.defocus_m)) * 1e3, "mm"),
