@@ -160,6 +160,10 @@ class FaultPlan:
     disconnect_after : int, optional
         Hang up after this many frames, sending half of the next frame first (a cable pulled
         mid-frame). None streams to the end.
+    header_share : float
+        Share of flips and drops aimed at the 32 header bytes (magic word included) rather than
+        anywhere in the frame, so the header checks get exercised (uniform hits would land in the
+        payload 99 % of the time for the paper's frames).
     seed : int
         Seed of the fault generator (``np.random.default_rng``).
 
@@ -175,10 +179,11 @@ class FaultPlan:
     garbage_rate: float = 0.0
     garbage_max_bytes: int = 256
     disconnect_after: int | None = None
+    header_share: float = 0.3
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("corrupt_rate", "drop_rate", "garbage_rate"):
+        for name in ("corrupt_rate", "drop_rate", "garbage_rate", "header_share"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise LocalizerError(f"{name} = {v}; allowed: 0 .. 1 (a fraction of frames)")
@@ -284,14 +289,18 @@ class Ledger:
 
 def _damage(frame: bytes, plan: FaultPlan, rng: np.random.Generator) -> tuple[bytes, str | None]:
     kind = None
+
+    def where(span: int) -> int:
+        return int(rng.integers(min(HEADER_LEN, span) if rng.random() < plan.header_share else span))
+
     if plan.corrupt_rate and rng.random() < plan.corrupt_rate:
         b = bytearray(frame)
-        i = int(rng.integers(len(b)))
+        i = where(len(b))
         b[i] ^= int(rng.integers(1, 256))
         frame, kind = bytes(b), f"corrupt-{_region(i)}"
     if plan.drop_rate and rng.random() < plan.drop_rate:
         k = int(rng.integers(1, plan.drop_max_bytes + 1))
-        i = int(rng.integers(len(frame) - k + 1))
+        i = where(len(frame) - k + 1)
         frame = frame[:i] + frame[i + k:]
         r = f"drop-{_region(i)}"
         # the first byte of the frame that was hit decides what the reader sees
@@ -455,3 +464,55 @@ def noise_chirps(profile: Any, n_chirps: int, seed: int = 0, *, amplitude: int |
                    slot * profile.chirp_period_s, tx)
             made += 1
         slot += 1
+
+
+class EmulatorThread:
+    """Run :func:`emulate` on a fresh pty in a background thread (for tests and benchmarks).
+
+    Open a reader on :attr:`path` after constructing; the thread waits for it, streams, lets the
+    reader drain, then hangs up. :meth:`join` returns the :class:`Ledger`.
+
+    Parameters
+    ----------
+    chirps : iterable of (samples, t_s, tx_index)
+        The chirps to stream.
+    reader_timeout_s : float
+        How long to wait for a reader before giving up (s).
+    **kwargs
+        Passed to :func:`emulate` (``chirp_duration_s``, ``speed``, ``faults``, ...).
+    """
+
+    def __init__(self, chirps: ChirpSource, *, reader_timeout_s: float = 10.0, settle_s: float = 0.1,
+                 **kwargs: Any) -> None:
+        import threading
+
+        self.link = PtyLink()
+        self.path = self.link.path
+        self.ledger: Ledger | None = None
+        self.error: BaseException | None = None
+        self._args = (chirps, reader_timeout_s, settle_s, kwargs)
+        self._thread = threading.Thread(target=self._run, name="radar-emulator", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        chirps, reader_timeout_s, settle_s, kwargs = self._args
+        try:
+            if not self.link.wait_for_reader(reader_timeout_s, settle_s=settle_s):
+                self.ledger = Ledger(end_reason="no reader")
+                return
+            self.ledger = emulate(chirps, self.link, **kwargs)
+            if self.ledger.end_reason != "reader closed":
+                self.link.drain()
+        except BaseException as exc:  # noqa: BLE001 - handed to the joining thread
+            self.error = exc
+        finally:
+            self.link.close()
+
+    def join(self, timeout_s: float | None = 60.0) -> Ledger:
+        """Wait for the run to end; returns its ledger (re-raises an error from the thread)."""
+        self._thread.join(timeout_s)
+        if self.error is not None:
+            raise self.error
+        if self.ledger is None:
+            raise LocalizerError("the emulator thread did not finish in time")
+        return self.ledger

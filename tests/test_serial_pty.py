@@ -1,0 +1,125 @@
+"""The reader through a real pseudo-terminal (os.openpty + pyserial), fed by the radar emulator."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from firmware_config.radar import get_profile
+from localizer.emulator import EmulatorThread, FaultPlan, PtyLink, noise_chirps
+from localizer.serial_link import SerialChirpReader, encode_frame
+
+SMALL = get_profile("dragonfly-24ghz").with_changes(n_samples=256)
+
+
+def _session(chirps, **kw):
+    """Stream ``chirps`` through a fresh pty; returns (received chirps, reader stats, ledger)."""
+    chirps = list(chirps)
+    emu = EmulatorThread(chirps, chirp_duration_s=SMALL.chirp_duration_s, **kw)
+    got = []
+    with SerialChirpReader(emu.path, n_channels=chirps[0][0].shape[0], n_samples=chirps[0][0].shape[1],
+                           idle_timeout_s=20) as rd:
+        for ch in rd.chirps():
+            got.append(ch)
+        stats = rd.stats
+    return chirps, got, stats, emu.join()
+
+
+def test_clean_stream_arrives_bit_exact():
+    src, got, s, led = _session(noise_chirps(SMALL, 40, seed=1), speed=0)
+    assert led.end_reason == "end" and s.end_reason == "disconnected"
+    assert [c.sequence for c in got] == list(range(40))
+    for c, (x, t, tx) in zip(got, src):
+        assert np.array_equal(c.samples, x) and c.tx_index == tx and abs(c.t_s - t) < 1e-9
+    assert s.errors == 0 and s.gaps == 0 and s.bytes_skipped == 0 and s.truncated_bytes == 0
+    assert s.bytes_received == led.bytes_sent
+
+
+def test_faults_are_counted_exactly_and_never_passed_on():
+    faults = FaultPlan(corrupt_rate=0.15, drop_rate=0.1, garbage_rate=0.2, seed=4)
+    src, got, s, led = _session(noise_chirps(SMALL, 200, seed=2), speed=0, faults=faults)
+    assert len(led.damaged) > 30 and led.garbage_bursts > 20  # the faults did happen
+    assert {k.split("-")[1] for k in led.damaged.values()} == {"magic", "header", "payload"}
+    exp = led.expected_counts()
+    for key, value in exp.items():
+        assert getattr(s, key) == value, key
+    assert [c.sequence for c in got] == led.intact_sequences
+    for c in got:  # every chirp handed on is the one that was sent
+        assert np.array_equal(c.samples, src[c.sequence][0])
+
+
+def test_disconnect_mid_frame_ends_cleanly():
+    faults = FaultPlan(disconnect_after=25, corrupt_rate=0.1, seed=5)
+    src, got, s, led = _session(noise_chirps(SMALL, 100, seed=3), speed=0, faults=faults)
+    assert led.end_reason == "disconnect" and led.frames == 25 and led.partial_bytes > 0
+    assert s.end_reason == "disconnected"
+    assert [c.sequence for c in got] == led.intact_sequences
+    assert s.truncated_bytes == led.partial_bytes
+    assert got[-1].sequence == 24
+
+
+def test_paper_profile_at_real_rate():
+    """One second of the paper's radar (146 frames, 9.6 MB/s) at its real pace."""
+    prof = get_profile("dragonfly-24ghz")
+    n = 146
+    chirps = list(noise_chirps(prof, n, seed=6))
+    emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=1.0)
+    lags = []
+    with SerialChirpReader(emu.path, n_channels=8, n_samples=4096, idle_timeout_s=20) as rd:
+        for ch in rd.chirps():
+            lags.append(rd.stats.note_lag(ch.t_s, time.monotonic()))
+        s = rd.stats
+    led = emu.join()
+    assert s.frames_ok == n and s.errors == 0
+    nominal = 1 / prof.tx_to_tx_s
+    assert 0.6 * nominal < s.frames_per_s < 1.6 * nominal  # paced, not flooded (a loaded machine is slow)
+    assert np.median(lags) < 0.1
+
+
+def test_reader_stops_on_request():
+    link = PtyLink()
+    rd = SerialChirpReader(link.path, idle_timeout_s=None)
+    threading.Timer(0.3, rd.stop).start()
+    t0 = time.monotonic()
+    assert list(rd.chirps()) == []
+    assert rd.stats.end_reason == "stopped" and time.monotonic() - t0 < 5
+    rd.close()
+    link.close()
+
+
+def test_bad_port_is_a_clear_error():
+    from localizer.errors import LocalizerError
+
+    with pytest.raises(LocalizerError, match="/dev/nonexistent-radar"):
+        SerialChirpReader("/dev/nonexistent-radar")
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.lists(st.one_of(st.binary(min_size=1, max_size=3000), st.just(b"frame")), min_size=1, max_size=12))
+def test_fuzzed_bytes_through_pty_never_crash(parts):
+    x = np.arange(8 * 16).reshape(8, 16) - 64
+    frame = encode_frame(x, sequence=0, timestamp_ns=0, tx_index=0)
+    data = b"".join(frame if p == b"frame" else p for p in parts)
+    link = PtyLink()
+    rd = SerialChirpReader(link.path, n_channels=8, n_samples=16, idle_timeout_s=20)
+
+    def feed():
+        link.wait_for_reader(5, settle_s=0.05)
+        link.write(data)
+        link.drain()
+        link.close()
+
+    th = threading.Thread(target=feed)
+    th.start()
+    got = list(rd.chirps())
+    th.join()
+    rd.close()
+    s = rd.stats
+    assert s.end_reason == "disconnected" and s.bytes_received == len(data)
+    assert len(got) == parts.count(b"frame") and all(np.array_equal(c.samples, x) for c in got)
