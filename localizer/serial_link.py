@@ -315,8 +315,8 @@ class LinkStats:
     frames_ok : int
         Frames that passed every check and were handed on.
     frames_wrong_shape : int
-        Valid frames whose channel count, sample count or format differ from the expected ones
-        (skipped whole, not handed on).
+        Valid frames whose channel count, sample count, format or Tx index do not fit the
+        expected radar (skipped whole, not handed on).
     header_crc_errors : int
         Magic words followed by a header whose CRC-32 fails (garbage, bit errors, dropped bytes).
     header_field_errors : int
@@ -429,6 +429,8 @@ class FrameDecoder:
         ``frames_wrong_shape`` and not handed on. None accepts any size within the limits.
     sample_format : int, optional
         Expected :data:`FORMAT_INT16_REAL` or :data:`FORMAT_INT16_COMPLEX`; None accepts either.
+    n_tx : int, optional
+        Number of transmit antennas; a frame with ``tx_index >= n_tx`` counts as wrong shape.
     max_payload_bytes : int
         Largest payload the decoder will wait for (bytes); a header asking for more is rejected.
     max_gap_log : int
@@ -436,13 +438,14 @@ class FrameDecoder:
     """
 
     def __init__(self, n_channels: int | None = None, n_samples: int | None = None,
-                 sample_format: int | None = None, *, max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES,
-                 max_gap_log: int = 1000) -> None:
+                 sample_format: int | None = None, *, n_tx: int | None = None,
+                 max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES, max_gap_log: int = 1000) -> None:
         if sample_format is not None and sample_format not in SAMPLE_FORMATS:
             raise LocalizerError(f"sample_format = {sample_format}; allowed: {sorted(SAMPLE_FORMATS)}")
         self.n_channels = n_channels
         self.n_samples = n_samples
         self.sample_format = sample_format
+        self.n_tx = n_tx
         self.max_payload_bytes = int(max_payload_bytes)
         self.stats = LinkStats()
         self.gap_log: deque[Gap] = deque(maxlen=max_gap_log)
@@ -479,7 +482,8 @@ class FrameDecoder:
         self._last_seq = hdr.sequence
         if ((self.n_channels is not None and hdr.n_channels != self.n_channels)
                 or (self.n_samples is not None and hdr.n_samples != self.n_samples)
-                or (self.sample_format is not None and hdr.sample_format != self.sample_format)):
+                or (self.sample_format is not None and hdr.sample_format != self.sample_format)
+                or (self.n_tx is not None and hdr.tx_index >= self.n_tx)):
             st.frames_wrong_shape += 1
             return False
         st.frames_ok += 1
@@ -592,9 +596,9 @@ class SerialChirpReader:
     ----------
     port : str or serial.SerialBase
         A pyserial URL / device path (opened with :func:`open_port`) or an open pyserial port.
-    n_channels, n_samples, sample_format : int, optional
-        Expected frame shape (see :class:`FrameDecoder`); usually the radar profile's n_rx and
-        n_samples.
+    n_channels, n_samples, sample_format, n_tx : int, optional
+        Expected frame shape (see :class:`FrameDecoder`); usually the radar profile's n_rx,
+        n_samples, real/complex format and n_tx (see :meth:`for_profile`).
     block_size : int
         Largest block one read asks for (bytes).
     read_timeout_s : float
@@ -614,7 +618,8 @@ class SerialChirpReader:
     """
 
     def __init__(self, port: Any, *, n_channels: int | None = None, n_samples: int | None = None,
-                 sample_format: int | None = None, block_size: int = 1 << 20, read_timeout_s: float = 0.01,
+                 sample_format: int | None = None, n_tx: int | None = None, block_size: int = 1 << 20,
+                 read_timeout_s: float = 0.01,
                  idle_timeout_s: float | None = None, max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES,
                  baudrate: int = 3_000_000) -> None:
         if isinstance(port, str):
@@ -624,13 +629,21 @@ class SerialChirpReader:
             self.port = port
             self._owns = False
         self.url = getattr(self.port, "portstr", None) or str(port)
-        self.decoder = FrameDecoder(n_channels, n_samples, sample_format, max_payload_bytes=max_payload_bytes)
+        self.decoder = FrameDecoder(n_channels, n_samples, sample_format, n_tx=n_tx,
+                                    max_payload_bytes=max_payload_bytes)
         self.block_size = int(block_size)
         self.idle_timeout_s = idle_timeout_s
         self._q: queue.Queue = queue.Queue()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.backlog_bytes = 0
+
+    @classmethod
+    def for_profile(cls, port: Any, profile: Any, **kwargs: Any) -> "SerialChirpReader":
+        """A reader expecting the frames of a :class:`~firmware_config.radar.RadarProfile`."""
+        fmt = FORMAT_INT16_COMPLEX if profile.complex_sampling else FORMAT_INT16_REAL
+        return cls(port, n_channels=profile.n_rx, n_samples=profile.n_samples, sample_format=fmt,
+                   n_tx=profile.n_tx, **kwargs)
 
     @property
     def stats(self) -> LinkStats:
@@ -664,13 +677,24 @@ class SerialChirpReader:
         finally:
             self._q.put((None, reason))
 
-    def chirps(self) -> Iterator[Chirp]:
-        """Yield good chirps as they arrive until disconnect, idle timeout or :meth:`stop`."""
+    def chirps(self, heartbeat_s: float | None = None) -> Iterator[Chirp | None]:
+        """Yield good chirps as they arrive until disconnect, idle timeout or :meth:`stop`.
+
+        Parameters
+        ----------
+        heartbeat_s : float, optional
+            If given, yield None whenever no data arrived for this long (s), so the caller can
+            flush or report while the link is quiet.
+        """
         if self._thread is None:
             self._thread = threading.Thread(target=self._read_loop, name="serial-reader", daemon=True)
             self._thread.start()
         while True:
-            data, now = self._q.get()
+            try:
+                data, now = self._q.get(timeout=heartbeat_s)
+            except queue.Empty:
+                yield None
+                continue
             if data is None:
                 self.decoder.finish()
                 self.stats.end_reason = now

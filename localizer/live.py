@@ -1,0 +1,256 @@
+"""Live sessions: chirps from a serial link into the pipeline and, optionally, into a capture file.
+
+:class:`LiveSession` pulls good chirps from a :class:`~localizer.serial_link.SerialChirpReader`,
+writes each raw chirp to a :class:`~localizer.capture.CaptureWriter` as it arrives (flushed at
+least every ``flush_interval_s``, so a crash loses at most that much), converts its int16 counts
+to volts exactly as :meth:`CaptureReader.read` does, and hands it to a chirp processor (the
+pipeline's ``process_chirp``). It never prints: callbacks receive fixes, status and gaps.
+A disconnect, idle timeout, stop request or Ctrl-C ends the session with the capture closed and
+readable.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .capture import CaptureWriter
+from .errors import LocalizerError
+from .serial_link import Chirp, Gap, LinkStats, SerialChirpReader
+
+
+def counts_to_volts(samples: np.ndarray, volts_per_lsb: float) -> np.ndarray:
+    """int16 counts of one chirp as volts, with the arithmetic of ``CaptureReader.read``.
+
+    Parameters
+    ----------
+    samples : ndarray
+        (n_rx, n_samples) int16 counts, or complex64 (I + jQ counts).
+    volts_per_lsb : float
+        ADC scale (V/LSB).
+
+    Returns
+    -------
+    ndarray
+        float32 volts (real) or complex64 volts, same shape, so live and offline processing see
+        bit-identical inputs.
+    """
+    if np.iscomplexobj(samples):
+        x = (samples.real.astype(np.float32) + 1j * samples.imag.astype(np.float32)).astype(np.complex64)
+    else:
+        x = samples.astype(np.float32)
+    x *= np.float32(volts_per_lsb)
+    return x
+
+
+def _to_capture_codes(samples: np.ndarray) -> np.ndarray:
+    if np.iscomplexobj(samples):
+        return np.stack([samples.real, samples.imag], axis=-1).astype(np.int16)
+    return samples
+
+
+@dataclass
+class LiveSummary:
+    """How a live session went.
+
+    Attributes
+    ----------
+    chirps : int
+        Good chirps received.
+    processed : int
+        Chirps the processor handled without an error.
+    processor_errors : int
+        Chirps on which the processor raised (the chirp is still recorded).
+    last_processor_error : str
+        Message of the last such error.
+    fixes : int
+        Fixes returned by the processor.
+    recorded : int
+        Chirps committed to the capture file.
+    flushes : int
+        Capture flushes.
+    max_unflushed_s : float
+        Longest host time any recorded chirp waited for a flush (s).
+    end_reason : str
+        "disconnected", "idle", "stopped", "interrupted", "max chirps", "duration".
+    stats : LinkStats
+        The link's counters.
+    processing_s : float
+        Host time spent in the processor (s).
+    wall_s : float
+        Session duration (s).
+    """
+
+    chirps: int = 0
+    processed: int = 0
+    processor_errors: int = 0
+    last_processor_error: str = ""
+    fixes: int = 0
+    recorded: int = 0
+    flushes: int = 0
+    max_unflushed_s: float = 0.0
+    end_reason: str = ""
+    stats: LinkStats = field(default_factory=LinkStats)
+    processing_s: float = 0.0
+    wall_s: float = 0.0
+
+    @property
+    def processing_per_chirp_s(self) -> float:
+        """Mean processor time per chirp (s)."""
+        return self.processing_s / self.processed if self.processed else 0.0
+
+
+class LiveSession:
+    """Receive, record and process a live chirp stream.
+
+    Parameters
+    ----------
+    reader : SerialChirpReader
+        The open link (its expected shape should be the profile's).
+    profile : firmware_config.radar.RadarProfile
+        The radar streaming (recorded into the capture).
+    volts_per_lsb : float
+        ADC scale (V/LSB) of the radar's counts.
+    process : callable, optional
+        ``process(samples_volts (n_rx, n_samples), t_s, tx_index) -> list`` of fixes, e.g.
+        ``Localizer.process_chirp``; None records only.
+    record : path, optional
+        Capture file to write (must not exist: a live recording is never overwritten).
+    plan, calibration, meta : optional
+        Stored in the capture (frequency plan dict, per-Rx complex gains, free-form metadata).
+    flush_interval_s : float
+        Longest time between capture flushes (s); a crash loses at most this much.
+    """
+
+    def __init__(self, reader: SerialChirpReader, profile: Any, volts_per_lsb: float, *,
+                 process: Callable[[np.ndarray, float, int], Sequence[Any]] | None = None,
+                 record: str | Path | None = None, plan: Mapping[str, Any] | None = None,
+                 calibration: Any = None, meta: Mapping[str, Any] | None = None,
+                 flush_interval_s: float = 0.5) -> None:
+        if not (np.isfinite(volts_per_lsb) and volts_per_lsb > 0):
+            raise LocalizerError(f"volts_per_lsb = {volts_per_lsb}; allowed: a positive scale in V/LSB")
+        if not 0 < flush_interval_s <= 1.0:
+            raise LocalizerError(f"flush_interval_s = {flush_interval_s}; allowed: 0 < interval ≤ 1 s")
+        self.reader = reader
+        self.profile = profile
+        self.volts_per_lsb = float(volts_per_lsb)
+        self.process = process
+        self.flush_interval_s = float(flush_interval_s)
+        self.writer: CaptureWriter | None = None
+        if record is not None:
+            m = {"source": "live serial link", "port": reader.url, **dict(meta or {})}
+            self.writer = CaptureWriter(record, profile, plan=plan, sample_format="int16",
+                                        volts_per_lsb=self.volts_per_lsb, calibration=calibration, meta=m, mode="x")
+        self.summary = LiveSummary(stats=reader.stats)
+
+    def stop(self) -> None:
+        """End the session from another thread (or a signal handler)."""
+        self.reader.stop()
+
+    def run(self, *, on_fixes: Callable[[Chirp, Sequence[Any]], None] | None = None,
+            on_status: Callable[[LinkStats, LiveSummary], None] | None = None,
+            on_gap: Callable[[Gap], None] | None = None, status_interval_s: float = 1.0,
+            max_chirps: int | None = None, duration_s: float | None = None) -> LiveSummary:
+        """Run until the link ends (or ``max_chirps`` / ``duration_s`` / Ctrl-C).
+
+        Parameters
+        ----------
+        on_fixes : callable, optional
+            ``on_fixes(chirp, fixes)`` after each processed chirp that gave at least one fix.
+        on_status : callable, optional
+            ``on_status(link_stats, summary)`` every ``status_interval_s`` (s) and at the end.
+        on_gap : callable, optional
+            ``on_gap(gap)`` for every sequence gap as it is detected.
+        max_chirps : int, optional
+            Stop after this many good chirps.
+        duration_s : float, optional
+            Stop after this much host time (s).
+
+        Returns
+        -------
+        LiveSummary
+        """
+        s = self.summary
+        st = self.reader.stats
+        t_start = time.monotonic()
+        last_status = t_start
+        last_flush = t_start
+        oldest_unflushed: float | None = None
+        n_gaps = 0
+        try:
+            for ch in self.reader.chirps(heartbeat_s=min(self.flush_interval_s, status_interval_s) / 2):
+                now = time.monotonic()
+                if ch is None:  # a quiet link: still flush and report on time
+                    if self.writer is not None and oldest_unflushed is not None and now - last_flush >= self.flush_interval_s:
+                        self._flush(now, oldest_unflushed)
+                        last_flush, oldest_unflushed = now, None
+                    if on_status is not None and now - last_status >= status_interval_s:
+                        on_status(st, s)
+                        last_status = now
+                    if duration_s is not None and now - t_start >= duration_s:
+                        s.end_reason = "duration"
+                        break
+                    continue
+                s.chirps += 1
+                if self.writer is not None:
+                    self.writer.append(_to_capture_codes(ch.samples), np.array([ch.t_s]), np.array([ch.tx_index]))
+                    s.recorded = self.writer.n_chirps
+                    if oldest_unflushed is None:
+                        oldest_unflushed = ch.received_s
+                if self.process is not None:
+                    x = counts_to_volts(ch.samples, self.volts_per_lsb)
+                    t0 = time.perf_counter()
+                    try:
+                        fixes = self.process(x, ch.t_s, ch.tx_index)
+                    except Exception as exc:  # noqa: BLE001 - one bad chirp must not end a live session
+                        s.processor_errors += 1
+                        s.last_processor_error = f"{type(exc).__name__}: {exc}"
+                        fixes = []
+                    else:
+                        s.processed += 1
+                    s.processing_s += time.perf_counter() - t0
+                    if fixes:
+                        s.fixes += len(fixes)
+                        if on_fixes is not None:
+                            on_fixes(ch, fixes)
+                now = time.monotonic()
+                st.note_lag(ch.t_s, now)
+                if on_gap is not None and st.gaps > n_gaps:
+                    for g in list(self.reader.gap_log)[-(st.gaps - n_gaps):]:
+                        on_gap(g)
+                n_gaps = st.gaps
+                if self.writer is not None and now - last_flush >= self.flush_interval_s:
+                    self._flush(now, oldest_unflushed)
+                    last_flush, oldest_unflushed = now, None
+                if on_status is not None and now - last_status >= status_interval_s:
+                    on_status(st, s)
+                    last_status = now
+                if max_chirps is not None and s.chirps >= max_chirps:
+                    s.end_reason = "max chirps"
+                    break
+                if duration_s is not None and now - t_start >= duration_s:
+                    s.end_reason = "duration"
+                    break
+        except KeyboardInterrupt:
+            s.end_reason = "interrupted"
+        finally:
+            self.reader.close()
+            if self.writer is not None:
+                self._flush(time.monotonic(), oldest_unflushed)
+                self.writer.close()
+                s.recorded = self.writer.n_chirps
+            s.end_reason = s.end_reason or st.end_reason
+            s.wall_s = time.monotonic() - t_start
+        if on_status is not None:
+            on_status(st, s)
+        return s
+
+    def _flush(self, now: float, oldest: float | None) -> None:
+        self.writer.flush()
+        self.summary.flushes += 1
+        if oldest is not None:
+            self.summary.max_unflushed_s = max(self.summary.max_unflushed_s, now - oldest)

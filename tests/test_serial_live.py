@@ -1,0 +1,126 @@
+"""Live sessions through a real pty: recording while processing, disconnects and crashes leave readable captures."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firmware_config.radar import get_profile
+from localizer.capture import CaptureReader
+from localizer.emulator import EmulatorThread, FaultPlan, noise_chirps
+from localizer.errors import LocalizerError
+from localizer.live import LiveSession, counts_to_volts
+from localizer.serial_link import SerialChirpReader
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = get_profile("dragonfly-24ghz").with_changes(n_samples=256)
+VPL = 1.0 / 2048
+
+
+def test_disconnect_leaves_a_readable_capture_equal_to_what_was_processed(tmp_path):
+    src = list(noise_chirps(SMALL, 80, seed=11))
+    emu = EmulatorThread(src, chirp_duration_s=SMALL.chirp_duration_s, speed=0,
+                         faults=FaultPlan(disconnect_after=50, corrupt_rate=0.1, garbage_rate=0.1, seed=2))
+    seen = []
+
+    def process(x, t_s, tx):
+        seen.append((x.copy(), t_s, tx))
+        return [("fix", t_s)] if tx == 0 else []
+
+    reader = SerialChirpReader.for_profile(emu.path, SMALL, idle_timeout_s=20)
+    cap = tmp_path / "live.h5"
+    fix_calls = []
+    sess = LiveSession(reader, SMALL, VPL, process=process, record=cap, meta={"test": 1})
+    s = sess.run(on_fixes=lambda ch, f: fix_calls.append((ch.sequence, f)))
+    led = emu.join()
+    assert s.end_reason == "disconnected" and led.end_reason == "disconnect"
+    assert s.chirps == len(led.intact_sequences) == s.recorded == s.processed
+    assert s.stats.truncated_bytes == led.partial_bytes > 0
+    with CaptureReader(cap) as r:
+        assert r.n_chirps == s.chirps and r.profile == SMALL and r.meta["test"] == 1
+        chunk = r.read()
+    for k, seq in enumerate(led.intact_sequences):
+        x, t, tx = src[seq]
+        assert np.array_equal(chunk.samples[k], counts_to_volts(x, VPL))      # disk == sent
+        assert np.array_equal(chunk.samples[k], seen[k][0])                   # processed == disk, bit for bit
+        assert chunk.t_s[k] == pytest.approx(t, abs=1e-9) and chunk.tx_index[k] == tx == seen[k][2]
+    assert len(fix_calls) == sum(src[q][2] == 0 for q in led.intact_sequences) == s.fixes
+
+
+def test_processor_errors_do_not_end_the_session(tmp_path):
+    src = list(noise_chirps(SMALL, 20, seed=1))
+    emu = EmulatorThread(src, chirp_duration_s=SMALL.chirp_duration_s, speed=0)
+
+    def process(x, t_s, tx):
+        if tx == 1:
+            raise RuntimeError("boom")
+        return []
+
+    reader = SerialChirpReader.for_profile(emu.path, SMALL, idle_timeout_s=20)
+    s = LiveSession(reader, SMALL, VPL, process=process, record=tmp_path / "c.h5").run()
+    emu.join()
+    assert s.chirps == 20 == s.recorded and s.processor_errors == 10 and "boom" in s.last_processor_error
+
+
+def test_existing_recording_is_never_overwritten(tmp_path):
+    cap = tmp_path / "keep.h5"
+    cap.write_bytes(b"precious")
+    emu = EmulatorThread([], chirp_duration_s=0.0, reader_timeout_s=0.5)
+    reader = SerialChirpReader.for_profile(emu.path, SMALL, idle_timeout_s=1)
+    with pytest.raises(LocalizerError, match="exists"):
+        LiveSession(reader, SMALL, VPL, record=cap)
+    reader.close()
+    assert cap.read_bytes() == b"precious"
+
+
+_RECORDER = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {root!r})
+    from firmware_config.radar import get_profile
+    from localizer.live import LiveSession
+    from localizer.serial_link import SerialChirpReader
+    prof = get_profile("dragonfly-24ghz").with_changes(n_samples=256)
+    reader = SerialChirpReader.for_profile({port!r}, prof, idle_timeout_s=30)
+    def status(st, s):
+        print(s.chirps, s.recorded, s.flushes, flush=True)
+    LiveSession(reader, prof, 1 / 2048, record={cap!r}, flush_interval_s=0.5).run(on_status=status, status_interval_s=0.2)
+""")
+
+
+def test_a_killed_recorder_loses_at_most_the_last_second(tmp_path):
+    """kill -9 while recording at the radar's real rate: the capture opens and holds all but ≤ 1 s."""
+    n = 146 * 4
+    src = list(noise_chirps(SMALL, n, seed=5))
+    emu = EmulatorThread(src, chirp_duration_s=SMALL.chirp_duration_s, speed=1.0, reader_timeout_s=20)
+    cap = tmp_path / "crash.h5"
+    proc = subprocess.Popen([sys.executable, "-c", _RECORDER.format(root=str(ROOT), port=emu.path, cap=str(cap))],
+                            stdout=subprocess.PIPE, text=True)
+    last = None
+    t_end = time.monotonic() + 30
+    while time.monotonic() < t_end:
+        line = proc.stdout.readline().split()
+        if line:
+            last = [int(v) for v in line]
+            if last[2] >= 3 and last[0] >= 200:
+                break
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    emu.join()
+    assert last is not None and last[0] >= 200
+    received = last[0]
+    per_s = 1 / SMALL.tx_to_tx_s
+    with CaptureReader(cap) as r:
+        kept = r.n_chirps
+        chunk = r.read()
+    assert received - 1.2 * per_s <= kept  # the last flush was at most ~0.5 s before the kill (+ status slack)
+    assert kept > 0
+    for k in range(kept):  # what survived is exactly what was sent, in order
+        assert np.array_equal(chunk.samples[k], counts_to_volts(src[k][0], 1 / 2048))
