@@ -516,3 +516,44 @@ class EmulatorThread:
         if self.ledger is None:
             raise LocalizerError("the emulator thread did not finish in time")
         return self.ledger
+
+
+def capture_chirps(path: str | os.PathLike, chirps_per_read: int = 64, start: int = 0, stop: int | None = None
+                   ) -> Iterator[tuple[np.ndarray, float, int]]:
+    """Replay an int16 capture file's chirps as ADC codes, in order, with flat memory.
+
+    Parameters
+    ----------
+    path : path
+        A capture written with ``sample_format="int16"`` (simulated or recorded).
+    chirps_per_read : int
+        Chirps read from disk at a time.
+    start, stop : int
+        Chirp range.
+
+    Yields
+    ------
+    (codes, t_s, tx_index)
+        int16 codes (n_rx, n_samples) — complex sampling: (n_rx, n_samples, 2) I/Q codes —,
+        chirp start (s), Tx index.
+
+    Raises
+    ------
+    LocalizerError
+        If the capture holds float volts (the wire carries int16 codes only).
+    """
+    from .capture import CaptureReader
+
+    with CaptureReader(path) as r:
+        if r.sample_format != "int16":
+            raise LocalizerError(f"{path}: holds {r.sample_format} volts; the emulator streams int16 ADC codes only "
+                                 "(simulate with ADC quantization on)")
+        vpl = r.volts_per_lsb
+        for ch in r.iter_chunks(chirps_per_read, start, stop):
+            # read() returns float32(code) * float32(V/LSB); dividing and rounding recovers the exact code
+            x = ch.samples
+            if np.iscomplexobj(x):
+                x = np.stack([x.real, x.imag], axis=-1)
+            codes = np.rint(x.astype(np.float64) / np.float64(np.float32(vpl))).astype(np.int16)
+            for k in range(ch.n_chirps):
+                yield codes[k], float(ch.t_s[k]), int(ch.tx_index[k])

@@ -183,9 +183,12 @@ class Chirp:
 
 def _samples_to_payload(samples: np.ndarray) -> tuple[bytes, int]:
     a = np.asarray(samples)
-    if a.ndim != 2:
-        raise LocalizerError(f"chirp samples have shape {a.shape}; allowed: (n_channels, n_samples)")
-    if np.iscomplexobj(a):
+    if a.ndim == 3 and a.shape[2] == 2 and not np.iscomplexobj(a):  # (I, Q) pairs, as in a capture file
+        parts, fmt = a, FORMAT_INT16_COMPLEX
+    elif a.ndim != 2:
+        raise LocalizerError(f"chirp samples have shape {a.shape}; allowed: (n_channels, n_samples) real or "
+                             "complex, or (n_channels, n_samples, 2) I/Q pairs")
+    elif np.iscomplexobj(a):
         parts = np.stack([a.real, a.imag], axis=-1)
         fmt = FORMAT_INT16_COMPLEX
     else:
@@ -205,8 +208,9 @@ def encode_frame(samples: np.ndarray, *, sequence: int, timestamp_ns: int, tx_in
 
     Parameters
     ----------
-    samples : ndarray, shape (n_channels, n_samples)
-        Integer-valued counts in the int16 range; real (format 1) or complex I + jQ (format 2).
+    samples : ndarray, shape (n_channels, n_samples) or (n_channels, n_samples, 2)
+        Integer-valued counts in the int16 range: real (format 1), or complex I + jQ or (I, Q)
+        pairs on the last axis (format 2).
     sequence : int
         Frame counter; taken modulo 2**32.
     timestamp_ns : int
@@ -227,7 +231,7 @@ def encode_frame(samples: np.ndarray, *, sequence: int, timestamp_ns: int, tx_in
         If a field is out of range or a sample does not fit int16.
     """
     payload, fmt = _samples_to_payload(samples)
-    n_ch, n_s = np.shape(samples)
+    n_ch, n_s = np.shape(samples)[:2]
     if not 1 <= n_ch <= min(MAX_CHANNELS, 0xFFFF):
         raise LocalizerError(f"n_channels = {n_ch}; allowed: 1 .. {MAX_CHANNELS}")
     if not 1 <= n_s <= MAX_SAMPLES:

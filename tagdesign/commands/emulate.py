@@ -1,0 +1,116 @@
+"""``tagdesign emulate [--pty | --port PORT] --scenario NAME``: a radar emulator on a serial link.
+
+Simulates the scenario into a capture file (the simulator is slower than real time), then streams
+its chirps in the wire protocol (docs/serial-protocol.md) at the profile's real rate to a fresh
+pseudo-terminal or to a port, optionally injecting faults. ``tagdesign track --port PTY --like
+CAPTURE`` tracks the stream; ``tagdesign track CAPTURE`` gives the offline result on the same chirps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+ORDER = 62
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("emulate", help="stream simulated radar chirps over a pty or serial port (radar emulator)",
+                       description="A radar emulator: simulate a scenario (or take a capture), then stream its chirps "
+                       "in the serial protocol of docs/serial-protocol.md at the radar's real rate to a new "
+                       "pseudo-terminal (--pty, the default; its path is printed) or to PORT. Faults can be injected "
+                       "for testing a reader. Ends when the chirps run out, on --disconnect-after, when the reader "
+                       "closes the pty, or on Ctrl-C.")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--pty", action="store_true", help="stream to a new pseudo-terminal (default)")
+    where.add_argument("--port", metavar="PORT", help="stream to this serial device or pyserial URL instead")
+    src = p.add_mutually_exclusive_group(required=True)
+    from localizer.scenarios import SCENARIOS
+
+    src.add_argument("--scenario", metavar="NAME", help=f"scenario to simulate: {', '.join(SCENARIOS)}")
+    src.add_argument("--capture", type=Path, metavar="FILE.h5", help="replay this int16 capture file instead")
+    p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
+    p.add_argument("--duration", type=float, metavar="S", help="seconds of radar time (default: the scenario's)")
+    p.add_argument("--sim-out", type=Path, metavar="FILE.h5",
+                   help="where the simulated capture goes (default: a new temporary directory; kept)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="time scale: 1 = the radar's real rate (default), 2 = twice as fast, 0 = as fast as possible")
+    p.add_argument("--corrupt", type=float, default=0.0, metavar="RATE",
+                   help="fraction of frames with one byte flipped")
+    p.add_argument("--drop", type=float, default=0.0, metavar="RATE",
+                   help="fraction of frames losing a run of bytes")
+    p.add_argument("--drop-max-bytes", type=int, default=64, metavar="N", help="longest dropped run (default 64)")
+    p.add_argument("--garbage", type=float, default=0.0, metavar="RATE",
+                   help="fraction of frames preceded by a burst of random bytes")
+    p.add_argument("--garbage-max-bytes", type=int, default=256, metavar="N", help="longest burst (default 256)")
+    p.add_argument("--disconnect-after", type=int, metavar="N", help="hang up after N frames, mid-frame")
+    p.add_argument("--fault-seed", type=int, default=0, help="seed of the fault generator (default 0)")
+    p.add_argument("--ledger", type=Path, metavar="FILE.json",
+                   help="write what was sent and injected, and the counts a correct reader must report")
+    p.add_argument("--reader-timeout", type=float, metavar="S", help="give up if no reader connects within S seconds")
+    p.add_argument("--baudrate", type=int, default=3_000_000, help="line rate for --port on a real UART (bit/s)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from localizer.capture import CaptureReader
+    from localizer.emulator import FaultPlan, PortLink, PtyLink, capture_chirps, emulate
+    from localizer.errors import LocalizerError
+    from localizer.serial_link import data_rates
+
+    from ..progress import stderr_progress
+
+    faults = FaultPlan(corrupt_rate=args.corrupt, drop_rate=args.drop, drop_max_bytes=args.drop_max_bytes,
+                       garbage_rate=args.garbage, garbage_max_bytes=args.garbage_max_bytes,
+                       disconnect_after=args.disconnect_after, seed=args.fault_seed)
+    if args.duration is not None and not args.duration > 0:
+        raise LocalizerError(f"--duration {args.duration}; allowed: > 0 seconds")
+    if args.capture is not None:
+        cap = args.capture
+    else:
+        from localizer.scenarios import make_scenario
+        from localizer.simulate import simulate_to_capture
+
+        sc = make_scenario(args.scenario, seed=args.seed, duration_s=args.duration)
+        cap = args.sim_out or Path(tempfile.mkdtemp(prefix="tagdesign-emulate-")) / f"{args.scenario}-seed{args.seed}.h5"
+        print(f"simulating {args.scenario!r} (seed {args.seed}, {args.duration or sc.duration_s:g} s) into {cap}",
+              file=sys.stderr, flush=True)
+        simulate_to_capture(sc, cap, seed=args.seed, duration_s=args.duration,
+                            progress=(lambda *a: None) if args.quiet else stderr_progress())
+    with CaptureReader(cap) as r:
+        prof, n = r.profile, r.n_chirps
+    rates = data_rates(prof)
+    link = PtyLink() if args.port is None else PortLink(args.port, baudrate=args.baudrate)
+    print(f"pty: {link.path}" if args.port is None else f"port: {link.path}", flush=True)
+    print(f"track it with: tagdesign track --port {link.path} --like {cap} [--record FILE.h5]", flush=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    try:
+        if args.port is None:
+            print("waiting for a reader ...", file=sys.stderr, flush=True)
+            if not link.wait_for_reader(args.reader_timeout):
+                raise LocalizerError(f"no reader opened {link.path} within --reader-timeout {args.reader_timeout} s")
+        pace = (f"{rates['chirps_per_s'] * args.speed:.1f} chirps/s, {rates['schedule_mb_s'] * args.speed:.2f} MB/s"
+                if args.speed > 0 else "as fast as the link takes them")
+        print(f"streaming {n} chirps of {prof.name!r} ({pace})", file=sys.stderr, flush=True)
+        try:
+            led = emulate(capture_chirps(cap), link, chirp_duration_s=prof.chirp_duration_s, speed=args.speed,
+                          faults=faults, should_stop=stop.is_set)
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+        if led.end_reason not in ("reader closed",):
+            link.drain()
+    finally:
+        link.close()
+    print(led.line(), flush=True)
+    if args.ledger is not None:
+        args.ledger.write_text(json.dumps(led.to_dict(), indent=2))
+        print(f"wrote {args.ledger}")
+    return 0
