@@ -659,6 +659,24 @@ class SerialChirpReader:
         """Recent :class:`Gap` records."""
         return self.decoder.gap_log
 
+    def _read_block(self) -> bytes:
+        """Wait (≤ the read timeout) for a first byte, then take everything already waiting, up to a block.
+
+        Reading only what has arrived keeps the latency at the transfer time instead of the read
+        timeout, while a busy link still gives large blocks.
+        """
+        port = self.port
+        data = port.read(1)
+        if not data:
+            return data
+        buf = bytearray(data)
+        while len(buf) < self.block_size:
+            n = port.in_waiting
+            if not n:
+                break
+            buf += port.read(min(n, self.block_size - len(buf)))
+        return bytes(buf)
+
     def _read_loop(self) -> None:
         import serial
 
@@ -667,7 +685,7 @@ class SerialChirpReader:
         try:
             while not self._stop.is_set():
                 try:
-                    data = self.port.read(self.block_size)
+                    data = self._read_block()
                 except (serial.SerialException, OSError, ValueError, TypeError, AttributeError):
                     reason = "disconnected"  # pyserial's EOF / EIO / closed-port errors
                     break

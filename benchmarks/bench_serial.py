@@ -1,0 +1,128 @@
+"""Serial link benchmark: decoder and pty reader throughput (MB/s) and end-to-end lag.
+
+Run from the repository root::
+
+    /opt/tdenv/bin/python benchmarks/bench_serial.py [--seconds 5] [--scenario static]
+
+Figures printed:
+
+1. decoder throughput on in-memory frames of the paper's profile (MB/s, one core);
+2. reader throughput through a real pseudo-terminal, emulator writing as fast as it can (MB/s),
+   compared with the paper's stream (9.61 MB/s) and every-slot rate (19.21 MB/s);
+3. end-to-end lag at the radar's real rate: from the emulator writing a frame's last byte to the
+   chirp having been decoded — and, when the pipeline is available, processed by
+   ``localizer.pipeline.Localizer`` on a simulated scenario (median, 99th percentile, max, ms).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from firmware_config.radar import get_profile  # noqa: E402
+from localizer.emulator import EmulatorThread, noise_chirps  # noqa: E402
+from localizer.serial_link import FrameDecoder, SerialChirpReader, data_rates, encode_frame  # noqa: E402
+
+
+def bench_decoder(prof, n=200):
+    chirps = list(noise_chirps(prof, 8, seed=1))
+    frames = [encode_frame(x, sequence=k, timestamp_ns=int(t * 1e9), tx_index=tx)
+              for k, (x, t, tx) in enumerate(chirps * (n // 8))]
+    blob = b"".join(frames)
+    dec = FrameDecoder(prof.n_rx, prof.n_samples)
+    block = 1 << 18
+    t0 = time.perf_counter()
+    got = 0
+    for i in range(0, len(blob), block):
+        got += len(dec.feed(blob[i:i + block]))
+    dt = time.perf_counter() - t0
+    assert got == len(frames)
+    return len(blob) / dt / 1e6, dt / len(frames)
+
+
+def bench_pty(prof, n=300):
+    chirps = list(noise_chirps(prof, n, seed=2))
+    emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=0)
+    with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30) as rd:
+        t0 = None
+        got = 0
+        for ch in rd.chirps():
+            t0 = t0 or time.monotonic()
+            got += 1
+        st = rd.stats
+    emu.join()
+    assert got == n and st.errors == 0
+    return st.throughput_mb_s, st
+
+
+def bench_lag(prof, chirps, process=None, volts_per_lsb=1.0):
+    from localizer.live import counts_to_volts
+
+    emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=1.0)
+    lags, proc_s = [], []
+    with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30) as rd:
+        done = {}
+        for ch in rd.chirps():
+            if process is not None:
+                t0 = time.perf_counter()
+                process(counts_to_volts(ch.samples, volts_per_lsb), ch.t_s, ch.tx_index)
+                proc_s.append(time.perf_counter() - t0)
+            done[ch.sequence] = time.monotonic()
+        st = rd.stats
+    led = emu.join()
+    lags = np.array([done[s] - led.send_times_s[s] for s in done]) * 1e3
+    return lags, np.array(proc_s) * 1e3, st
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=5.0, help="radar time for the lag measurement (s)")
+    ap.add_argument("--scenario", default="static", help="scenario for the lag measurement with the pipeline")
+    args = ap.parse_args()
+    prof = get_profile("dragonfly-24ghz")
+    r = data_rates(prof)
+    print(f"profile {prof.name}: {r['frame_bytes_per_chirp']:.0f} B/frame, {r['chirps_per_s']:.1f} chirps/s, "
+          f"stream {r['schedule_mb_s']:.2f} MB/s (every slot: {r['every_slot_mb_s']:.2f} MB/s)")
+    mb, per = bench_decoder(prof)
+    print(f"decoder, in memory:   {mb:8.1f} MB/s   ({per * 1e6:.0f} µs per frame; "
+          f"{mb / r['schedule_mb_s']:.0f}x the paper's stream)")
+    mb, st = bench_pty(prof)
+    print(f"reader through a pty: {mb:8.1f} MB/s   ({mb / r['schedule_mb_s']:.1f}x the paper's stream, "
+          f"{mb / r['every_slot_mb_s']:.1f}x every slot; {st.frames_ok} frames, {st.errors} errors)")
+
+    n = int(args.seconds * r["chirps_per_s"])
+    lags, _, st = bench_lag(prof, list(noise_chirps(prof, n, seed=3)))
+    print(f"lag, decode only, real rate, {n} chirps: median {np.median(lags):.2f} ms, p99 "
+          f"{np.percentile(lags, 99):.2f} ms, max {lags.max():.2f} ms; {st.frames_per_s:.1f} frames/s")
+    try:
+        from localizer.pipeline import Localizer  # noqa: F401
+    except ImportError:
+        print("localizer.pipeline is not available: end-to-end lag with processing not measured")
+        return
+    from tagdesign.live import localizer_for
+    from localizer.emulator import capture_chirps
+    from localizer.capture import CaptureReader
+    from localizer.scenarios import make_scenario
+    from localizer.simulate import simulate_to_capture
+    import tempfile
+
+    sc = make_scenario(args.scenario, seed=0, duration_s=args.seconds)
+    cap = Path(tempfile.mkdtemp(prefix="bench-serial-")) / "sim.h5"
+    simulate_to_capture(sc, cap, seed=0, duration_s=args.seconds)
+    with CaptureReader(cap) as rd:
+        loc = localizer_for(rd.profile, rd.plan, rd.calibration, rd.meta)
+        vpl = rd.volts_per_lsb
+    lags, proc, st = bench_lag(sc.profile, list(capture_chirps(cap)), loc.process_chirp, vpl)
+    print(f"lag, decode + pipeline ({args.scenario}, {len(lags)} chirps): median {np.median(lags):.2f} ms, "
+          f"p99 {np.percentile(lags, 99):.2f} ms, max {lags.max():.2f} ms; processing median "
+          f"{np.median(proc):.2f} ms per chirp (budget {sc.profile.tx_to_tx_s * 1e3:.2f} ms)")
+
+
+if __name__ == "__main__":
+    main()
