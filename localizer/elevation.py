@@ -1,0 +1,575 @@
+"""Elevation with time-divided MIMO: Algorithm 1, Doppler disambiguation and exception handling.
+
+Notation (SI, radians). For chirp k with Tx index j_k (0 or 1) at time t_k the pipeline measures the
+radial phase theta_k = (phase_up - phase_lo) / 2, known modulo pi (paper eq. 6 and the text below
+it). With the peak phases referenced to the middle of the chirp and to the Rx centroid
+(:mod:`localizer.spectrum`),
+
+    theta_k = rho(t_k) + j_k E(t_k) + const   (mod pi),
+
+where rho = 4 pi R / lambda_c is the round-trip phase of the Tx0 path (R the range, lambda_c the
+wavelength at the chirp centre f0 + B/2) and E = 2 pi (|p - tx1| - |p - tx0|) / lambda_c the phase
+between the two Tx paths, -2 pi d_TX sin(Phi) / lambda_c in the far field for Tx1 d_TX above Tx0.
+
+* beta_k = theta_k - theta_{k-2}: the velocity-induced phase (eq. 8), 4 pi (R_k - R_{k-2}) / lambda_c
+  (plus the small elevation change on Tx1 chirps), known mod pi; unwrapped by choosing the
+  candidate within pi/2 of its predecessor (the paper) or of the Kalman prediction.
+* alpha_k = theta_k - theta_{k-1} (eq. 7) holds +-E plus the motion between the two chirps.
+* delta_k = +-(alpha_k - motion phase) = E (mod pi) (Algorithm 1, lines 10-16; the motion phase is
+  beta_k / 2 at constant velocity, (3 beta_k - beta_{k-1}) / 4 at constant acceleration).
+* unwrapping delta tracks E beyond the unambiguous elevation range |sin Phi| < lambda_c / (4 d_TX).
+
+The pi ambiguity of beta leaves two hypotheses, pi/2 apart in delta (eq. 10). Each also fixes the
+radial velocity v = lambda_c beta / (8 pi T_C) up to multiples of lambda_c / (8 T_C) (0.23 m/s for
+the paper's radar, eq. 9), and the chirp's range is Doppler-shifted by v f_c / S (range-Doppler
+coupling of a 3.4 ms chirp: 0.33 m per m/s). The tracker settles the hypothesis -- and the
+integer velocity ambiguity -- with the ranges of the first chirps: only the right velocity makes
+the measured ranges follow the integrated velocity (:func:`resolve_velocity_ambiguity`).
+
+Exception handling (paper section 3.3): a Kalman filter with an acceleration state-transition
+model tracks the radial motion (state [R, v, a], measured through the range and beta) and a
+constant-velocity Kalman filter tracks E (state [E, dE/dt]). When the beta candidate nearest
+the prediction implies an acceleration above the threshold, both hypotheses beta and beta +- pi are
+scored by the likelihood of their radial velocity (first filter) and of the elevation they imply
+(second filter); the product picks the phase.
+
+References
+----------
+DragonFly paper, section 3.2 (eq. 4-11, Algorithm 1, Figures 3-4) and section 3.3.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+PI = math.pi
+
+
+def wrap_pi(x):
+    """Wrap phases to [-pi/2, pi/2) (values known modulo pi)."""
+    return np.mod(np.asarray(x) + PI / 2, PI) - PI / 2
+
+
+def _wrap_pi_f(x: float) -> float:
+    return (x + PI / 2) % PI - PI / 2
+
+
+def nearest_branch(meas: float, pred: float, period: float = PI) -> float:
+    """The value meas + m * period (integer m) nearest to ``pred``."""
+    return meas + period * round((pred - meas) / period)
+
+
+def max_acceleration_mps2(f0_hz: float, tx_to_tx_s: float) -> float:
+    """Largest acceleration the pi/2 beta rule follows, a_max = c / (16 f0 T_C^2) (paper eq. 11).
+
+    Parameters
+    ----------
+    f0_hz : float
+        Carrier frequency (Hz); the paper uses the lowest chirp frequency.
+    tx_to_tx_s : float
+        Time between consecutive (alternating-Tx) chirps T_C (s).
+
+    Returns
+    -------
+    float
+        a_max (m/s^2); 16.9 m/s^2 at 24 GHz and 6.8 ms.
+    """
+    return 299_792_458.0 / (16.0 * f0_hz * tx_to_tx_s ** 2)
+
+
+def velocity_ambiguity_mps(wavelength_m: float, tx_to_tx_s: float) -> float:
+    """Radial-velocity ambiguity of beta, lambda / (8 T_C) = c / (8 f0 T_C) (paper eq. 9), m/s."""
+    return wavelength_m / (8.0 * tx_to_tx_s)
+
+
+def unambiguous_elevation_deg(wavelength_m: float, d_tx_m: float) -> float:
+    """Half-width of the elevation range delta identifies without unwrapping, asin(lambda/(4 d_TX)) (deg).
+
+    delta is known modulo pi (phi_R is), i.e. sin(Phi) modulo lambda / (2 d_TX): +-7.2 deg for
+    Tx 2 lambda apart. Tracking (unwrapping) extends it.
+    """
+    return math.degrees(math.asin(min(1.0, wavelength_m / (4.0 * d_tx_m))))
+
+
+@dataclass
+class Algorithm1Result:
+    """Output of :func:`algorithm1` (arrays over chirps; NaN where undefined).
+
+    Attributes
+    ----------
+    beta : ndarray
+        Unwrapped velocity-induced phase beta_k = theta_k - theta_{k-2} (rad).
+    alpha : ndarray
+        Raw elevation phase alpha_k (rad, mod pi).
+    delta : ndarray
+        Unwrapped elevation phase delta_k = E (rad), on the branch nearest ``delta_prior``.
+    sin_elevation : ndarray
+        -delta lambda / (2 pi d_TX).
+    velocity_mps : ndarray
+        lambda beta / (8 pi T_C), up to the ambiguity of :func:`velocity_ambiguity_mps`.
+    """
+
+    beta: np.ndarray
+    alpha: np.ndarray
+    delta: np.ndarray
+    sin_elevation: np.ndarray
+    velocity_mps: np.ndarray
+
+
+def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_tx_m: float, tx_to_tx_s: float,
+               *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True
+               ) -> Algorithm1Result:
+    """The paper's Algorithm 1 on a sequence of radial phases of alternating Tx chirps.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (K,)
+        Radial phases phi_R,k (rad, mod pi) of consecutive chirps, T_C apart.
+    tx_index : ndarray of int, shape (K,)
+        Tx of each chirp (alternating 0/1).
+    wavelength_m : float
+        lambda_c (m).
+    d_tx_m : float
+        Height of Tx1 above Tx0 (m).
+    tx_to_tx_s : float
+        T_C (s).
+    beta0 : float, optional
+        Initial branch of beta (rad); default: the measured beta_2 wrapped to [-pi/2, pi/2).
+        beta0 selects one of the two hypotheses of eq. 10.
+    delta_prior : float
+        delta is put on the branch whose first value is nearest this (rad); 0 = boresight.
+    acceleration_model : bool
+        Motion phase between chirps (3 beta_k - beta_{k-1}) / 4 (exact at constant acceleration)
+        instead of the paper's beta_k / 2 (exact at constant velocity).
+
+    Returns
+    -------
+    Algorithm1Result
+
+    References
+    ----------
+    DragonFly paper, Algorithm 1, eq. 7-11.
+    """
+    th = np.asarray(theta, dtype=float)
+    tx = np.asarray(tx_index, dtype=int)
+    k_n = th.size
+    beta = np.full(k_n, np.nan)
+    alpha = np.full(k_n, np.nan)
+    delta = np.full(k_n, np.nan)
+    prev = None
+    for k in range(2, k_n):
+        b = _wrap_pi_f(th[k] - th[k - 2])
+        if prev is None:
+            b = b if beta0 is None else nearest_branch(b, beta0)
+        else:
+            b = nearest_branch(b, prev)  # the candidate less than pi/2 from its predecessor
+        beta[k] = b
+        a = _wrap_pi_f(th[k] - th[k - 1])
+        alpha[k] = a
+        if prev is not None and acceleration_model:
+            motion = (3.0 * b - prev) / 4.0
+        else:
+            motion = b / 2.0
+        s = 1.0 if tx[k] == 1 else -1.0  # Tx1 after Tx0: alpha = E + motion; Tx0 after Tx1: alpha = -E + motion
+        delta[k] = _wrap_pi_f(s * (a - motion))
+        prev = b
+    ok = ~np.isnan(delta)
+    if ok.any():
+        d = delta[ok]
+        un = np.unwrap(d, period=PI)
+        un += PI * round((delta_prior - un[0]) / PI)
+        delta[ok] = un
+    sin_el = -delta * wavelength_m / (2 * PI * d_tx_m)
+    vel = beta * wavelength_m / (8 * PI * tx_to_tx_s)
+    return Algorithm1Result(beta=beta, alpha=alpha, delta=delta, sin_elevation=sin_el, velocity_mps=vel)
+
+
+def resolve_velocity_ambiguity(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_mps: np.ndarray,
+                               doppler_s: float, ambiguity_mps: float) -> tuple[int, float, float]:
+    """The integer j making v = v_rel + j dv consistent with a sequence of Doppler-shifted ranges.
+
+    The chirp measures r_k = R(t_k) + kappa v(t_k) (kappa = f_c / S, range-Doppler coupling) and
+    R(t_k) = R_0 + integral of v. With v = v_rel + j dv,
+    r_k - kappa v_rel,k - int v_rel = R_0 + j dv (t_k - t_0 + kappa): a straight-line fit gives j.
+
+    Parameters
+    ----------
+    t_s, range_meas_m, v_rel_mps : ndarray, shape (K,)
+        Chirp times (s), measured ranges (m) and the unwrapped-beta velocities (m/s).
+    doppler_s : float
+        kappa = f_c / S (s).
+    ambiguity_mps : float
+        dv (m/s).
+
+    Returns
+    -------
+    j : int
+        Velocity branch.
+    j_real : float
+        Unrounded estimate (a confidence indicator: near-half values are doubtful).
+    r0_m : float
+        Fitted range at t_s[0] without Doppler shift (m).
+    """
+    t = np.asarray(t_s, float) - float(t_s[0])
+    v = np.asarray(v_rel_mps, float)
+    integ = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    y = np.asarray(range_meas_m, float) - doppler_s * v - integ
+    a = np.vstack([np.ones_like(t), ambiguity_mps * (t + doppler_s)]).T
+    (r0, jr), *_ = np.linalg.lstsq(a, y, rcond=None)
+    return int(round(jr)), float(jr), float(r0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Kalman filters with explicit state (pure floats: a chirp lasts 3.4 ms, these run per tag)
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class RadialKalman:
+    """Radial-motion Kalman filter, acceleration state-transition model (paper section 3.3).
+
+    State x = [R (m), v (m/s), a (m/s^2)], covariance P (3x3), white-jerk process noise of spectral
+    density ``jerk_psd`` (m^2/s^5). Measurements: the Doppler-shifted range R + kappa v, and the
+    unwrapped velocity-induced phase (4 pi / lambda)(v dt - a dt^2 / 2) over the last dt seconds.
+    """
+
+    x: np.ndarray
+    P: np.ndarray
+    t_s: float
+    jerk_psd: float
+
+    def predict(self, t_s: float) -> None:
+        """Propagate the state to ``t_s`` (s) with the constant-acceleration model."""
+        dt = t_s - self.t_s
+        if dt == 0.0:
+            return
+        f = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+        q = self.jerk_psd * np.array([[dt ** 5 / 20, dt ** 4 / 8, dt ** 3 / 6],
+                                      [dt ** 4 / 8, dt ** 3 / 3, dt ** 2 / 2],
+                                      [dt ** 3 / 6, dt ** 2 / 2, dt]])
+        self.x = f @ self.x
+        self.P = f @ self.P @ f.T + q
+        self.t_s = t_s
+
+    def innovation(self, h: np.ndarray, z: float, r: float) -> tuple[float, float]:
+        """Innovation z - h x and its variance h P h' + r for a scalar measurement."""
+        return float(z - h @ self.x), float(h @ self.P @ h + r)
+
+    def update(self, h: np.ndarray, z: float, r: float) -> float:
+        """Scalar-measurement update; returns the normalised innovation squared."""
+        y, s = self.innovation(h, z, r)
+        k = (self.P @ h) / s
+        self.x = self.x + k * y
+        self.P = self.P - np.outer(k, h @ self.P)
+        return y * y / s
+
+
+@dataclass
+class ElevationKalman:
+    """Elevation-phase Kalman filter, constant-velocity state-transition model (paper section 3.3).
+
+    State x = [E (rad), dE/dt (rad/s)], white-acceleration process noise ``accel_psd``
+    (rad^2/s^3). Measurement: the unwrapped delta (rad).
+    """
+
+    x: np.ndarray
+    P: np.ndarray
+    t_s: float
+    accel_psd: float
+
+    def predict(self, t_s: float) -> None:
+        """Propagate to ``t_s`` (s)."""
+        dt = t_s - self.t_s
+        if dt == 0.0:
+            return
+        f = np.array([[1.0, dt], [0.0, 1.0]])
+        q = self.accel_psd * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+        self.x = f @ self.x
+        self.P = f @ self.P @ f.T + q
+        self.t_s = t_s
+
+    def likelihood(self, z: float, r: float) -> float:
+        """Gaussian likelihood of a measurement z (rad) with variance r."""
+        s = self.P[0, 0] + r
+        return math.exp(-0.5 * (z - self.x[0]) ** 2 / s) / math.sqrt(2 * PI * s)
+
+    def update(self, z: float, r: float) -> None:
+        """Update with delta = z (rad), variance r (rad^2)."""
+        s = self.P[0, 0] + r
+        k = self.P[:, 0] / s
+        self.x = self.x + k * (z - self.x[0])
+        self.P = self.P - np.outer(k, self.P[0, :])
+
+
+@dataclass(frozen=True)
+class ElevationConfig:
+    """Settings of the elevation tracker (SI).
+
+    Attributes
+    ----------
+    init_chirps : int
+        Chirps collected before the velocity ambiguity (and so the hypothesis of eq. 10) is resolved.
+    elevation_prior_deg : float
+        Initial elevation is taken on the branch nearest this (deg): the tag must start within
+        +-asin(lambda / (4 d_TX)) of it (+-7.2 deg for the paper's radar).
+    range_sigma_m : float
+        Range measurement noise for the radial filter (m); scaled by the SNR per chirp.
+    phase_sigma_rad : float
+        Radial-phase noise at 20 dB post-FFT SNR (rad); scaled by the SNR.
+    jerk_psd : float
+        Radial filter process noise (m^2/s^5).
+    elevation_accel_psd : float
+        Elevation filter process noise (rad^2/s^3).
+    accel_threshold_mps2 : float or None
+        Acceleration above which the beta choice goes to the hypothesis test; default half of eq. 11.
+    max_gap_s : float
+        A tag missing longer than this restarts the tracker.
+    acceleration_model : bool
+        Motion phase from the radial filter (constant acceleration) instead of beta/2.
+    """
+
+    init_chirps: int = 40
+    elevation_prior_deg: float = 0.0
+    range_sigma_m: float = 0.01
+    phase_sigma_rad: float = 0.08
+    jerk_psd: float = 400.0
+    elevation_accel_psd: float = 400.0
+    accel_threshold_mps2: float | None = None
+    max_gap_s: float = 0.1
+    acceleration_model: bool = True
+
+
+@dataclass
+class ElevationOutput:
+    """One chirp's result from :class:`ElevationTracker`.
+
+    Attributes
+    ----------
+    t_s : float
+        Chirp time (s).
+    sin_elevation : float
+        sin(Phi) from the Tx pair (NaN if unknown).
+    radial_velocity_mps : float
+        Radial velocity (m/s).
+    range_m : float
+        Doppler-corrected range R = r - kappa v (m).
+    exception : bool
+        True if the hypothesis test of section 3.3 chose beta on this chirp.
+    index : int
+        Caller's index of the chirp (to match the measurement).
+    """
+
+    t_s: float
+    sin_elevation: float
+    radial_velocity_mps: float
+    range_m: float
+    exception: bool
+    index: int
+
+
+@dataclass
+class ElevationTracker:
+    """Streaming elevation, radial velocity and Doppler-corrected range for one tag.
+
+    Parameters
+    ----------
+    wavelength_m : float
+        lambda_c = c / (f0 + B/2) (m).
+    d_tx_m : float
+        Height of Tx1 above Tx0 (m); 0 disables elevation (single Tx or horizontal Tx pair).
+    tx_to_tx_s : float
+        T_C (s).
+    doppler_s : float
+        Range-Doppler coupling kappa = f_c / S (s): a chirp measures R + kappa v.
+    config : ElevationConfig
+
+    Notes
+    -----
+    :meth:`update` returns a list: empty while the first ``init_chirps`` chirps are collected, then
+    the results for all of them at once, then one per chirp.
+    """
+
+    wavelength_m: float
+    d_tx_m: float
+    tx_to_tx_s: float
+    doppler_s: float
+    config: ElevationConfig = field(default_factory=ElevationConfig)
+
+    def __post_init__(self) -> None:
+        self.reset()
+        a_max = max_acceleration_mps2(299_792_458.0 / self.wavelength_m, self.tx_to_tx_s)
+        self.accel_threshold = (self.config.accel_threshold_mps2 if self.config.accel_threshold_mps2 is not None
+                                else 0.5 * a_max)
+        self.dv = velocity_ambiguity_mps(self.wavelength_m, self.tx_to_tx_s)
+        self.k_phase = 4 * PI / self.wavelength_m  # rad of round-trip phase per metre of range
+        self.n_exceptions = 0
+
+    # -- state -------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the track (after a gap)."""
+        self.buffer: list[tuple] = []
+        self.radial: RadialKalman | None = None
+        self.elev: ElevationKalman | None = None
+        self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
+        self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
+        self.last_t: float | None = None
+
+    @property
+    def initialized(self) -> bool:
+        """True once the velocity branch is resolved."""
+        return self.radial is not None
+
+    def _sigmas(self, snr_db: float) -> tuple[float, float]:
+        scale = 10 ** (-(snr_db - 20.0) / 20.0)
+        return self.config.range_sigma_m * scale, self.config.phase_sigma_rad * scale
+
+    # -- initialisation ------------------------------------------------------------------------
+    def _initialise(self) -> list[ElevationOutput]:
+        buf = self.buffer
+        t = np.array([b[0] for b in buf])
+        tx = np.array([b[1] for b in buf])
+        th = np.array([b[2] for b in buf])
+        r = np.array([b[3] for b in buf])
+        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s,
+                         acceleration_model=self.config.acceleration_model)
+        v_rel = res.velocity_mps
+        ok = ~np.isnan(v_rel)
+        j, _, _ = resolve_velocity_ambiguity(t[ok], r[ok], v_rel[ok], self.doppler_s, self.dv)
+        # v = v_rel + j dv; an odd j flips beta by pi, i.e. the other hypothesis of eq. 10
+        beta0 = float(res.beta[ok][0] + j * PI)
+        prior = -2 * PI * self.d_tx_m * math.sin(math.radians(self.config.elevation_prior_deg)) / self.wavelength_m
+        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta0=beta0,
+                         delta_prior=prior, acceleration_model=self.config.acceleration_model)
+        v = res.velocity_mps
+        # beta_k is the mean velocity over [t_{k-2}, t_k], i.e. the velocity at t_{k-1}
+        tc = t[ok] - self.tx_to_tx_s
+        vi = np.interp(t, tc, v[ok])
+        line = np.polyfit(tc - t[-1], v[ok], 1)
+        acc, v_now = float(line[0]), float(line[1])
+        rng = r - self.doppler_s * vi
+        # range at the last chirp from a fit of the corrected ranges against the integrated velocity
+        integ = np.concatenate([[0.0], np.cumsum(0.5 * (vi[1:] + vi[:-1]) * np.diff(t))])
+        r_last = float(np.mean(rng - integ) + integ[-1])
+        rs, ps = self._sigmas(float(np.median([b[4] for b in buf])))
+        self.radial = RadialKalman(x=np.array([r_last, v_now, acc]),
+                                   P=np.diag([(rs / math.sqrt(len(buf))) ** 2 + 1e-6, (0.02) ** 2, 4.0]),
+                                   t_s=float(t[-1]), jerk_psd=self.config.jerk_psd)
+        d_ok = ~np.isnan(res.delta)
+        e_last = float(res.delta[d_ok][-1]) if d_ok.any() else prior
+        e_rate = float(np.polyfit(t[d_ok], res.delta[d_ok], 1)[0]) if d_ok.sum() > 3 else 0.0
+        self.elev = ElevationKalman(x=np.array([e_last, e_rate]), P=np.diag([ps ** 2 * 2, 4.0]),
+                                    t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
+        self.last = {}
+        for b in buf:
+            self.last[b[1]] = (b[0], b[2])
+        self.prev = (buf[-1][1], buf[-1][0], buf[-1][2])
+        out = []
+        for i, b in enumerate(buf):
+            se = float(res.sin_elevation[i]) if self.d_tx_m > 0 and not np.isnan(res.sin_elevation[i]) else math.nan
+            out.append(ElevationOutput(t_s=b[0], sin_elevation=se, radial_velocity_mps=float(vi[i]),
+                                       range_m=float(rng[i]), exception=False, index=b[5]))
+        # the first two chirps have no delta: reuse the first available value
+        first = next((o.sin_elevation for o in out if not math.isnan(o.sin_elevation)), math.nan)
+        for o in out:
+            if math.isnan(o.sin_elevation):
+                o.sin_elevation = first
+            else:
+                break
+        self.buffer = []
+        return out
+
+    # -- per chirp -----------------------------------------------------------------------------
+    def update(self, t_s: float, tx_index: int, theta: float, range_meas_m: float, snr_db: float = 20.0,
+               index: int = 0) -> list[ElevationOutput]:
+        """Feed one chirp's measurement.
+
+        Parameters
+        ----------
+        t_s : float
+            Chirp time (s).
+        tx_index : int
+            Tx of the chirp (0 or 1).
+        theta : float
+            Radial phase (phase_up - phase_lo) / 2, Tx calibration removed (rad, mod pi).
+        range_meas_m : float
+            Range from half the peak difference, Doppler-shifted (m).
+        snr_db : float
+            Post-FFT SNR of the weaker peak (dB), to weight the measurement.
+        index : int
+            Caller's index, returned with the output.
+
+        Returns
+        -------
+        list of ElevationOutput
+        """
+        if self.last_t is not None and t_s - self.last_t > self.config.max_gap_s:
+            self.reset()
+        self.last_t = t_s
+        if not self.initialized:
+            self.buffer.append((t_s, int(tx_index), theta, range_meas_m, snr_db, index))
+            if len(self.buffer) >= max(4, self.config.init_chirps):
+                return self._initialise()
+            return []
+        return [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
+
+    def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput:
+        kf, ef = self.radial, self.elev
+        rs, ps = self._sigmas(snr_db)
+        kf.predict(t)
+        ef.predict(t)
+        exception = False
+        e_rate = float(ef.x[1]) if self.d_tx_m > 0 else 0.0
+        same = self.last.get(tx)
+        if same is not None:
+            dt = t - same[0]
+            h = self.k_phase * np.array([0.0, dt, -0.5 * dt * dt])
+            pred = float(h @ kf.x) + (e_rate * dt if tx == 1 else 0.0)
+            raw = _wrap_pi_f(theta - same[1])
+            b1 = nearest_branch(raw, pred)
+            r_beta = 2 * ps * ps
+            # acceleration implied by the innovation over dt: dv = (b - pred) / (k dt), a ~ dv / dt
+            a_implied = abs(b1 - pred) / (self.k_phase * dt * dt)
+            if a_implied > self.accel_threshold and self.prev is not None and self.d_tx_m > 0:
+                exception = True
+                self.n_exceptions += 1
+                b2 = b1 + (PI if b1 < pred else -PI)
+                best, best_l = b1, -1.0
+                _, s_b = kf.innovation(h, b1, r_beta)
+                for b in (b1, b2):
+                    l_r = math.exp(-0.5 * (b - pred) ** 2 / s_b)
+                    d_cand = self._delta(tx, t, theta, kf, b)
+                    l_e = ef.likelihood(nearest_branch(d_cand, ef.x[0]), 2 * r_beta) if d_cand is not None else 1.0
+                    if l_r * l_e > best_l:
+                        best, best_l = b, l_r * l_e
+                b1 = best
+            kf.update(h, b1 - (e_rate * dt if tx == 1 else 0.0), r_beta)
+        kf.update(np.array([1.0, self.doppler_s, 0.0]), r_meas, rs * rs)
+        se = math.nan
+        if self.d_tx_m > 0:
+            d = self._delta(tx, t, theta, kf, None)
+            if d is not None:
+                d = nearest_branch(d, float(ef.x[0]))
+                ef.update(d, 3 * ps * ps)
+            se = -float(ef.x[0]) * self.wavelength_m / (2 * PI * self.d_tx_m)
+        self.last[tx] = (t, theta)
+        self.prev = (tx, t, theta)
+        v = float(kf.x[1])
+        return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v, range_m=r_meas - self.doppler_s * v,
+                               exception=exception, index=index)
+
+    def _delta(self, tx: int, t: float, theta: float, kf: RadialKalman, beta: float | None) -> float | None:
+        """delta (mod pi) from this chirp and the previous one on the other Tx."""
+        if self.prev is None or self.prev[0] == tx:
+            return None
+        dt = t - self.prev[1]
+        if beta is None:
+            motion = self.k_phase * (float(kf.x[1]) * dt - 0.5 * float(kf.x[2]) * dt * dt)
+        else:
+            # motion between the two chirps implied by a candidate beta over the same-Tx interval
+            same = self.last.get(tx)
+            dts = t - same[0] if same is not None else 2 * dt
+            motion = beta * dt / dts + self.k_phase * 0.5 * float(kf.x[2]) * dt * (dts - dt)
+        a = _wrap_pi_f(theta - self.prev[2])
+        s = 1.0 if tx == 1 else -1.0
+        return _wrap_pi_f(s * (a - motion))

@@ -1,0 +1,545 @@
+"""DragonFly single-radar 3D localization: chirps in, per-tag fixes out.
+
+Per chirp (paper section 3): windowed FFT over fast time and beamforming over the Rx channels
+(:mod:`localizer.spectrum`); for every tag of the frequency plan, its f_m + f_b and f_m - f_b peaks
+inside its window, interpolated; range from half their difference; azimuth from the angle
+spectrum at the peaks; radial phase from half the difference of their phases; elevation, radial
+velocity and the Doppler correction of the range from :mod:`localizer.elevation`; 3D position
+from the exact antenna geometry (:func:`localizer.tracker.solve_position`).
+
+Radar frame: x right, y boresight, z up (m), origin at the profile's antenna coordinate origin;
+azimuth = atan2(x, y) (positive towards +x), elevation = asin(z / |p|) (positive up).
+
+Public contract (stable): :class:`TagChannel`, :class:`PipelineConfig`, :class:`Fix`,
+:class:`Localizer` (``process_chirp``), :func:`track_capture`, :func:`iter_track`,
+:func:`write_track_csv`, :data:`CSV_COLUMNS`.
+
+References
+----------
+DragonFly paper, section 3 (eq. 3-11, Algorithm 1, section 3.3) and section 5 ("Sampling time").
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import warnings
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from firmware_config.radar import C0, RadarProfile
+
+from .elevation import ElevationConfig
+from .errors import LocalizerError
+from .spectrum import TagWindow, enbw_bins, measure_peaks, sideband_spectra
+from .tracker import Geometry, TagTracker, make_elevation_tracker, solve_position
+
+
+def _noop(done: int, total: int, what: str) -> None:
+    return None
+
+
+@dataclass(frozen=True)
+class TagChannel:
+    """One tag of the frequency plan.
+
+    Attributes
+    ----------
+    id : str
+        Tag identity.
+    f_mod_hz : float
+        Nominal modulation (square-wave) frequency f_m (Hz).
+    window_hz : float or None
+        Half-width of the tag's search window around f_m (Hz); None: derived from the plan
+        (half the distance to the nearest other tag, at most the beat frequency at
+        ``PipelineConfig.max_range_m`` plus the oscillator tolerance).
+    """
+
+    id: str
+    f_mod_hz: float
+    window_hz: float | None = None
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Settings of the localization pipeline (SI).
+
+    Attributes
+    ----------
+    window : str
+        Fast-time window (``hann``, ``hamming``, ``blackman``, ``rect``).
+    min_snr_db : float
+        Detection threshold: both peaks' post-FFT SNR (windowed bin, over the median noise of
+        the tag's window) must reach it, else the tag yields no fix on that chirp. 15 dB keeps
+        the false-alarm probability of a ~100-bin x 64-beam window below 1e-3.
+    n_beams : int
+        Coarse direction-cosine grid for the peak search.
+    interp_half_bins : int
+        FFT bins each side of a peak used by the interpolator.
+    guard_bins : int
+        Minimum separation of the two peaks (bins).
+    newton_iterations : int
+        Interpolator iterations.
+    max_range_m : float
+        Largest range searched when windows are derived (m).
+    fmod_tolerance : float
+        Relative uncertainty of a tag's oscillator frequency (fraction of f_m) for the first chirps;
+        narrowed to ``fmod_tracking_tol_hz`` once the tag is tracked.
+    fmod_tracking_tol_hz : float
+        Tolerance on (f_up + f_lo)/2 once the tag's frequency is estimated (Hz).
+    azimuth_from : str
+        ``both`` (mean of the two peaks' direction cosines, weighted by SNR) or ``upper`` (the
+        paper: the angle spectrum at the f_m + f_b peak).
+    doppler_correction : bool
+        Remove the range-Doppler shift v f_c / S from each chirp's range.
+    chirps_per_chunk : int
+        Chirps read and transformed at once by :func:`track_capture`.
+    elevation : ElevationConfig
+        Elevation tracker settings.
+    """
+
+    window: str = "hann"
+    min_snr_db: float = 15.0
+    n_beams: int = 64
+    interp_half_bins: int = 2
+    guard_bins: int = 2
+    newton_iterations: int = 3
+    max_range_m: float = 60.0
+    fmod_tolerance: float = 0.005
+    fmod_tracking_tol_hz: float = 400.0
+    azimuth_from: str = "both"
+    doppler_correction: bool = True
+    chirps_per_chunk: int = 128
+    elevation: ElevationConfig = field(default_factory=ElevationConfig)
+
+
+@dataclass
+class Fix:
+    """One tag's 3D position on one chirp (SI and degrees, radar frame).
+
+    Attributes
+    ----------
+    t_s : float
+        Time of the chirp's first sample (s); the position refers to the middle of the chirp.
+    tag : str
+        Tag id.
+    range_m, azimuth_deg, elevation_deg : float
+        Range |p| (m), azimuth atan2(x, y) (deg), elevation asin(z / |p|) (deg).
+    x_m, y_m, z_m : float
+        Position (m).
+    snr_db : float
+        Post-FFT SNR of the weaker of the two peaks (dB).
+    radial_velocity_mps : float
+        Radial velocity (m/s, positive away from the radar).
+    tx_index : int
+        Tx of the chirp.
+    chirp_index : int
+        Index of the chirp in its capture or stream.
+    exception : bool
+        The elevation hypothesis test (paper section 3.3) chose the velocity phase on this chirp.
+    f_mod_hz : float
+        Measured modulation frequency (f_up + f_lo) / 2 (Hz).
+    truth_x_m, truth_y_m, truth_z_m : float
+        Ground truth at the middle of the chirp when the capture has it (m), else NaN.
+    """
+
+    t_s: float
+    tag: str
+    range_m: float
+    azimuth_deg: float
+    elevation_deg: float
+    x_m: float
+    y_m: float
+    z_m: float
+    snr_db: float
+    radial_velocity_mps: float = math.nan
+    tx_index: int = 0
+    chirp_index: int = 0
+    exception: bool = False
+    f_mod_hz: float = math.nan
+    truth_x_m: float = math.nan
+    truth_y_m: float = math.nan
+    truth_z_m: float = math.nan
+
+
+CSV_COLUMNS = [f.name for f in fields(Fix)]
+"""Columns of the track CSV, in order (units in the names; angles in degrees)."""
+
+
+def parse_tags(tags: Any) -> list[TagChannel]:
+    """TagChannels from a list of TagChannel/dicts or a plan dict ``{"tags": [...]}``.
+
+    Raises
+    ------
+    LocalizerError
+        Naming the entry and field that is missing or invalid.
+    """
+    if isinstance(tags, Mapping):
+        if "tags" not in tags:
+            raise LocalizerError(f"frequency plan has no 'tags' list (keys: {', '.join(map(str, tags))}); "
+                                 "expected {'tags': [{'id': ..., 'f_mod_hz': ...}, ...]}")
+        tags = tags["tags"]
+    out: list[TagChannel] = []
+    for i, t in enumerate(tags or []):
+        if isinstance(t, TagChannel):
+            out.append(t)
+            continue
+        if not isinstance(t, Mapping):
+            raise LocalizerError(f"tags[{i}] = {t!r}; allowed: TagChannel or dict with 'id' and 'f_mod_hz'")
+        if "id" not in t or "f_mod_hz" not in t:
+            raise LocalizerError(f"tags[{i}] = {dict(t)!r} lacks 'id' or 'f_mod_hz' (Hz)")
+        try:
+            f = float(t["f_mod_hz"])
+            w = None if t.get("window_hz") is None else float(t["window_hz"])
+        except (TypeError, ValueError):
+            raise LocalizerError(f"tags[{i}].f_mod_hz / window_hz = {t.get('f_mod_hz')!r} / {t.get('window_hz')!r}; "
+                                 "allowed: numbers (Hz)") from None
+        out.append(TagChannel(id=str(t["id"]), f_mod_hz=f, window_hz=w))
+    if not out:
+        raise LocalizerError("no tags to track; give a plan with at least one {'id', 'f_mod_hz'} entry")
+    ids = [t.id for t in out]
+    if len(set(ids)) != len(ids):
+        raise LocalizerError(f"tag ids {ids} are not unique; allowed: one entry per tag id")
+    return out
+
+
+class Localizer:
+    """Localize the tags of a frequency plan, chirp by chirp (state lives here).
+
+    Parameters
+    ----------
+    profile : RadarProfile
+        The radar (``firmware_config.radar``).
+    tags : list of TagChannel or dict, or plan dict ``{"tags": [...]}``
+        Tags to track; identities come from here.
+    config : PipelineConfig
+    calibration : ndarray of complex, shape (n_rx,), optional
+        Per-Rx complex gain (capture ``calibration``), divided out of each channel.
+    tx_calibration : ndarray of complex, shape (n_tx,), optional
+        Per-Tx complex gain; its phase is removed from the radial phase.
+
+    Raises
+    ------
+    LocalizerError
+        For tags outside the IF band, invalid calibration shapes or configuration.
+    """
+
+    def __init__(self, profile: RadarProfile, tags: Any, config: PipelineConfig = PipelineConfig(),
+                 calibration: np.ndarray | None = None, tx_calibration: np.ndarray | None = None):
+        self.profile = profile
+        self.config = config
+        self.tags = parse_tags(tags)
+        if config.azimuth_from not in ("both", "upper"):
+            raise LocalizerError(f"PipelineConfig.azimuth_from = {config.azimuth_from!r}; allowed: both, upper")
+        n = profile.n_samples
+        self.n = n
+        self.fs = profile.sample_rate_hz
+        self.bin_hz = self.fs / n
+        self.f_c = profile.f0_hz + 0.5 * profile.bandwidth_hz
+        self.wavelength = C0 / self.f_c
+        self.slope = profile.slope_hz_per_s
+        self.range_per_hz = C0 / (2.0 * self.slope)
+        self.doppler_s = self.f_c / self.slope if config.doppler_correction else 0.0
+        self.cal = self._check_cal(calibration, profile.n_rx, "calibration")
+        self.tx_cal_phase = np.zeros(max(1, profile.n_tx))
+        if tx_calibration is not None:
+            self.tx_cal_phase = np.angle(self._check_cal(tx_calibration, profile.n_tx, "tx_calibration"))
+        rx = profile.rx_array()
+        txa = profile.tx_array()
+        self.rx_x = rx[:, 0]
+        if profile.n_tx >= 2:
+            dvec = txa[1] - txa[0]
+            d_tx = float(dvec[2])
+            if abs(dvec[0]) > 1e-9 or abs(dvec[1]) > 1e-9 or d_tx <= 0:
+                warnings.warn(f"profile {profile.name!r}: Tx1 - Tx0 = {dvec.tolist()} m is not a vertical pair; "
+                              "elevation cannot be measured and is reported as 0 deg (use a radar with Tx "
+                              "stacked along z for 3D)")
+                d_tx = 0.0
+        else:
+            d_tx = 0.0
+        self.d_tx = d_tx
+        self.geom = Geometry(tx_m=txa, rx_centroid_m=rx.mean(axis=0),
+                             tx_mid_m=txa[:2].mean(axis=0) if len(txa) >= 2 else txa[0])
+        self.windows_hz = self._derive_windows()
+        self.trackers = [TagTracker(tag_id=t.id, f_mod_hz=t.f_mod_hz,
+                                    elevation=make_elevation_tracker(self.wavelength, d_tx, profile.tx_to_tx_s,
+                                                                     self.doppler_s, config.elevation))
+                         for t in self.tags]
+        self.n_chirps = 0
+        self.enbw = enbw_bins(config.window, n)
+
+    # -- setup -----------------------------------------------------------------------------------
+    @staticmethod
+    def _check_cal(cal: Any, n: int, name: str) -> np.ndarray | None:
+        if cal is None:
+            return None
+        c = np.asarray(cal, dtype=complex).reshape(-1)
+        if c.size != n or not np.all(np.isfinite(c)) or np.any(c == 0):
+            raise LocalizerError(f"{name} has {c.size} values ({c[:4]}...); allowed: {n} finite non-zero complex gains")
+        return c
+
+    def _derive_windows(self) -> list[float]:
+        nyq = 0.5 * self.fs
+        fb_max = 2.0 * self.config.max_range_m * self.slope / C0
+        out = []
+        freqs = np.array([t.f_mod_hz for t in self.tags])
+        for i, t in enumerate(self.tags):
+            if not (0 < t.f_mod_hz < nyq):
+                raise LocalizerError(f"tag {t.id!r}: f_mod_hz = {t.f_mod_hz:g}; allowed: 0 < f_mod < f_S/2 = {nyq:g} Hz "
+                                     f"(profile {self.profile.name!r})")
+            tol = self.config.fmod_tolerance * t.f_mod_hz
+            w = fb_max + tol + 4 * self.bin_hz
+            others = np.delete(freqs, i)
+            if others.size:
+                w = min(w, 0.5 * float(np.min(np.abs(others - t.f_mod_hz))))
+            if t.window_hz is not None:
+                w = float(t.window_hz)
+            if w < 4 * self.bin_hz:
+                raise LocalizerError(f"tag {t.id!r}: search window +-{w:g} Hz is narrower than 4 FFT bins "
+                                     f"({4 * self.bin_hz:g} Hz); space the tags further apart or give window_hz")
+            if t.f_mod_hz + w > nyq or t.f_mod_hz - w <= 0:
+                warnings.warn(f"tag {t.id!r}: window {t.f_mod_hz - w:g}..{t.f_mod_hz + w:g} Hz crosses 0 or f_S/2 = "
+                              f"{nyq:g} Hz; clipped (aliased peaks cannot be used)")
+            out.append(w)
+        return out
+
+    def _tag_windows(self) -> list[TagWindow]:
+        wins = []
+        nb = self.n // 2 + 1
+        for t, tr, w in zip(self.tags, self.trackers, self.windows_hz):
+            if tr.n_detections >= 10:
+                tol = min(self.config.fmod_tracking_tol_hz, self.config.fmod_tolerance * t.f_mod_hz + self.bin_hz)
+            else:
+                tol = self.config.fmod_tolerance * t.f_mod_hz + self.bin_hz
+            lo = int(math.floor((t.f_mod_hz - w) / self.bin_hz))
+            hi = int(math.ceil((t.f_mod_hz + w) / self.bin_hz)) + 1
+            wins.append(TagWindow(lo_bin=max(1, lo), hi_bin=min(nb - 1, hi), centre_bin=tr.f_mod_hz / self.bin_hz,
+                                  tol_bins=tol / self.bin_hz))
+        return wins
+
+    # -- processing ------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget every tag's track (e.g. after a discontinuity in the stream)."""
+        for tr in self.trackers:
+            tr.elevation.reset()
+            tr.pending.clear()
+
+    def process_chirp(self, samples: np.ndarray, t_s: float, tx_index: int) -> list[Fix]:
+        """Process one chirp.
+
+        Parameters
+        ----------
+        samples : ndarray, shape (n_rx, n_samples)
+            IF samples (V), real or complex, calibration not applied.
+        t_s : float
+            Time of the chirp's first sample (s).
+        tx_index : int
+            Tx that transmitted the chirp.
+
+        Returns
+        -------
+        list of Fix
+            Fixes of the tags detected (possibly also of earlier chirps, released once a tag's
+            elevation tracker has initialised; see ``Fix.t_s``).
+        """
+        x = np.asarray(samples)
+        if x.ndim != 2 or x.shape != (self.profile.n_rx, self.n):
+            raise LocalizerError(f"chirp samples have shape {x.shape}; allowed: (n_rx, n_samples) = "
+                                 f"({self.profile.n_rx}, {self.n}) for profile {self.profile.name!r}")
+        return self.process_block(x[None], np.array([t_s], dtype=float), np.array([tx_index]))
+
+    def process_block(self, samples: np.ndarray, t_s: np.ndarray, tx_index: np.ndarray,
+                      truth_m: np.ndarray | None = None) -> list[Fix]:
+        """Process consecutive chirps at once (vectorized spectra and peaks, sequential tracking).
+
+        Parameters
+        ----------
+        samples : ndarray, shape (B, n_rx, n_samples)
+            IF samples (V).
+        t_s : ndarray, shape (B,)
+            Chirp start times (s).
+        tx_index : ndarray of int, shape (B,)
+            Tx of each chirp; negative (idle) chirps are skipped.
+        truth_m : ndarray, shape (B, n_tags, 3), optional
+            Ground truth per chirp in this Localizer's tag order, copied into the fixes.
+
+        Returns
+        -------
+        list of Fix
+            Sorted by time, then plan order.
+        """
+        x = np.asarray(samples)
+        if x.ndim != 3 or x.shape[1:] != (self.profile.n_rx, self.n):
+            raise LocalizerError(f"chirp block has shape {x.shape}; allowed: (n_chirps, {self.profile.n_rx}, {self.n})")
+        t_s = np.asarray(t_s, dtype=float).reshape(-1)
+        tx_index = np.asarray(tx_index).reshape(-1).astype(int)
+        base = self.n_chirps
+        self.n_chirps += x.shape[0]
+        active = tx_index >= 0
+        if not active.any():
+            return []
+        upper, lower = sideband_spectra(x[active], self.config.window, self.cal)
+        pk = measure_peaks(upper, lower, self._tag_windows(), self.rx_x, self.wavelength, self.fs, self.n,
+                           window=self.config.window, min_snr_db=self.config.min_snr_db, n_beams=self.config.n_beams,
+                           half_bins=self.config.interp_half_bins, guard_bins=self.config.guard_bins,
+                           iterations=self.config.newton_iterations)
+        idx_all = np.nonzero(active)[0]
+        fixes: list[Fix] = []
+        det = pk.detected
+        for bi, b in enumerate(idx_all):
+            t = float(t_s[b])
+            tx = int(tx_index[b])
+            t_mid = t + 0.5 * (self.n - 1) / self.fs
+            for ti, tr in enumerate(self.trackers):
+                if not det[bi, ti]:
+                    continue
+                f_up, f_lo = float(pk.f_up_hz[bi, ti]), float(pk.f_lo_hz[bi, ti])
+                snr_up, snr_lo = float(pk.snr_up_db[bi, ti]), float(pk.snr_lo_db[bi, ti])
+                r_meas = 0.5 * (f_up - f_lo) * self.range_per_hz
+                if self.config.azimuth_from == "upper":
+                    u = float(pk.u_up[bi, ti])
+                else:
+                    wu, wl = 10 ** (snr_up / 10), 10 ** (snr_lo / 10)
+                    u = float((wu * pk.u_up[bi, ti] + wl * pk.u_lo[bi, ti]) / (wu + wl))
+                tcal = self.tx_cal_phase[tx] if tx < len(self.tx_cal_phase) else 0.0
+                theta = 0.5 * (float(pk.phase_up[bi, ti]) - float(pk.phase_lo[bi, ti])) - float(tcal)
+                snr = min(snr_up, snr_lo)
+                tr.observe_fmod(0.5 * (f_up + f_lo))
+                key = base + int(b)
+                truth = (tuple(float(v) for v in truth_m[b, ti]) if truth_m is not None
+                         else (math.nan, math.nan, math.nan))
+                tr.pending[key] = (t, tx, u, snr, 0.5 * (f_up + f_lo), truth)
+                for o in tr.elevation.update(t_mid, tx, theta, r_meas, snr, key):
+                    fixes.append(self._make_fix(tr, o))
+        fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
+        return fixes
+
+    def _make_fix(self, tr: TagTracker, o) -> Fix:
+        t, tx, u, snr, fmod, truth = tr.pending.pop(o.index)
+        w = o.sin_elevation if not math.isnan(o.sin_elevation) else 0.0
+        if self.d_tx == 0.0:
+            w = 0.0
+        w = max(-0.999, min(0.999, w))
+        rng = o.range_m if self.config.doppler_correction else o.range_m
+        px, py, pz = solve_position(rng, u, w, tx, self.geom)
+        r = math.sqrt(px * px + py * py + pz * pz)
+        tr.n_fixes += 1
+        return Fix(t_s=t, tag=tr.tag_id, range_m=r, azimuth_deg=math.degrees(math.atan2(px, py)),
+                   elevation_deg=math.degrees(math.asin(pz / r)) if not math.isnan(o.sin_elevation) or self.d_tx == 0
+                   else math.nan,
+                   x_m=px, y_m=py, z_m=pz, snr_db=snr, radial_velocity_mps=o.radial_velocity_mps, tx_index=tx,
+                   chirp_index=o.index, exception=o.exception, f_mod_hz=fmod,
+                   truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2])
+
+
+def _reader_tags(reader: Any, tags: Any) -> Any:
+    if tags is not None:
+        return tags
+    plan = getattr(reader, "plan", None)
+    if not plan:
+        raise LocalizerError(f"{getattr(reader, 'path', 'capture')}: the capture has no frequency plan; "
+                             "give the tags (--plan PLAN.json or --tags ID=FREQ_HZ ...)")
+    return plan
+
+
+def iter_track(reader: Any, config: PipelineConfig = PipelineConfig(), progress: Callable[[int, int, str], None] = _noop,
+               tags: Any = None, use_calibration: bool = True) -> Iterator[Fix]:
+    """Track a capture chunk by chunk, yielding fixes as they come (memory flat in capture length).
+
+    Parameters
+    ----------
+    reader : localizer.capture.CaptureReader
+        An open capture (``profile``, ``plan``, ``calibration``, ``tx_calibration``,
+        ``truth_tag_ids``, ``iter_chunks``).
+    config : PipelineConfig
+    progress : callable(done, total, what)
+        Progress callback (chirps).
+    tags : optional
+        Tags to track (see :class:`Localizer`); default: the capture's plan.
+    use_calibration : bool
+        Apply the capture's per-channel calibration.
+
+    Yields
+    ------
+    Fix
+    """
+    tag_list = parse_tags(_reader_tags(reader, tags))
+    cal = getattr(reader, "calibration", None) if use_calibration else None
+    tcal = getattr(reader, "tx_calibration", None) if use_calibration else None
+    loc = Localizer(reader.profile, tag_list, config, calibration=cal, tx_calibration=tcal)
+    truth_ids = getattr(reader, "truth_tag_ids", None)
+    tmap = None
+    if truth_ids:
+        ids = [str(i) for i in truth_ids]
+        tmap = [ids.index(t.id) if t.id in ids else -1 for t in tag_list]
+    total = len(reader)
+    done = 0
+    for chunk in reader.iter_chunks(config.chirps_per_chunk):
+        truth = None
+        if tmap is not None and chunk.truth_pos_m is not None:
+            tp = np.asarray(chunk.truth_pos_m, dtype=float)
+            truth = np.full((tp.shape[0], len(tag_list), 3), np.nan)
+            for i, j in enumerate(tmap):
+                if j >= 0:
+                    truth[:, i] = tp[:, j]
+        yield from loc.process_block(chunk.samples, chunk.t_s, chunk.tx_index, truth)
+        done += chunk.n_chirps
+        progress(done, total, "chirps tracked")
+
+
+def track_capture(reader: Any, config: PipelineConfig = PipelineConfig(),
+                  progress: Callable[[int, int, str], None] = _noop, tags: Any = None,
+                  use_calibration: bool = True) -> list[Fix]:
+    """Track a whole capture (see :func:`iter_track`); returns every fix in time order."""
+    return list(iter_track(reader, config, progress, tags, use_calibration))
+
+
+def write_track_csv(path: str | Path, fixes: Iterable[Fix]) -> int:
+    """Write fixes as CSV with the columns :data:`CSV_COLUMNS` (header line first).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file.
+    fixes : iterable of Fix
+        Streamed: a generator such as :func:`iter_track` is written as it comes.
+
+    Returns
+    -------
+    int
+        Number of rows written.
+    """
+    p = Path(path)
+    n = 0
+    with p.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for f in fixes:
+            row = []
+            for k in CSV_COLUMNS:
+                v = getattr(f, k)
+                row.append(f"{v:.6g}" if isinstance(v, float) and k != "t_s" else (f"{v:.9f}" if k == "t_s" else v))
+            w.writerow(row)
+            n += 1
+    return n
+
+
+def read_track_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a track CSV written by :func:`write_track_csv` into column arrays (``tag`` as str)."""
+    with Path(path).open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    out: dict[str, np.ndarray] = {}
+    if not rows:
+        return {k: np.array([]) for k in CSV_COLUMNS}
+    for k in rows[0]:
+        vals = [r[k] for r in rows]
+        if k == "tag":
+            out[k] = np.array(vals, dtype=object)
+        elif k == "exception":
+            out[k] = np.array([v == "True" for v in vals])
+        else:
+            out[k] = np.array([float(v) for v in vals])
+    return out

@@ -1,0 +1,521 @@
+"""Per-chirp spectra and the two sideband peaks of each tag (DragonFly intra-chirp 2D localization).
+
+A tag switching its RCS at f_m multiplies the beat tone f_b of its range by a square wave, so the
+IF of one chirp holds two tones, f_m + f_b and f_m - f_b, whose phases across the Rx channels are
+mirror images of each other (paper eq. 3). This module turns one chirp (or a batch of chirps) into
+
+1. windowed spectra over fast time for every Rx channel (``scipy.fft``),
+2. a coarse 2D (frequency x direction-cosine) search for each tag's pair of peaks inside the
+   tag's frequency window, with a detection threshold on the post-FFT SNR,
+3. an interpolated estimate of each peak's frequency, direction cosine and phase.
+
+Window. A periodic cosine-sum window (default Hann): its sidelobes fall as 1/f^3, so the -30 dB
+(after cross-polarisation) clutter hundreds of bins below the tag windows and the tag's own other
+sideband a few bins away leak negligibly into a peak, at an SNR loss of 1.76 dB (ENBW 1.5 bins).
+
+Interpolation. Instead of the paper's 16384 x 1024 zero-padded 2D FFT, each peak is refined by
+maximising the exact model of a windowed tone -- the analytic DTFT of the cosine-sum window
+(:func:`window_kernel`) -- fitted by least squares to the 2h+1 FFT bins around the coarse peak
+and all Rx channels (Newton iterations in frequency and direction cosine). For a single tone in
+noise this is exact at infinite SNR (no interpolation bias), costs a few hundred flops per peak,
+and is limited only by noise (see :mod:`localizer.bounds` for the Cramer-Rao bound).
+
+Phase conventions. Every peak phase is referenced to the *middle* of the chirp (sample (N-1)/2)
+and to the *centroid* of the Rx array, which decorrelates it from the frequency and direction
+estimates. With these references the half difference of the two peaks' phases is the round-trip
+propagation phase 2 pi f_c tau at the middle of the chirp, f_c = f0 + B/2 (see
+:mod:`localizer.elevation`). The upper sideband of a tag in direction cosine u = x / R has the
+channel phase -2 pi x_n u / lambda_c; the lower sideband has the opposite sign (eq. 3).
+
+Real sampling (the paper's radar): the spectrum of the I channel is Hermitian; the positive
+frequencies hold both sidebands (f_m - f_b stays positive for ranges below f_m c / (2 S)).
+Complex sampling (I + jQ, positive beat frequency for positive range): the lower sideband is at
+-(f_m - f_b); it is conjugated so that both cases give the same sideband data.
+
+References
+----------
+DragonFly paper, section 3.1 (eq. 3, Figure 2) and section 5 ("Sampling time": 4096 points x 8
+channels, zero padded to 16384 x 1024).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft as sfft
+
+from .errors import LocalizerError
+
+WINDOW_COEFFS: dict[str, tuple[float, ...]] = {
+    "hann": (0.5, 0.5),
+    "hamming": (0.54, 0.46),
+    "blackman": (0.42, 0.5, 0.08),
+    "rect": (1.0,),
+}
+"""Cosine-sum windows w_t = sum_m (-1)^m a_m cos(2 pi m t / N), periodic (t = 0..N-1)."""
+
+
+def _coeffs(name: str) -> tuple[float, ...]:
+    try:
+        return WINDOW_COEFFS[name]
+    except KeyError:
+        raise LocalizerError(f"window = {name!r}; allowed: {', '.join(WINDOW_COEFFS)}") from None
+
+
+def cosine_window(name: str, n: int) -> np.ndarray:
+    """A periodic cosine-sum window.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`WINDOW_COEFFS` (``hann``, ``hamming``, ``blackman``, ``rect``).
+    n : int
+        Length (samples).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Window values (dimensionless).
+    """
+    a = _coeffs(name)
+    t = np.arange(n)
+    w = np.zeros(n)
+    for m, am in enumerate(a):
+        w += (-1) ** m * am * np.cos(2 * np.pi * m * t / n)
+    return w
+
+
+def enbw_bins(name: str, n: int) -> float:
+    """Equivalent noise bandwidth of a window, N sum(w^2) / (sum w)^2 (bins); 1.5 for Hann."""
+    w = cosine_window(name, n)
+    return float(n * np.sum(w * w) / np.sum(w) ** 2)
+
+
+def _dirichlet_c(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred Dirichlet kernel sin(pi x) / sin(pi x / n) (n at x = 0)."""
+    s = np.sin(np.pi * x / n)
+    small = np.abs(s) < 1e-12
+    safe = np.where(small, 1.0, s)
+    return np.where(small, float(n), np.sin(np.pi * x) / safe)
+
+
+def window_kernel(x: np.ndarray, n: int, name: str = "hann") -> np.ndarray:
+    """Centred DTFT of the window: sum_t w_t exp(2 pi i x (t - (n-1)/2) / n).
+
+    This is the spectrum, at a bin ``x`` bins below the tone, of a unit complex tone whose phase
+    is referenced to the middle of the chirp (the exact model used to interpolate peaks).
+
+    Parameters
+    ----------
+    x : ndarray
+        Tone frequency minus bin frequency (bins, any shape).
+    n : int
+        Transform length (samples).
+    name : str
+        Window name.
+
+    Returns
+    -------
+    ndarray of complex, same shape as x
+    """
+    a = _coeffs(name)
+    x = np.asarray(x, dtype=float)
+    k = a[0] * _dirichlet_c(x, n).astype(complex)
+    for m in range(1, len(a)):
+        ph = np.exp(1j * np.pi * m / n)
+        k = k + 0.5 * a[m] * (np.conj(ph) * _dirichlet_c(x + m, n) + ph * _dirichlet_c(x - m, n))
+    return k
+
+
+def sideband_spectra(samples: np.ndarray, window: str = "hann", calibration: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Windowed fast-time spectra of one chirp or a batch, for the upper and the lower sideband.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (..., n_rx, n_samples)
+        IF samples (V): real (I channel) or complex (I + jQ).
+    window : str
+        Window name (:data:`WINDOW_COEFFS`).
+    calibration : ndarray of complex, shape (n_rx,), optional
+        Per-Rx complex gain of each channel relative to an ideal one; divided out.
+
+    Returns
+    -------
+    upper, lower : ndarray of complex, shape (..., n_rx, n_samples // 2 + 1)
+        Spectra at frequencies k f_S / N (k = 0..N/2), phase referenced to the middle of the
+        chirp. ``upper`` holds the f_m + f_b sideband; ``lower`` the f_m - f_b one (the same array
+        for real sampling; the conjugated negative frequencies for complex sampling).
+    """
+    x = np.asarray(samples)
+    n = x.shape[-1]
+    w = cosine_window(window, n).astype(np.float32 if x.dtype in (np.float32, np.complex64) else np.float64)
+    nb = n // 2 + 1
+    centre = np.exp(1j * np.pi * np.arange(nb) * (n - 1) / n)
+    if np.iscomplexobj(x):
+        full = sfft.fft(x * w, axis=-1)
+        upper = full[..., :nb] * centre
+        neg = full[..., (-np.arange(nb)) % n]
+        lower = np.conj(neg) * centre
+        if calibration is not None:
+            g = np.asarray(calibration, dtype=complex).reshape(-1, 1)
+            upper = upper / g
+            lower = lower / np.conj(g)
+        return upper, lower
+    spec = sfft.rfft(x * w, axis=-1) * centre
+    if calibration is not None:
+        spec = spec / np.asarray(calibration, dtype=complex).reshape(-1, 1)
+    return spec, spec
+
+
+def steering(x_rel_m: np.ndarray, u: np.ndarray, wavelength_m: float, sign: float = -1.0) -> np.ndarray:
+    """Steering vectors exp(sign * 2 pi i x_n u / lambda) (upper sideband: sign = -1).
+
+    Parameters
+    ----------
+    x_rel_m : ndarray, shape (n_rx,)
+        Rx x coordinates relative to the phase reference (m).
+    u : ndarray, shape (...)
+        Direction cosines along x (dimensionless).
+    wavelength_m : float
+        Wavelength (m).
+    sign : float
+        -1 for the upper sideband, +1 for the lower (eq. 3).
+
+    Returns
+    -------
+    ndarray of complex, shape (..., n_rx)
+    """
+    return np.exp(sign * 2j * np.pi * np.asarray(u)[..., None] * np.asarray(x_rel_m) / wavelength_m)
+
+
+@dataclass(frozen=True)
+class TagWindow:
+    """Where to look for one tag in the spectrum (bins of the N-point fast-time FFT).
+
+    Attributes
+    ----------
+    lo_bin, hi_bin : int
+        First and one-past-last bin of the search window (covers both sidebands).
+    centre_bin : float
+        Expected modulation frequency f_m (bins).
+    tol_bins : float
+        Allowed |(f_up + f_lo)/2 - f_m| (bins): the oscillator's frequency uncertainty.
+    """
+
+    lo_bin: int
+    hi_bin: int
+    centre_bin: float
+    tol_bins: float
+
+
+@dataclass
+class PeakPairs:
+    """Measured sideband pairs, arrays of shape (n_chirps, n_tags).
+
+    Attributes
+    ----------
+    detected : bool ndarray
+        Both peaks above the detection threshold and consistent.
+    f_up_hz, f_lo_hz : float ndarray
+        Interpolated frequencies of the f_m + f_b and f_m - f_b peaks (Hz).
+    u_up, u_lo : float ndarray
+        Direction cosine x / R from each peak's angle spectrum.
+    phase_up, phase_lo : float ndarray
+        Peak phases (rad), referenced to the middle of the chirp and the Rx centroid.
+    snr_up_db, snr_lo_db : float ndarray
+        Post-FFT SNR of each peak (windowed bin; dB).
+    """
+
+    detected: np.ndarray
+    f_up_hz: np.ndarray
+    f_lo_hz: np.ndarray
+    u_up: np.ndarray
+    u_lo: np.ndarray
+    phase_up: np.ndarray
+    phase_lo: np.ndarray
+    snr_up_db: np.ndarray
+    snr_lo_db: np.ndarray
+
+
+def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterations: int = 3) -> np.ndarray:
+    """Frequency of a windowed tone from bins around its peak (Newton on the exact model).
+
+    Maximises |sum_j conj(K(x - j)) z_j|^2 / sum_j |K(x - j)|^2, the least-squares fit of one
+    windowed tone (:func:`window_kernel`) to the bins z_j at offsets j = -h..h from the coarse bin.
+
+    Parameters
+    ----------
+    z : ndarray of complex, shape (P, 2h+1)
+        Centred-phase bins around each coarse peak.
+    x0 : ndarray, shape (P,)
+        Starting offset (bins) from the central bin.
+    n : int
+        FFT length (samples).
+    window : str
+        Window name.
+    iterations : int
+        Newton iterations.
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        Offset of the tone from the central bin (bins), clipped to +-1.
+    """
+    h = (z.shape[-1] - 1) // 2
+    j = np.arange(-h, h + 1)
+    eps = 1e-3
+    x = np.asarray(x0, dtype=float).copy()
+
+    def g(xx: np.ndarray) -> np.ndarray:
+        k = window_kernel(xx[:, None] - j, n, window)
+        return np.abs(np.sum(np.conj(k) * z, axis=-1)) ** 2 / np.sum(np.abs(k) ** 2, axis=-1)
+
+    for _ in range(iterations):
+        gm, g0, gp = g(x - eps), g(x), g(x + eps)
+        d1 = (gp - gm) / (2 * eps)
+        d2 = (gp - 2 * g0 + gm) / eps ** 2
+        step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), np.sign(d1) * 0.25)
+        x = np.clip(x + np.clip(step, -0.5, 0.5), -1.0, 1.0)
+    return x
+
+
+def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iterations: int = 3) -> np.ndarray:
+    """Direction cosine maximising |sum_n y_n exp(i kappa_n u)|^2 (Newton, analytic derivatives).
+
+    Parameters
+    ----------
+    y : ndarray of complex, shape (P, n_rx)
+        Per-channel peak values.
+    u0 : ndarray, shape (P,)
+        Starting direction cosines.
+    kappa : ndarray, shape (P, n_rx) or (n_rx,)
+        -sign * 2 pi x_n / lambda (rad per unit direction cosine), so that exp(i kappa u)
+        undoes the steering phase.
+    iterations : int
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        Direction cosines, clipped to [-1, 1].
+    """
+    u = np.asarray(u0, dtype=float).copy()
+    for _ in range(iterations):
+        e = np.exp(1j * kappa * u[:, None])
+        b0 = np.sum(y * e, axis=-1)
+        b1 = np.sum(1j * kappa * y * e, axis=-1)
+        b2 = np.sum(-(kappa ** 2) * y * e, axis=-1)
+        f1 = 2 * np.real(np.conj(b0) * b1)
+        f2 = 2 * (np.abs(b1) ** 2 + np.real(np.conj(b0) * b2))
+        step = np.where(f2 < 0, -f1 / np.where(f2 < 0, f2, -1.0), 0.0)
+        u = np.clip(u + np.clip(step, -0.05, 0.05), -1.0, 1.0)
+    return u
+
+
+def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow], rx_x_m: np.ndarray,
+                  wavelength_m: float, sample_rate_hz: float, n_samples: int, *, window: str = "hann",
+                  min_snr_db: float = 15.0, n_beams: int = 64, half_bins: int = 2, guard_bins: int = 2,
+                  iterations: int = 3) -> PeakPairs:
+    """Find and interpolate every tag's two sideband peaks in a batch of chirps.
+
+    Parameters
+    ----------
+    upper, lower : ndarray of complex, shape (B, n_rx, n_bins)
+        Sideband spectra (:func:`sideband_spectra`), calibrated.
+    windows : list of TagWindow
+        One search window per tag.
+    rx_x_m : ndarray, shape (n_rx,)
+        Rx x coordinates (m).
+    wavelength_m : float
+        Wavelength for the angle spectrum, c / (f0 + B/2) (m).
+    sample_rate_hz : float
+        ADC sample rate (Hz).
+    n_samples : int
+        Samples per chirp N.
+    window : str
+        Fast-time window name.
+    min_snr_db : float
+        Detection threshold on the post-FFT SNR of the weaker peak (dB).
+    n_beams : int
+        Coarse direction-cosine grid size over [-1, 1].
+    half_bins : int
+        Bins each side of a coarse peak used by the interpolator (h).
+    guard_bins : int
+        Minimum separation of the two peaks (bins): tags closer than ~guard c / (4 B) are not found.
+    iterations : int
+        Newton iterations of the interpolator.
+
+    Returns
+    -------
+    PeakPairs
+        Arrays of shape (B, n_tags).
+
+    References
+    ----------
+    DragonFly paper, eq. 3 and Figure 2.
+    """
+    if upper.ndim == 2:
+        upper, lower = upper[None], lower[None]
+    bsz, n_rx, n_bins = upper.shape
+    xr = np.asarray(rx_x_m, dtype=float) - float(np.mean(rx_x_m))
+    ugrid = np.linspace(-1.0, 1.0, n_beams)
+    s_up = np.conj(steering(xr, ugrid, wavelength_m, -1.0))  # (n_beams, n_rx) beamformer
+    s_lo = np.conj(s_up)
+    nt = len(windows)
+    shape = (bsz, nt)
+    out = PeakPairs(*(np.zeros(shape, dtype=bool),), *(np.full(shape, np.nan) for _ in range(8)))
+    h = half_bins
+    rows = np.arange(bsz)
+    # gathered peaks for the vectorized interpolator
+    z_list, k_list, sgn_list, u_list, where_list = [], [], [], [], []
+    noise_list = []
+    for t, win in enumerate(windows):
+        lo = max(win.lo_bin, h + 1)
+        hi = min(win.hi_bin, n_bins - h - 1)
+        if hi - lo < 2 * guard_bins + 2:
+            continue
+        bu = np.einsum("bn,xnk->xbk", s_up, upper[:, :, lo:hi], optimize=True)
+        bl = np.einsum("bn,xnk->xbk", s_lo, lower[:, :, lo:hi], optimize=True)
+        pu = bu.real ** 2 + bu.imag ** 2
+        pl = bl.real ** 2 + bl.imag ** 2
+        noise = np.median(pu.reshape(bsz, -1), axis=1) / np.log(2.0)
+        nk = hi - lo
+        kk = np.arange(nk) + lo
+        c, tol = win.centre_bin, win.tol_bins
+        # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`
+        # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
+        cands = []
+        for first, second, region, sgn_first in ((pu, pl, kk >= c - tol, +1), (pl, pu, kk <= c + tol, -1)):
+            m1 = np.where(region[None, None, :], first, -1.0)
+            flat = m1.reshape(bsz, -1).argmax(axis=1)
+            i1, k1 = np.divmod(flat, nk)
+            p1 = first[rows, i1, k1]
+            row2 = second[rows, i1, :]  # (B, nk): the partner shares the direction cosine
+            if sgn_first > 0:  # partner = lower sideband, below the upper one
+                ok = kk[None, :] <= (k1[:, None] + lo) - guard_bins
+            else:
+                ok = kk[None, :] >= (k1[:, None] + lo) + guard_bins
+            mid = 0.5 * (kk[None, :] + (k1[:, None] + lo))
+            ok &= np.abs(mid - c) <= tol + 0.5  # (f_up + f_lo)/2 = f_m within the oscillator tolerance
+            m2 = np.where(ok, row2, -1.0)
+            k2 = m2.argmax(axis=1)
+            p2 = m2[rows, k2]
+            cands.append((np.minimum(p1, p2), i1, k1, k2, np.full(bsz, sgn_first)))
+        take = cands[1][0] > cands[0][0]
+        score, i1, k1, k2, sgnf = (np.where(take, b, a) for a, b in zip(*cands))
+        k_up = np.where(sgnf > 0, k1, k2) + lo
+        k_lo = np.where(sgnf > 0, k2, k1) + lo
+        u0 = ugrid[i1]
+        snr_min = 10 * np.log10(np.maximum(score, 1e-300) / np.maximum(noise, 1e-300))
+        det = snr_min >= min_snr_db
+        out.detected[:, t] = det
+        idx = np.nonzero(det)[0]
+        if idx.size == 0:
+            continue
+        j = np.arange(-h, h + 1)
+        zu = upper[idx[:, None], :, (k_up[idx, None] + j)]  # (P, 2h+1, n_rx)
+        zl = lower[idx[:, None], :, (k_lo[idx, None] + j)]
+        z_list += [np.swapaxes(zu, 1, 2), np.swapaxes(zl, 1, 2)]
+        k_list += [k_up[idx], k_lo[idx]]
+        sgn_list += [np.full(idx.size, -1.0), np.full(idx.size, +1.0)]
+        u_list += [u0[idx], u0[idx]]
+        where_list += [(idx, t, 0), (idx, t, 1)]
+        noise_list += [noise[idx], noise[idx]]
+    if not z_list:
+        return out
+    z = np.concatenate(z_list)          # (P, n_rx, 2h+1)
+    k0 = np.concatenate(k_list).astype(float)
+    sgn = np.concatenate(sgn_list)
+    u = np.concatenate(u_list)
+    noise = np.concatenate(noise_list)
+    kappa = -sgn[:, None] * 2 * np.pi * xr[None, :] / wavelength_m
+    j = np.arange(-h, h + 1)
+    x = np.zeros(k0.size)
+    for _ in range(2):  # alternate frequency (beamformed) and direction (frequency-matched)
+        zb = np.einsum("pnj,pn->pj", z, np.exp(1j * kappa * u[:, None]))
+        x = refine_frequency(zb, x, n_samples, window, iterations)
+        kern = window_kernel(x[:, None] - j, n_samples, window)
+        y = np.einsum("pnj,pj->pn", z, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
+        u = refine_direction(y, u, kappa, iterations)
+    amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
+    k0c = window_kernel(np.zeros(1), n_samples, window)[0]
+    peak_power = np.abs(amp * k0c * n_rx) ** 2
+    snr = 10 * np.log10(np.maximum(peak_power, 1e-300) / np.maximum(noise, 1e-300))
+    freq = (k0 + x) * sample_rate_hz / n_samples
+    phase = np.angle(amp)
+    a = 0
+    for (idx, t, which) in where_list:
+        sl = slice(a, a + idx.size)
+        a += idx.size
+        if which == 0:
+            out.f_up_hz[idx, t], out.u_up[idx, t], out.phase_up[idx, t], out.snr_up_db[idx, t] = \
+                freq[sl], u[sl], phase[sl], snr[sl]
+        else:
+            out.f_lo_hz[idx, t], out.u_lo[idx, t], out.phase_lo[idx, t], out.snr_lo_db[idx, t] = \
+                freq[sl], u[sl], phase[sl], snr[sl]
+    return out
+
+
+def zeropad_peaks(samples: np.ndarray, windows: list[TagWindow], rx_spacing_m: float, wavelength_m: float,
+                  sample_rate_hz: float, *, n_fast: int = 16384, n_angle: int = 1024, window: str = "hann",
+                  calibration: np.ndarray | None = None, guard_bins: int = 2) -> PeakPairs:
+    """The paper's literal estimator: a zero-padded 2D FFT (n_fast x n_angle) and grid peaks.
+
+    Used by the benchmark to compare time and accuracy with :func:`measure_peaks`. Real samples
+    of a uniform linear Rx array only; no detection threshold (every tag is reported).
+
+    Parameters
+    ----------
+    samples : ndarray, shape (n_rx, n_samples)
+        One chirp (V), real.
+    windows : list of TagWindow
+        Search windows in bins of the *unpadded* N-point FFT.
+    rx_spacing_m : float
+        Rx spacing d_RX (m).
+    wavelength_m, sample_rate_hz : float
+        Wavelength (m) and sample rate (Hz).
+    n_fast, n_angle : int
+        Zero-padded sizes (paper: 16384 and 1024).
+
+    Returns
+    -------
+    PeakPairs
+        Shape (1, n_tags); phases referenced to the chirp start and Rx 0.
+
+    References
+    ----------
+    DragonFly paper, section 5 "Sampling time".
+    """
+    x = np.asarray(samples, dtype=float)
+    n_rx, n = x.shape
+    w = cosine_window(window, n)
+    spec = sfft.rfft(x * w, n=n_fast, axis=-1)
+    if calibration is not None:
+        spec = spec / np.asarray(calibration, dtype=complex).reshape(-1, 1)
+    ang = sfft.fftshift(sfft.fft(spec, n=n_angle, axis=0), axes=0)  # (n_angle, n_fast/2+1)
+    p = np.abs(ang) ** 2
+    # angle bin q (centred) <-> spatial frequency q/n_angle cycles per element = -u d / lambda (upper)
+    q = np.arange(n_angle) - n_angle // 2
+    u_of_q = -q / n_angle * wavelength_m / rx_spacing_m
+    r = n_fast // n
+    nt = len(windows)
+    out = PeakPairs(np.ones((1, nt), dtype=bool), *(np.full((1, nt), np.nan) for _ in range(8)))
+    for t, win in enumerate(windows):
+        lo, hi = win.lo_bin * r, win.hi_bin * r
+        c = win.centre_bin * r
+        sub = p[:, lo:hi]
+        kk = np.arange(lo, hi)
+        m = np.where((kk >= c)[None, :], sub, -1)
+        iq, ik = np.unravel_index(np.argmax(m), m.shape)
+        k_up = lo + ik
+        iq_lo = (n_angle - iq) % n_angle  # mirrored beam for the lower sideband
+        row = np.where(kk <= k_up - guard_bins * r, p[iq_lo, lo:hi], -1)
+        k_lo = lo + int(np.argmax(row))
+        out.f_up_hz[0, t] = k_up * sample_rate_hz / n_fast
+        out.f_lo_hz[0, t] = k_lo * sample_rate_hz / n_fast
+        out.u_up[0, t] = u_of_q[iq]
+        out.u_lo[0, t] = -u_of_q[iq_lo]
+        out.phase_up[0, t] = np.angle(ang[iq, k_up])
+        out.phase_lo[0, t] = np.angle(ang[iq_lo, k_lo])
+    return out

@@ -1,0 +1,113 @@
+"""Per-tag state: elevation/velocity tracking, the tag's measured modulation frequency, 3D position.
+
+References
+----------
+DragonFly paper, section 3 (Figure 4: from the radial phases to the final estimate).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .elevation import ElevationConfig, ElevationTracker
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Antenna geometry the position solver needs (m, radar frame).
+
+    Attributes
+    ----------
+    tx_m : ndarray, shape (n_tx, 3)
+        Tx phase centres.
+    rx_centroid_m : ndarray, shape (3,)
+        Centroid of the Rx array (the azimuth phase reference).
+    tx_mid_m : ndarray, shape (3,)
+        Midpoint of Tx0 and Tx1 (the elevation reference).
+    """
+
+    tx_m: np.ndarray
+    rx_centroid_m: np.ndarray
+    tx_mid_m: np.ndarray
+
+
+def solve_position(range_m: float, u: float, w: float, tx_index: int, geom: Geometry, iterations: int = 4
+                   ) -> tuple[float, float, float]:
+    """Radar-frame position from the chirp's range, azimuth and elevation direction cosines.
+
+    Solves (|p - tx_k| + |p - c_rx|) / 2 = range, (p_x - c_x) / |p - c_rx| = u and
+    (p_z - m_z) / |p - m_tx| = w for p with y > 0 (exact antenna geometry, no far-field origin
+    assumption; a few fixed-point iterations).
+
+    Parameters
+    ----------
+    range_m : float
+        Mean of the Tx and Rx-centroid path lengths (m).
+    u : float
+        x direction cosine seen from the Rx centroid.
+    w : float
+        z direction cosine (sin elevation) seen from the Tx midpoint.
+    tx_index : int
+        Tx of the chirp.
+    geom : Geometry
+
+    Returns
+    -------
+    (x, y, z) : floats (m)
+    """
+    c = geom.rx_centroid_m
+    m = geom.tx_mid_m
+    tx = geom.tx_m[tx_index if tx_index < len(geom.tx_m) else 0]
+    yy = max(1e-6, 1.0 - u * u - w * w)
+    px, py, pz = u * range_m + c[0], math.sqrt(yy) * range_m, w * range_m + m[2]
+    for _ in range(iterations):
+        rc = math.sqrt((px - c[0]) ** 2 + (py - c[1]) ** 2 + (pz - c[2]) ** 2)
+        rm = math.sqrt((px - m[0]) ** 2 + (py - m[1]) ** 2 + (pz - m[2]) ** 2)
+        px = c[0] + u * rc
+        pz = m[2] + w * rm
+        rt = math.sqrt((px - tx[0]) ** 2 + (py - tx[1]) ** 2 + (pz - tx[2]) ** 2)
+        rc = math.sqrt((px - c[0]) ** 2 + (py - c[1]) ** 2 + (pz - c[2]) ** 2)
+        d = 0.5 * (rt + rc)
+        dd = 0.5 * ((py - tx[1]) / rt + (py - c[1]) / rc)
+        py = max(1e-6, py + (range_m - d) / max(dd, 1e-3))
+    return px, py, pz
+
+
+@dataclass
+class TagTracker:
+    """State of one tag across chirps.
+
+    Attributes
+    ----------
+    tag_id : str
+        Tag identity (from the frequency plan).
+    f_mod_hz : float
+        Current estimate of the tag's modulation frequency (Hz); starts at the plan's value.
+    elevation : ElevationTracker
+        Elevation, radial velocity and Doppler correction.
+    n_fixes : int
+        Fixes produced so far.
+    """
+
+    tag_id: str
+    f_mod_hz: float
+    elevation: ElevationTracker
+    n_fixes: int = 0
+    n_detections: int = 0
+    pending: dict = field(default_factory=dict)
+
+    def observe_fmod(self, f_mod_meas_hz: float, weight: float = 0.05) -> None:
+        """Blend a measured (f_up + f_lo) / 2 into the modulation-frequency estimate (Hz)."""
+        self.n_detections += 1
+        wgt = max(weight, 1.0 / self.n_detections)
+        self.f_mod_hz += wgt * (f_mod_meas_hz - self.f_mod_hz)
+
+
+def make_elevation_tracker(wavelength_m: float, d_tx_m: float, tx_to_tx_s: float, doppler_s: float,
+                           config: ElevationConfig) -> ElevationTracker:
+    """An :class:`ElevationTracker` for one tag (see its parameters)."""
+    return ElevationTracker(wavelength_m=wavelength_m, d_tx_m=d_tx_m, tx_to_tx_s=tx_to_tx_s, doppler_s=doppler_s,
+                            config=config)
