@@ -61,23 +61,28 @@ def bench_pty(prof, n=300):
     return st.throughput_mb_s, st
 
 
-def bench_lag(prof, chirps, process=None, volts_per_lsb=1.0):
+def bench_lag(prof, chirps, process_block=None, volts_per_lsb=1.0, max_batch=32):
+    """Lag from the emulator writing a frame to the chirp decoded (and processed) (ms)."""
     from localizer.live import counts_to_volts
 
     emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=1.0)
-    lags, proc_s = [], []
+    proc_s, sizes = [], []
     with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30) as rd:
         done = {}
-        for ch in rd.chirps():
-            if process is not None:
+        for batch in rd.batches(max_batch=max_batch):
+            if process_block is not None:
+                x = counts_to_volts(np.stack([c.samples for c in batch]), volts_per_lsb)
                 t0 = time.perf_counter()
-                process(counts_to_volts(ch.samples, volts_per_lsb), ch.t_s, ch.tx_index)
-                proc_s.append(time.perf_counter() - t0)
-            done[ch.sequence] = time.monotonic()
+                process_block(x, np.array([c.t_s for c in batch]), np.array([c.tx_index for c in batch]))
+                proc_s.append((time.perf_counter() - t0) / len(batch))
+                sizes.append(len(batch))
+            now = time.monotonic()
+            for c in batch:
+                done[c.sequence] = now
         st = rd.stats
     led = emu.join()
     lags = np.array([done[s] - led.send_times_s[s] for s in done]) * 1e3
-    return lags, np.array(proc_s) * 1e3, st
+    return lags, np.array(proc_s) * 1e3, st, np.array(sizes)
 
 
 def main() -> None:
@@ -97,7 +102,7 @@ def main() -> None:
           f"{mb / r['every_slot_mb_s']:.1f}x every slot; {st.frames_ok} frames, {st.errors} errors)")
 
     n = int(args.seconds * r["chirps_per_s"])
-    lags, _, st = bench_lag(prof, list(noise_chirps(prof, n, seed=3)))
+    lags, _, st, _ = bench_lag(prof, list(noise_chirps(prof, n, seed=3)))
     print(f"lag, decode only, real rate, {n} chirps: median {np.median(lags):.2f} ms, p99 "
           f"{np.percentile(lags, 99):.2f} ms, max {lags.max():.2f} ms; {st.frames_per_s:.1f} frames/s")
     try:
@@ -116,12 +121,13 @@ def main() -> None:
     cap = Path(tempfile.mkdtemp(prefix="bench-serial-")) / "sim.h5"
     simulate_to_capture(sc, cap, seed=0, duration_s=args.seconds)
     with CaptureReader(cap) as rd:
-        loc = localizer_for(rd.profile, rd.plan, rd.calibration, rd.meta)
+        loc = localizer_for(rd.profile, rd.plan, rd.calibration, rd.tx_calibration)
         vpl = rd.volts_per_lsb
-    lags, proc, st = bench_lag(sc.profile, list(capture_chirps(cap)), loc.process_chirp, vpl)
-    print(f"lag, decode + pipeline ({args.scenario}, {len(lags)} chirps): median {np.median(lags):.2f} ms, "
-          f"p99 {np.percentile(lags, 99):.2f} ms, max {lags.max():.2f} ms; processing median "
-          f"{np.median(proc):.2f} ms per chirp (budget {sc.profile.tx_to_tx_s * 1e3:.2f} ms)")
+    lags, proc, st, sizes = bench_lag(sc.profile, list(capture_chirps(cap)), loc.process_block, vpl)
+    print(f"lag, decode + pipeline ({args.scenario}, {len(lags)} chirps, real rate): median {np.median(lags):.2f} ms, "
+          f"p99 {np.percentile(lags, 99):.2f} ms, max {lags.max():.2f} ms; pipeline {np.median(proc):.2f} ms per "
+          f"chirp (median; budget {sc.profile.tx_to_tx_s * 1e3:.2f} ms), blocks of median {np.median(sizes):.0f}, "
+          f"max {sizes.max()} chirps; {st.frames_per_s:.1f} frames/s")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,9 @@
 :class:`LiveSession` pulls good chirps from a :class:`~localizer.serial_link.SerialChirpReader`,
 writes each raw chirp to a :class:`~localizer.capture.CaptureWriter` as it arrives (flushed at
 least every ``flush_interval_s``, so a crash loses at most that much), converts its int16 counts
-to volts exactly as :meth:`CaptureReader.read` does, and hands it to a chirp processor (the
-pipeline's ``process_chirp``). It never prints: callbacks receive fixes, status and gaps.
+to volts exactly as :meth:`CaptureReader.read` does, and hands the chirps to the pipeline
+(``Localizer.process_block``): one at a time while it keeps up, the backlog at once when it
+falls behind. It never prints: callbacks receive fixes, status and gaps.
 A disconnect, idle timeout, stop request or Ctrl-C ends the session with the capture closed and
 readable.
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -81,6 +82,8 @@ class LiveSummary:
         The link's counters.
     processing_s : float
         Host time spent in the processor (s).
+    batches, max_batch : int
+        Processor calls, and the most chirps handed over in one (> 1 when it fell behind).
     wall_s : float
         Session duration (s).
     """
@@ -96,6 +99,8 @@ class LiveSummary:
     end_reason: str = ""
     stats: LinkStats = field(default_factory=LinkStats)
     processing_s: float = 0.0
+    batches: int = 0
+    max_batch: int = 0
     wall_s: float = 0.0
 
     @property
@@ -110,57 +115,109 @@ class LiveSession:
     Parameters
     ----------
     reader : SerialChirpReader
-        The open link (its expected shape should be the profile's).
+        The open link (its expected shape should be the profile's, see ``for_profile``).
     profile : firmware_config.radar.RadarProfile
         The radar streaming (recorded into the capture).
     volts_per_lsb : float
         ADC scale (V/LSB) of the radar's counts.
+    process_block : callable, optional
+        ``process_block(volts (B, n_rx, n_samples), t_s (B,), tx_index (B,)) -> list`` of fixes,
+        e.g. ``Localizer.process_block``. Chirps are handed over as they arrive: one at a time
+        while the processor keeps up, the whole backlog at once (up to ``max_batch``) when it
+        falls behind, so it catches up instead of lagging ever more.
     process : callable, optional
-        ``process(samples_volts (n_rx, n_samples), t_s, tx_index) -> list`` of fixes, e.g.
-        ``Localizer.process_chirp``; None records only.
+        ``process(volts (n_rx, n_samples), t_s, tx_index) -> list``, one chirp at a time (used
+        when ``process_block`` is None). Neither: record only.
     record : path, optional
         Capture file to write (must not exist: a live recording is never overwritten).
-    plan, calibration, meta : optional
-        Stored in the capture (frequency plan dict, per-Rx complex gains, free-form metadata).
+    plan, calibration, tx_calibration, meta : optional
+        Stored in the capture (frequency plan dict, per-Rx and per-Tx complex gains, free-form
+        metadata), so tracking the recording offline uses what the live session used.
     flush_interval_s : float
         Longest time between capture flushes (s); a crash loses at most this much.
+    max_batch : int
+        Most chirps handed to ``process_block`` at once.
     """
 
     def __init__(self, reader: SerialChirpReader, profile: Any, volts_per_lsb: float, *,
+                 process_block: Callable[[np.ndarray, np.ndarray, np.ndarray], Sequence[Any]] | None = None,
                  process: Callable[[np.ndarray, float, int], Sequence[Any]] | None = None,
                  record: str | Path | None = None, plan: Mapping[str, Any] | None = None,
-                 calibration: Any = None, meta: Mapping[str, Any] | None = None,
-                 flush_interval_s: float = 0.5) -> None:
+                 calibration: Any = None, tx_calibration: Any = None, meta: Mapping[str, Any] | None = None,
+                 flush_interval_s: float = 0.5, max_batch: int = 32) -> None:
         if not (np.isfinite(volts_per_lsb) and volts_per_lsb > 0):
             raise LocalizerError(f"volts_per_lsb = {volts_per_lsb}; allowed: a positive scale in V/LSB")
         if not 0 < flush_interval_s <= 1.0:
             raise LocalizerError(f"flush_interval_s = {flush_interval_s}; allowed: 0 < interval ≤ 1 s")
+        if int(max_batch) < 1:
+            raise LocalizerError(f"max_batch = {max_batch}; allowed: ≥ 1")
         self.reader = reader
         self.profile = profile
         self.volts_per_lsb = float(volts_per_lsb)
+        self.process_block = process_block
         self.process = process
         self.flush_interval_s = float(flush_interval_s)
+        self.max_batch = int(max_batch)
         self.writer: CaptureWriter | None = None
         if record is not None:
             m = {"source": "live serial link", "port": reader.url, **dict(meta or {})}
             self.writer = CaptureWriter(record, profile, plan=plan, sample_format="int16",
-                                        volts_per_lsb=self.volts_per_lsb, calibration=calibration, meta=m, mode="x")
+                                        volts_per_lsb=self.volts_per_lsb, calibration=calibration,
+                                        tx_calibration=tx_calibration, meta=m, mode="x")
         self.summary = LiveSummary(stats=reader.stats)
 
     def stop(self) -> None:
         """End the session from another thread (or a signal handler)."""
         self.reader.stop()
 
-    def run(self, *, on_fixes: Callable[[Chirp, Sequence[Any]], None] | None = None,
-            on_status: Callable[[LinkStats, LiveSummary], None] | None = None,
-            on_gap: Callable[[Gap], None] | None = None, status_interval_s: float = 1.0,
-            max_chirps: int | None = None, duration_s: float | None = None) -> LiveSummary:
-        """Run until the link ends (or ``max_chirps`` / ``duration_s`` / Ctrl-C).
+    def run(self, *, on_fixes: Callable[[Sequence[Any]], None] | None = None, **kwargs: Any) -> LiveSummary:
+        """Run until the link ends; ``on_fixes(fixes)`` whenever the processor returns fixes.
+
+        Other keyword arguments as for :meth:`iter_fixes`. Returns the :class:`LiveSummary`.
+        """
+        for fixes in self.iter_fixes(**kwargs):
+            if on_fixes is not None:
+                on_fixes(fixes)
+        return self.summary
+
+    def _process(self, batch: list[Chirp]) -> list[Any]:
+        s = self.summary
+        x = counts_to_volts(np.stack([c.samples for c in batch]), self.volts_per_lsb)
+        t = np.array([c.t_s for c in batch])
+        tx = np.array([c.tx_index for c in batch])
+        t0 = time.perf_counter()
+        fixes: list[Any] = []
+        try:
+            if self.process_block is not None:
+                fixes = list(self.process_block(x, t, tx))
+                s.processed += len(batch)
+            else:
+                for k in range(len(batch)):
+                    try:
+                        fixes += list(self.process(x[k], float(t[k]), int(tx[k])))
+                        s.processed += 1
+                    except Exception as exc:  # noqa: BLE001 - one bad chirp must not end a live session
+                        s.processor_errors += 1
+                        s.last_processor_error = f"{type(exc).__name__}: {exc}"
+        except Exception as exc:  # noqa: BLE001 - nor one bad block
+            s.processor_errors += len(batch)
+            s.last_processor_error = f"{type(exc).__name__}: {exc}"
+        s.processing_s += time.perf_counter() - t0
+        s.batches += 1
+        s.max_batch = max(s.max_batch, len(batch))
+        return fixes
+
+    def iter_fixes(self, *, on_status: Callable[[LinkStats, LiveSummary], None] | None = None,
+                   on_gap: Callable[[Gap], None] | None = None, status_interval_s: float = 1.0,
+                   max_chirps: int | None = None, duration_s: float | None = None) -> Iterator[list[Any]]:
+        """Yield the processor's fixes (non-empty lists) as they come, until the link ends.
+
+        The session ends on a disconnect, idle timeout, :meth:`stop`, ``max_chirps``,
+        ``duration_s`` or Ctrl-C; the capture is then flushed and closed and ``self.summary``
+        final (also when the caller stops iterating early).
 
         Parameters
         ----------
-        on_fixes : callable, optional
-            ``on_fixes(chirp, fixes)`` after each processed chirp that gave at least one fix.
         on_status : callable, optional
             ``on_status(link_stats, summary)`` every ``status_interval_s`` (s) and at the end.
         on_gap : callable, optional
@@ -170,9 +227,10 @@ class LiveSession:
         duration_s : float, optional
             Stop after this much host time (s).
 
-        Returns
-        -------
-        LiveSummary
+        Yields
+        ------
+        list
+            Fixes returned by the processor for the chirps just received.
         """
         s = self.summary
         st = self.reader.stats
@@ -181,49 +239,33 @@ class LiveSession:
         last_flush = t_start
         oldest_unflushed: float | None = None
         n_gaps = 0
+        processing = self.process_block is not None or self.process is not None
+        heartbeat = min(self.flush_interval_s, status_interval_s) / 2
         try:
-            for ch in self.reader.chirps(heartbeat_s=min(self.flush_interval_s, status_interval_s) / 2):
-                now = time.monotonic()
-                if ch is None:  # a quiet link: still flush and report on time
-                    if self.writer is not None and oldest_unflushed is not None and now - last_flush >= self.flush_interval_s:
-                        self._flush(now, oldest_unflushed)
-                        last_flush, oldest_unflushed = now, None
-                    if on_status is not None and now - last_status >= status_interval_s:
-                        on_status(st, s)
-                        last_status = now
-                    if duration_s is not None and now - t_start >= duration_s:
-                        s.end_reason = "duration"
-                        break
-                    continue
-                s.chirps += 1
-                if self.writer is not None:
-                    self.writer.append(_to_capture_codes(ch.samples), np.array([ch.t_s]), np.array([ch.tx_index]))
-                    s.recorded = self.writer.n_chirps
-                    if oldest_unflushed is None:
-                        oldest_unflushed = ch.received_s
-                if self.process is not None:
-                    x = counts_to_volts(ch.samples, self.volts_per_lsb)
-                    t0 = time.perf_counter()
-                    try:
-                        fixes = self.process(x, ch.t_s, ch.tx_index)
-                    except Exception as exc:  # noqa: BLE001 - one bad chirp must not end a live session
-                        s.processor_errors += 1
-                        s.last_processor_error = f"{type(exc).__name__}: {exc}"
-                        fixes = []
-                    else:
-                        s.processed += 1
-                    s.processing_s += time.perf_counter() - t0
+            for batch in self.reader.batches(heartbeat_s=heartbeat, max_batch=self.max_batch):
+                if max_chirps is not None:
+                    batch = batch[:max(0, max_chirps - s.chirps)]
+                if batch:
+                    s.chirps += len(batch)
+                    if self.writer is not None:
+                        self.writer.append(np.stack([_to_capture_codes(c.samples) for c in batch]),
+                                           np.array([c.t_s for c in batch]), np.array([c.tx_index for c in batch]))
+                        s.recorded = self.writer.n_chirps
+                        if oldest_unflushed is None:
+                            oldest_unflushed = batch[0].received_s
+                    fixes = self._process(batch) if processing else []
+                    now = time.monotonic()
+                    for c in batch:
+                        st.note_lag(c.t_s, now)
                     if fixes:
                         s.fixes += len(fixes)
-                        if on_fixes is not None:
-                            on_fixes(ch, fixes)
+                        yield fixes
+                    if on_gap is not None and st.gaps > n_gaps:
+                        for g in list(self.reader.gap_log)[-(st.gaps - n_gaps):]:
+                            on_gap(g)
+                    n_gaps = st.gaps
                 now = time.monotonic()
-                st.note_lag(ch.t_s, now)
-                if on_gap is not None and st.gaps > n_gaps:
-                    for g in list(self.reader.gap_log)[-(st.gaps - n_gaps):]:
-                        on_gap(g)
-                n_gaps = st.gaps
-                if self.writer is not None and now - last_flush >= self.flush_interval_s:
+                if self.writer is not None and oldest_unflushed is not None and now - last_flush >= self.flush_interval_s:
                     self._flush(now, oldest_unflushed)
                     last_flush, oldest_unflushed = now, None
                 if on_status is not None and now - last_status >= status_interval_s:
@@ -245,9 +287,8 @@ class LiveSession:
                 s.recorded = self.writer.n_chirps
             s.end_reason = s.end_reason or st.end_reason
             s.wall_s = time.monotonic() - t_start
-        if on_status is not None:
-            on_status(st, s)
-        return s
+            if on_status is not None:
+                on_status(st, s)
 
     def _flush(self, now: float, oldest: float | None) -> None:
         self.writer.flush()

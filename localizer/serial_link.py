@@ -699,30 +699,61 @@ class SerialChirpReader:
         finally:
             self._q.put((None, reason))
 
-    def chirps(self, heartbeat_s: float | None = None) -> Iterator[Chirp | None]:
-        """Yield good chirps as they arrive until disconnect, idle timeout or :meth:`stop`.
+    def batches(self, heartbeat_s: float | None = None, max_batch: int = 64) -> Iterator[list[Chirp]]:
+        """Yield lists of good chirps: everything decoded from the blocks that have arrived so far.
+
+        When the consumer keeps up a list holds one chirp; when it falls behind, the backlog comes
+        as one list (up to ``max_batch``) so that a block-wise consumer catches up.
 
         Parameters
         ----------
         heartbeat_s : float, optional
-            If given, yield None whenever no data arrived for this long (s), so the caller can
-            flush or report while the link is quiet.
+            If given, yield an empty list whenever no data arrived for this long (s), so the
+            caller can flush or report while the link is quiet.
+        max_batch : int
+            Largest list yielded (chirps).
         """
         if self._thread is None:
             self._thread = threading.Thread(target=self._read_loop, name="serial-reader", daemon=True)
             self._thread.start()
-        while True:
+        pending: list[Chirp] = []
+        ended = False
+        while not ended:
             try:
-                data, now = self._q.get(timeout=heartbeat_s)
+                item = self._q.get(timeout=heartbeat_s)
             except queue.Empty:
-                yield None
+                yield []
                 continue
-            if data is None:
-                self.decoder.finish()
-                self.stats.end_reason = now
-                return
-            for ch in self.decoder.feed(data, now):
-                yield ch
+            while True:
+                data, now = item
+                if data is None:
+                    self.decoder.finish()
+                    self.stats.end_reason = now
+                    ended = True
+                    break
+                pending += self.decoder.feed(data, now)
+                if len(pending) >= max_batch:
+                    break
+                try:
+                    item = self._q.get_nowait()
+                except queue.Empty:
+                    break
+            while pending:
+                out, pending = pending[:max_batch], pending[max_batch:]
+                yield out
+
+    def chirps(self, heartbeat_s: float | None = None) -> Iterator[Chirp | None]:
+        """Yield good chirps one by one as they arrive, until disconnect, idle timeout or :meth:`stop`.
+
+        Parameters
+        ----------
+        heartbeat_s : float, optional
+            If given, yield None whenever no data arrived for this long (s).
+        """
+        for batch in self.batches(heartbeat_s):
+            if not batch:
+                yield None
+            yield from batch
 
     def stop(self) -> None:
         """Ask the reading thread to end; :meth:`chirps` then finishes with reason "stopped"."""

@@ -39,7 +39,7 @@ def test_disconnect_leaves_a_readable_capture_equal_to_what_was_processed(tmp_pa
     cap = tmp_path / "live.h5"
     fix_calls = []
     sess = LiveSession(reader, SMALL, VPL, process=process, record=cap, meta={"test": 1})
-    s = sess.run(on_fixes=lambda ch, f: fix_calls.append((ch.sequence, f)))
+    s = sess.run(on_fixes=fix_calls.extend)
     led = emu.join()
     assert s.end_reason == "disconnected" and led.end_reason == "disconnect"
     assert s.chirps == len(led.intact_sequences) == s.recorded == s.processed

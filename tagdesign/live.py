@@ -1,0 +1,165 @@
+"""Live tracking on the command line: ``tagdesign track --port PORT [--record FILE.h5]``.
+
+The ``track`` command calls :func:`add_live_arguments` when it builds its parser and hands over to
+:func:`run_live` when ``--port`` is given. Fixes print to stdout as they arrive; link statistics
+(frames/s, errors, gaps, lag) print to stderr every second and at the end. With ``--record`` the
+raw chirps go to a new capture file as they arrive, flushed every 0.5 s; ``tagdesign track
+FILE.h5`` on it later gives the same fixes. With ``--out`` the fixes stream to a CSV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+DEFAULT_PROFILE = "dragonfly-24ghz"
+
+
+def add_live_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the live-tracking options to the ``track`` parser."""
+    g = p.add_argument_group("live tracking (a radar streaming over a serial link, docs/serial-protocol.md)")
+    g.add_argument("--port", metavar="PORT",
+                   help="track the live stream on this serial device or pyserial URL (/dev/ttyACM0, COM3, "
+                   "socket://host:port, the pty printed by `tagdesign emulate`) instead of a capture file")
+    g.add_argument("--record", type=Path, metavar="FILE.h5",
+                   help="with --port: write the raw chirps to this new capture file as they arrive "
+                   "(flushed every 0.5 s; an existing file is never overwritten)")
+    g.add_argument("--like", type=Path, metavar="CAPTURE.h5",
+                   help="with --port: take the radar profile, ADC scale, calibration and tag plan from this "
+                   "capture of the same radar (e.g. the one `tagdesign emulate` prints)")
+    g.add_argument("--radar", metavar="PROFILE",
+                   help=f"with --port and no --like: built-in radar profile (default {DEFAULT_PROFILE})")
+    g.add_argument("--volts-per-lsb", type=float, metavar="V",
+                   help="with --port and no --like: ADC scale (V/LSB); default 1 V full scale, 1/2^(adc_bits-1)")
+    g.add_argument("--baudrate", type=int, default=3_000_000,
+                   help="with --port on a real UART: line rate (bit/s, default 3000000; USB-CDC ignores it)")
+    g.add_argument("--idle-timeout", type=float, metavar="S",
+                   help="with --port: end when no byte arrives for S seconds (default: wait until disconnect)")
+    g.add_argument("--stop-after", type=float, metavar="S", help="with --port: end after S seconds")
+    g.add_argument("--status-interval", type=float, default=1.0, metavar="S",
+                   help="with --port: seconds between link-statistics lines (default 1)")
+    g.add_argument("--quiet-fixes", action="store_true", help="with --port: do not print each fix")
+
+
+def localizer_for(profile: Any, plan: Any, calibration: Any = None, tx_calibration: Any = None,
+                  config: Any = None) -> Any:
+    """The pipeline's :class:`localizer.pipeline.Localizer` for a radar and a tag plan."""
+    from localizer.pipeline import Localizer, PipelineConfig
+
+    return Localizer(profile, plan, config or PipelineConfig(), calibration=calibration, tx_calibration=tx_calibration)
+
+
+def _plan_from_args(args: argparse.Namespace, fallback: Any) -> Any:
+    """The tag plan: the track command's --plan / --tags if it has them, else the --like capture's."""
+    plan_path = getattr(args, "plan", None)
+    if plan_path:
+        from firmware_config.plan import load_plan
+
+        return load_plan(plan_path).to_dict()
+    tags = getattr(args, "tags", None)
+    if tags:
+        out = []
+        for item in tags:
+            tid, _, f = str(item).partition("=")
+            try:
+                out.append({"id": tid, "f_mod_hz": float(f)})
+            except ValueError:
+                from localizer.errors import LocalizerError
+
+                raise LocalizerError(f"--tags {item!r}; allowed: ID=FREQ_HZ, e.g. 0=250000") from None
+        return {"format": "tagdesign-frequency-plan", "version": 1, "tags": out}
+    return fallback
+
+
+def _fmt_fix(f: Any) -> str:
+    return (f"t {f.t_s:10.4f} s  tag {f.tag!s:>4}  x {f.x_m:+7.3f}  y {f.y_m:+7.3f}  z {f.z_m:+7.3f} m   "
+            f"R {f.range_m:6.3f} m  az {f.azimuth_deg:+6.2f}°  el {f.elevation_deg:+6.2f}°  SNR {f.snr_db:5.1f} dB")
+
+
+def run_live(args: argparse.Namespace) -> int:
+    """``track --port``: receive, record and track until the link ends; returns the exit status."""
+    import warnings
+
+    from firmware_config.radar import get_profile
+    from localizer.capture import CaptureReader
+    from localizer.errors import LocalizerError
+    from localizer.live import LiveSession
+    from localizer.serial_link import SerialChirpReader
+
+    if getattr(args, "file", None) is not None:
+        raise LocalizerError(f"track: give either a capture file ({args.file}) or --port {args.port}, not both")
+    calibration = tx_calibration = None
+    like_plan = None
+    if args.like is not None:
+        if args.radar or args.volts_per_lsb:
+            raise LocalizerError("--like takes the profile and ADC scale from the capture; drop --radar / --volts-per-lsb")
+        with CaptureReader(args.like) as r:
+            profile, vpl, like_plan = r.profile, r.volts_per_lsb, r.plan
+            calibration, tx_calibration = r.calibration, r.tx_calibration
+            if r.sample_format != "int16":
+                raise LocalizerError(f"--like {args.like}: holds float32 volts, so its ADC scale is unknown; give "
+                                     "--radar and --volts-per-lsb instead")
+    else:
+        profile = get_profile(args.radar or DEFAULT_PROFILE)
+        vpl = args.volts_per_lsb or 1.0 / 2 ** (profile.adc_bits - 1)
+    plan = _plan_from_args(args, like_plan)
+    process = None
+    if plan:
+        loc = localizer_for(profile, plan, calibration, tx_calibration)
+        process = loc.process_block
+    else:
+        warnings.warn("no tag plan (--like capture without one, no --plan/--tags): recording only, no tracking")
+        if args.record is None:
+            raise LocalizerError("--port without a tag plan and without --record would do nothing; give --plan, "
+                                 "--tags, a --like capture with a plan, or --record")
+    reader = SerialChirpReader.for_profile(args.port, profile, idle_timeout_s=args.idle_timeout, baudrate=args.baudrate)
+    meta = {"like": str(args.like) if args.like else None}
+    session = LiveSession(reader, profile, vpl, process_block=process, record=args.record, plan=plan,
+                          calibration=calibration, tx_calibration=tx_calibration, meta=meta)
+    print(f"tracking {args.port} ({profile.name}, {profile.n_rx} × {profile.n_samples} samples per chirp"
+          + (f", recording to {args.record}" if args.record else "") + ")", file=sys.stderr, flush=True)
+
+    def status(st: Any, s: Any) -> None:
+        print(f"link: {st.line()}; processed {s.processed} ({s.processing_per_chirp_s * 1e3:.2f} ms/chirp), "
+              f"fixes {s.fixes}" + (f", recorded {s.recorded}" if args.record else ""), file=sys.stderr, flush=True)
+
+    def gap(g: Any) -> None:
+        print(f"gap: {g.missing} frame(s) missing after sequence {g.after_sequence} (t {g.t_s:.4f} s)",
+              file=sys.stderr, flush=True)
+
+    it = session.iter_fixes(on_status=status, on_gap=gap, status_interval_s=args.status_interval,
+                            duration_s=args.stop_after)
+    quiet = getattr(args, "quiet_fixes", False)
+
+    def fixes():
+        for _, fs in it:
+            for f in fs:
+                if not quiet:
+                    print(_fmt_fix(f), flush=True)
+                yield f
+
+    out = getattr(args, "out", None)
+    try:
+        if out is not None:
+            from localizer.pipeline import write_track_csv
+
+            write_track_csv(out, fixes())
+        else:
+            for _ in fixes():
+                pass
+    except KeyboardInterrupt:
+        session.summary.end_reason = "interrupted"
+    finally:
+        it.close()  # flushes and closes the recording whatever happened
+    s = session.summary
+    st = s.stats
+    print(f"ended ({s.end_reason}): {s.chirps} chirps, {s.fixes} fixes, {st.errors} frame errors, {st.gaps} gaps "
+          f"({st.frames_missing} frames missing), {st.bytes_skipped} bytes skipped, max lag {st.max_lag_s * 1e3:.1f} ms"
+          + (f"; processor errors {s.processor_errors} (last: {s.last_processor_error})" if s.processor_errors else ""))
+    if args.record is not None:
+        print(f"recorded {s.recorded} chirps to {args.record}")
+    if out is not None:
+        print(f"wrote {out}")
+    return 0
