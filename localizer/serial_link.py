@@ -638,6 +638,9 @@ class SerialChirpReader:
         self.block_size = int(block_size)
         self.idle_timeout_s = idle_timeout_s
         self._q: queue.Queue = queue.Queue()
+        self._deferred: BaseException | None = None
+        # the OS serial back-ends report exact byte counts in in_waiting; URL handlers may only say 0/1
+        self._exact_in_waiting = type(self.port).__module__ in ("serial.serialposix", "serial.serialwin32")
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.backlog_bytes = 0
@@ -663,18 +666,37 @@ class SerialChirpReader:
         """Wait (≤ the read timeout) for a first byte, then take everything already waiting, up to a block.
 
         Reading only what has arrived keeps the latency at the transfer time instead of the read
-        timeout, while a busy link still gives large blocks.
+        timeout, while a busy link still gives large blocks. An error after some bytes were read
+        (the far end closing) is raised on the next call, so those bytes are not lost.
         """
+        if self._deferred is not None:
+            exc, self._deferred = self._deferred, None
+            raise exc
         port = self.port
         data = port.read(1)
         if not data:
             return data
         buf = bytearray(data)
-        while len(buf) < self.block_size:
-            n = port.in_waiting
-            if not n:
-                break
-            buf += port.read(min(n, self.block_size - len(buf)))
+        try:
+            while len(buf) < self.block_size:
+                n = port.in_waiting
+                if not n:
+                    break
+                if n == 1 and not self._exact_in_waiting:
+                    # e.g. socket://, whose in_waiting only says "something is there": read without waiting
+                    old = port.timeout
+                    port.timeout = 0
+                    try:
+                        more = port.read(self.block_size - len(buf))
+                    finally:
+                        port.timeout = old
+                    if not more:
+                        break
+                    buf += more
+                else:
+                    buf += port.read(min(n, self.block_size - len(buf)))
+        except Exception as exc:  # noqa: BLE001 - re-raised by the next call
+            self._deferred = exc
         return bytes(buf)
 
     def _read_loop(self) -> None:

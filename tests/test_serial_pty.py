@@ -123,3 +123,47 @@ def test_fuzzed_bytes_through_pty_never_crash(parts):
     s = rd.stats
     assert s.end_reason == "disconnected" and s.bytes_received == len(data)
     assert len(got) == parts.count(b"frame") and all(np.array_equal(c.samples, x) for c in got)
+
+
+def test_socket_url_both_ways():
+    """Any pyserial URL: the emulator writes to socket://, the reader reads from socket://."""
+    import socket
+
+    from localizer.emulator import PortLink, emulate
+    from localizer.serial_link import FrameDecoder
+
+    src = list(noise_chirps(SMALL, 30, seed=8))
+    srv = socket.create_server(("127.0.0.1", 0))
+    port = srv.getsockname()[1]
+    received = bytearray()
+
+    def sink():
+        conn, _ = srv.accept()
+        with conn:
+            while data := conn.recv(1 << 16):
+                received.extend(data)
+
+    th = threading.Thread(target=sink)
+    th.start()
+    link = PortLink(f"socket://127.0.0.1:{port}")
+    led = emulate(src, link, speed=0, faults=FaultPlan(garbage_rate=0.3, seed=1))
+    link.close()
+    th.join(10)
+    dec = FrameDecoder(8, 256)
+    got = dec.feed(bytes(received))
+    assert [c.sequence for c in got] == list(range(30)) and dec.stats.bytes_skipped == led.garbage_bytes > 0
+
+    def source():
+        conn, _ = srv.accept()
+        with conn:
+            conn.sendall(bytes(received))
+
+    th = threading.Thread(target=source)
+    th.start()
+    with SerialChirpReader(f"socket://127.0.0.1:{port}", n_channels=8, n_samples=256, idle_timeout_s=10) as rd:
+        got = list(rd.chirps())
+        assert rd.stats.end_reason == "disconnected"
+    th.join(10)
+    srv.close()
+    assert [c.sequence for c in got] == list(range(30))
+    assert all(np.array_equal(c.samples, src[c.sequence][0]) for c in got)
