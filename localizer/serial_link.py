@@ -342,7 +342,13 @@ class LinkStats:
     truncated_bytes : int
         Bytes of an incomplete frame left when the stream ended (a disconnect mid-frame).
     end_reason : str
-        Why the stream ended: "" while running, "disconnected", "idle", "stopped", "eof".
+        Why the stream ended: "" while running, "disconnected", "idle" or "stopped".
+    started_s, last_s : float
+        Host ``time.monotonic()`` of the first and the latest received block (s).
+    min_offset_s : float
+        Smallest host-minus-radar time seen, the reference of the lag (s).
+    lag_s, max_lag_s : float
+        Latest and largest lag (s), see :meth:`note_lag`.
     """
 
     bytes_received: int = 0

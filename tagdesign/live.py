@@ -121,9 +121,17 @@ def run_live(args: argparse.Namespace) -> int:
     print(f"tracking {args.port} ({profile.name}, {profile.n_rx} × {profile.n_samples} samples per chirp"
           + (f", recording to {args.record}" if args.record else "") + ")", file=sys.stderr, flush=True)
 
+    import time
+
+    last = [time.monotonic(), 0]
+
     def status(st: Any, s: Any) -> None:
-        print(f"link: {st.line()}; processed {s.processed} ({s.processing_per_chirp_s * 1e3:.2f} ms/chirp), "
-              f"fixes {s.fixes}" + (f", recorded {s.recorded}" if args.record else ""), file=sys.stderr, flush=True)
+        now = time.monotonic()
+        rate = (st.frames_ok - last[1]) / (now - last[0]) if now > last[0] else 0.0
+        last[:] = [now, st.frames_ok]
+        print(f"link: {rate:.1f} frames/s now; {st.line()}; processed {s.processed} "
+              f"({s.processing_per_chirp_s * 1e3:.2f} ms/chirp), fixes {s.fixes}"
+              + (f", recorded {s.recorded}" if args.record else ""), file=sys.stderr, flush=True)
 
     def gap(g: Any) -> None:
         print(f"gap: {g.missing} frame(s) missing after sequence {g.after_sequence} (t {g.t_s:.4f} s)",
