@@ -229,13 +229,15 @@ def resolve_velocity_ambiguity(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_
 class RadialKalman:
     """Radial-motion Kalman filter, acceleration state-transition model (paper section 3.3).
 
-    State x = [R (m), v (m/s), a (m/s^2)], covariance P (3x3), white-jerk process noise of spectral
-    density ``jerk_psd`` (m^2/s^5). Measurements: the Doppler-shifted range R + kappa v, and the
-    unwrapped velocity-induced phase (4 pi / lambda)(v dt - a dt^2 / 2) over the last dt seconds.
+    State x = [R (m), v (m/s), a (m/s^2)], covariance P (3x3 nested lists), white-jerk process
+    noise of spectral density ``jerk_psd`` (m^2/s^5). Measurements: the Doppler-shifted range
+    R + kappa v, and the unwrapped velocity-induced phase (4 pi / lambda)(v dt - a dt^2 / 2) over
+    the last dt seconds. Pure Python floats: at 3 states this is several times faster than
+    numpy's small-matrix calls, which matters at one update per tag per chirp.
     """
 
-    x: np.ndarray
-    P: np.ndarray
+    x: list
+    P: list
     t_s: float
     jerk_psd: float
 
@@ -244,24 +246,45 @@ class RadialKalman:
         dt = t_s - self.t_s
         if dt == 0.0:
             return
-        f = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-        q = self.jerk_psd * np.array([[dt ** 5 / 20, dt ** 4 / 8, dt ** 3 / 6],
-                                      [dt ** 4 / 8, dt ** 3 / 3, dt ** 2 / 2],
-                                      [dt ** 3 / 6, dt ** 2 / 2, dt]])
-        self.x = f @ self.x
-        self.P = f @ self.P @ f.T + q
+        q = self.jerk_psd
+        h2 = 0.5 * dt * dt
+        x0, x1, x2 = self.x
+        self.x = [x0 + dt * x1 + h2 * x2, x1 + dt * x2, x2]
+        (a, b, c), (_, e, f), (_, _, i) = self.P  # symmetric
+        # F P F' for F = [[1, dt, h2], [0, 1, dt], [0, 0, 1]], written out
+        r0 = (a + dt * b + h2 * c, b + dt * e + h2 * f, c + dt * f + h2 * i)
+        r1 = (b + dt * c, e + dt * f, f + dt * i)
+        r2 = (c, f, i)
+        p00 = r0[0] + dt * r0[1] + h2 * r0[2] + q * dt ** 5 / 20
+        p01 = r0[1] + dt * r0[2] + q * dt ** 4 / 8
+        p02 = r0[2] + q * dt ** 3 / 6
+        p11 = r1[1] + dt * r1[2] + q * dt ** 3 / 3
+        p12 = r1[2] + q * dt * dt / 2
+        p22 = r2[2] + q * dt
+        self.P = [[p00, p01, p02], [p01, p11, p12], [p02, p12, p22]]
         self.t_s = t_s
 
-    def innovation(self, h: np.ndarray, z: float, r: float) -> tuple[float, float]:
+    def innovation(self, h: list, z: float, r: float) -> tuple[float, float]:
         """Innovation z - h x and its variance h P h' + r for a scalar measurement."""
-        return float(z - h @ self.x), float(h @ self.P @ h + r)
+        P = self.P
+        ph = [P[0][0] * h[0] + P[0][1] * h[1] + P[0][2] * h[2], P[1][0] * h[0] + P[1][1] * h[1] + P[1][2] * h[2],
+              P[2][0] * h[0] + P[2][1] * h[1] + P[2][2] * h[2]]
+        x = self.x
+        return z - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2]), h[0] * ph[0] + h[1] * ph[1] + h[2] * ph[2] + r
 
-    def update(self, h: np.ndarray, z: float, r: float) -> float:
+    def update(self, h: list, z: float, r: float) -> float:
         """Scalar-measurement update; returns the normalised innovation squared."""
-        y, s = self.innovation(h, z, r)
-        k = (self.P @ h) / s
-        self.x = self.x + k * y
-        self.P = self.P - np.outer(k, h @ self.P)
+        P = self.P
+        ph = [P[0][0] * h[0] + P[0][1] * h[1] + P[0][2] * h[2], P[1][0] * h[0] + P[1][1] * h[1] + P[1][2] * h[2],
+              P[2][0] * h[0] + P[2][1] * h[1] + P[2][2] * h[2]]
+        x = self.x
+        s = h[0] * ph[0] + h[1] * ph[1] + h[2] * ph[2] + r
+        y = z - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
+        k0, k1, k2 = ph[0] / s, ph[1] / s, ph[2] / s
+        self.x = [x[0] + k0 * y, x[1] + k1 * y, x[2] + k2 * y]
+        self.P = [[P[0][0] - k0 * ph[0], P[0][1] - k0 * ph[1], P[0][2] - k0 * ph[2]],
+                  [P[1][0] - k1 * ph[0], P[1][1] - k1 * ph[1], P[1][2] - k1 * ph[2]],
+                  [P[2][0] - k2 * ph[0], P[2][1] - k2 * ph[1], P[2][2] - k2 * ph[2]]]
         return y * y / s
 
 
@@ -269,12 +292,12 @@ class RadialKalman:
 class ElevationKalman:
     """Elevation-phase Kalman filter, constant-velocity state-transition model (paper section 3.3).
 
-    State x = [E (rad), dE/dt (rad/s)], white-acceleration process noise ``accel_psd``
-    (rad^2/s^3). Measurement: the unwrapped delta (rad).
+    State x = [E (rad), dE/dt (rad/s)], covariance P (2x2 nested lists), white-acceleration
+    process noise ``accel_psd`` (rad^2/s^3). Measurement: the unwrapped delta (rad).
     """
 
-    x: np.ndarray
-    P: np.ndarray
+    x: list
+    P: list
     t_s: float
     accel_psd: float
 
@@ -283,23 +306,28 @@ class ElevationKalman:
         dt = t_s - self.t_s
         if dt == 0.0:
             return
-        f = np.array([[1.0, dt], [0.0, 1.0]])
-        q = self.accel_psd * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
-        self.x = f @ self.x
-        self.P = f @ self.P @ f.T + q
+        q = self.accel_psd
+        (p00, p01), (p10, p11) = self.P
+        self.x = [self.x[0] + dt * self.x[1], self.x[1]]
+        n00 = p00 + dt * (p10 + p01) + dt * dt * p11 + q * dt ** 3 / 3
+        n01 = p01 + dt * p11 + q * dt * dt / 2
+        n11 = p11 + q * dt
+        self.P = [[n00, n01], [n01, n11]]
         self.t_s = t_s
 
     def likelihood(self, z: float, r: float) -> float:
         """Gaussian likelihood of a measurement z (rad) with variance r."""
-        s = self.P[0, 0] + r
+        s = self.P[0][0] + r
         return math.exp(-0.5 * (z - self.x[0]) ** 2 / s) / math.sqrt(2 * PI * s)
 
     def update(self, z: float, r: float) -> None:
         """Update with delta = z (rad), variance r (rad^2)."""
-        s = self.P[0, 0] + r
-        k = self.P[:, 0] / s
-        self.x = self.x + k * (z - self.x[0])
-        self.P = self.P - np.outer(k, self.P[0, :])
+        (p00, p01), (p10, p11) = self.P
+        s = p00 + r
+        k0, k1 = p00 / s, p10 / s
+        y = z - self.x[0]
+        self.x = [self.x[0] + k0 * y, self.x[1] + k1 * y]
+        self.P = [[p00 - k0 * p00, p01 - k0 * p01], [p10 - k1 * p00, p11 - k1 * p01]]
 
 
 @dataclass(frozen=True)
@@ -314,9 +342,10 @@ class ElevationConfig:
         Initial elevation is taken on the branch nearest this (deg): the tag must start within
         +-asin(lambda / (4 d_TX)) of it (+-7.2 deg for the paper's radar).
     range_sigma_m : float
-        Range measurement noise for the radial filter (m); scaled by the SNR per chirp.
+        Range measurement noise at 20 dB per-channel SNR (m), scaled by 1/amplitude SNR; larger
+        than the Cramer-Rao 4 mm (8 Rx, paper profile) to allow for multipath.
     phase_sigma_rad : float
-        Radial-phase noise at 20 dB post-FFT SNR (rad); scaled by the SNR.
+        Radial-phase noise at 20 dB per-channel SNR (rad), scaled likewise (Cramer-Rao: 0.018 rad).
     jerk_psd : float
         Radial filter process noise (m^2/s^5).
     elevation_accel_psd : float
@@ -332,7 +361,7 @@ class ElevationConfig:
     init_chirps: int = 40
     elevation_prior_deg: float = 0.0
     range_sigma_m: float = 0.01
-    phase_sigma_rad: float = 0.08
+    phase_sigma_rad: float = 0.03
     jerk_psd: float = 400.0
     elevation_accel_psd: float = 400.0
     accel_threshold_mps2: float | None = None
@@ -452,13 +481,13 @@ class ElevationTracker:
         integ = np.concatenate([[0.0], np.cumsum(0.5 * (vi[1:] + vi[:-1]) * np.diff(t))])
         r_last = float(np.mean(rng - integ) + integ[-1])
         rs, ps = self._sigmas(float(np.median([b[4] for b in buf])))
-        self.radial = RadialKalman(x=np.array([r_last, v_now, acc]),
-                                   P=np.diag([(rs / math.sqrt(len(buf))) ** 2 + 1e-6, (0.02) ** 2, 4.0]),
+        p0 = (rs / math.sqrt(len(buf))) ** 2 + 1e-6
+        self.radial = RadialKalman(x=[r_last, v_now, acc], P=[[p0, 0.0, 0.0], [0.0, 0.02 ** 2, 0.0], [0.0, 0.0, 4.0]],
                                    t_s=float(t[-1]), jerk_psd=self.config.jerk_psd)
         d_ok = ~np.isnan(res.delta)
         e_last = float(res.delta[d_ok][-1]) if d_ok.any() else prior
         e_rate = float(np.polyfit(t[d_ok], res.delta[d_ok], 1)[0]) if d_ok.sum() > 3 else 0.0
-        self.elev = ElevationKalman(x=np.array([e_last, e_rate]), P=np.diag([ps ** 2 * 2, 4.0]),
+        self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
                                     t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
         self.last = {}
         for b in buf:
@@ -519,12 +548,12 @@ class ElevationTracker:
         kf.predict(t)
         ef.predict(t)
         exception = False
-        e_rate = float(ef.x[1]) if self.d_tx_m > 0 else 0.0
+        e_rate = ef.x[1] if self.d_tx_m > 0 else 0.0
         same = self.last.get(tx)
         if same is not None:
             dt = t - same[0]
-            h = self.k_phase * np.array([0.0, dt, -0.5 * dt * dt])
-            pred = float(h @ kf.x) + (e_rate * dt if tx == 1 else 0.0)
+            h = [0.0, self.k_phase * dt, -0.5 * self.k_phase * dt * dt]
+            pred = h[1] * kf.x[1] + h[2] * kf.x[2] + (e_rate * dt if tx == 1 else 0.0)
             raw = _wrap_pi_f(theta - same[1])
             b1 = nearest_branch(raw, pred)
             r_beta = 2 * ps * ps
@@ -544,17 +573,17 @@ class ElevationTracker:
                         best, best_l = b, l_r * l_e
                 b1 = best
             kf.update(h, b1 - (e_rate * dt if tx == 1 else 0.0), r_beta)
-        kf.update(np.array([1.0, self.doppler_s, 0.0]), r_meas, rs * rs)
+        kf.update([1.0, self.doppler_s, 0.0], r_meas, rs * rs)
         se = math.nan
         if self.d_tx_m > 0:
             d = self._delta(tx, t, theta, kf, None)
             if d is not None:
-                d = nearest_branch(d, float(ef.x[0]))
+                d = nearest_branch(d, ef.x[0])
                 ef.update(d, 3 * ps * ps)
-            se = -float(ef.x[0]) * self.wavelength_m / (2 * PI * self.d_tx_m)
+            se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
-        v = float(kf.x[1])
+        v = kf.x[1]
         return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v, range_m=r_meas - self.doppler_s * v,
                                exception=exception, index=index)
 
@@ -564,12 +593,12 @@ class ElevationTracker:
             return None
         dt = t - self.prev[1]
         if beta is None:
-            motion = self.k_phase * (float(kf.x[1]) * dt - 0.5 * float(kf.x[2]) * dt * dt)
+            motion = self.k_phase * (kf.x[1] * dt - 0.5 * kf.x[2] * dt * dt)
         else:
             # motion between the two chirps implied by a candidate beta over the same-Tx interval
             same = self.last.get(tx)
             dts = t - same[0] if same is not None else 2 * dt
-            motion = beta * dt / dts + self.k_phase * 0.5 * float(kf.x[2]) * dt * (dts - dt)
+            motion = beta * dt / dts + self.k_phase * 0.5 * kf.x[2] * dt * (dts - dt)
         a = _wrap_pi_f(theta - self.prev[2])
         s = 1.0 if tx == 1 else -1.0
         return _wrap_pi_f(s * (a - motion))

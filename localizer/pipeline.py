@@ -34,7 +34,7 @@ from firmware_config.radar import C0, RadarProfile
 
 from .elevation import ElevationConfig
 from .errors import LocalizerError
-from .spectrum import TagWindow, enbw_bins, measure_peaks, sideband_spectra
+from .spectrum import TagWindow, enbw_bins, measure_peaks, raw_spectra
 from .tracker import Geometry, TagTracker, make_elevation_tracker, solve_position
 
 
@@ -70,11 +70,20 @@ class PipelineConfig:
     Attributes
     ----------
     window : str
-        Fast-time window (``hann``, ``hamming``, ``blackman``, ``rect``).
+        Fast-time window of the peak search and SNR (``hann``, ``hamming``, ``blackman``, ``rect``):
+        Hann's 1/f^3 sidelobes keep clutter and the other sideband out of a tag's peaks.
+    refine_window : str
+        Window of the interpolation stage (default ``rect``: the unwindowed fit attains the
+        Cramér–Rao bound, where Hann costs a factor ~2 in range noise; costs one more FFT per
+        chirp). Set equal to ``window`` to skip the extra FFT.
     min_snr_db : float
-        Detection threshold: both peaks' post-FFT SNR (windowed bin, over the median noise of
-        the tag's window) must reach it, else the tag yields no fix on that chirp. 15 dB keeps
-        the false-alarm probability of a ~100-bin x 64-beam window below 1e-3.
+        Detection threshold on both peaks' per-chirp SNR, else the tag yields no fix on that
+        chirp. SNRs here (and in ``Fix.snr_db``) follow the simulator's convention: post-FFT SNR
+        of one sideband in one Rx channel with a rectangular window (a^2 N / (4 sigma^2) for a real
+        tone of amplitude a). The search itself runs on the beamformed, windowed spectrum, whose
+        SNR is higher by 10 log10(n_rx) - 10 log10(ENBW) (+7.3 dB for 8 Rx and Hann): the
+        default 8 dB is 15.3 dB there, a false-alarm probability below 1e-3 per chirp for a
+        ~200-bin x 16-beam window.
     n_beams : int
         Coarse direction-cosine grid for the peak search.
     interp_half_bins : int
@@ -102,8 +111,9 @@ class PipelineConfig:
     """
 
     window: str = "hann"
-    min_snr_db: float = 15.0
-    n_beams: int = 64
+    refine_window: str = "rect"
+    min_snr_db: float = 8.0
+    n_beams: int = 16
     interp_half_bins: int = 2
     guard_bins: int = 2
     newton_iterations: int = 3
@@ -261,6 +271,7 @@ class Localizer:
         else:
             d_tx = 0.0
         self.d_tx = d_tx
+        self.tx_cal_phase_l = [float(v) for v in self.tx_cal_phase]
         self.geom = Geometry(tx_m=txa, rx_centroid_m=rx.mean(axis=0),
                              tx_mid_m=txa[:2].mean(axis=0) if len(txa) >= 2 else txa[0])
         self.windows_hz = self._derive_windows()
@@ -270,6 +281,8 @@ class Localizer:
                          for t in self.tags]
         self.n_chirps = 0
         self.enbw = enbw_bins(config.window, n)
+        # beamformed windowed-bin SNR minus the per-channel rectangular-window SNR (dB)
+        self.snr_offset_db = 10 * math.log10(profile.n_rx) - 10 * math.log10(self.enbw)
 
     # -- setup -----------------------------------------------------------------------------------
     @staticmethod
@@ -381,35 +394,45 @@ class Localizer:
         active = tx_index >= 0
         if not active.any():
             return []
-        upper, lower = sideband_spectra(x[active], self.config.window, self.cal)
+        xa = x[active]
+        upper, lower = raw_spectra(xa, self.config.window)
+        refine = None
+        if self.config.refine_window != self.config.window:
+            refine = raw_spectra(xa, self.config.refine_window)
         pk = measure_peaks(upper, lower, self._tag_windows(), self.rx_x, self.wavelength, self.fs, self.n,
-                           window=self.config.window, min_snr_db=self.config.min_snr_db, n_beams=self.config.n_beams,
-                           half_bins=self.config.interp_half_bins, guard_bins=self.config.guard_bins,
-                           iterations=self.config.newton_iterations)
+                           window=self.config.window, min_snr_db=self.config.min_snr_db + self.snr_offset_db,
+                           n_beams=self.config.n_beams, half_bins=self.config.interp_half_bins,
+                           guard_bins=self.config.guard_bins, iterations=self.config.newton_iterations,
+                           calibration=self.cal, centred=False, refine=refine, refine_window=self.config.refine_window)
         idx_all = np.nonzero(active)[0]
         fixes: list[Fix] = []
-        det = pk.detected
-        for bi, b in enumerate(idx_all):
-            t = float(t_s[b])
-            tx = int(tx_index[b])
+        det = pk.detected.tolist()
+        f_up_a, f_lo_a = pk.f_up_hz.tolist(), pk.f_lo_hz.tolist()
+        s_up_a, s_lo_a = pk.snr_up_db.tolist(), pk.snr_lo_db.tolist()
+        u_up_a, u_lo_a = pk.u_up.tolist(), pk.u_lo.tolist()
+        p_up_a, p_lo_a = pk.phase_up.tolist(), pk.phase_lo.tolist()
+        t_l, tx_l = t_s.tolist(), tx_index.tolist()
+        for bi, b in enumerate(idx_all.tolist()):
+            t = t_l[b]
+            tx = tx_l[b]
             t_mid = t + 0.5 * (self.n - 1) / self.fs
             for ti, tr in enumerate(self.trackers):
-                if not det[bi, ti]:
+                if not det[bi][ti]:
                     continue
-                f_up, f_lo = float(pk.f_up_hz[bi, ti]), float(pk.f_lo_hz[bi, ti])
-                snr_up, snr_lo = float(pk.snr_up_db[bi, ti]), float(pk.snr_lo_db[bi, ti])
+                f_up, f_lo = f_up_a[bi][ti], f_lo_a[bi][ti]
+                snr_up, snr_lo = s_up_a[bi][ti] - self.snr_offset_db, s_lo_a[bi][ti] - self.snr_offset_db
                 r_meas = 0.5 * (f_up - f_lo) * self.range_per_hz
                 if self.config.azimuth_from == "upper":
-                    u = float(pk.u_up[bi, ti])
+                    u = u_up_a[bi][ti]
                 else:
                     wu, wl = 10 ** (snr_up / 10), 10 ** (snr_lo / 10)
-                    u = float((wu * pk.u_up[bi, ti] + wl * pk.u_lo[bi, ti]) / (wu + wl))
-                tcal = self.tx_cal_phase[tx] if tx < len(self.tx_cal_phase) else 0.0
-                theta = 0.5 * (float(pk.phase_up[bi, ti]) - float(pk.phase_lo[bi, ti])) - float(tcal)
+                    u = (wu * u_up_a[bi][ti] + wl * u_lo_a[bi][ti]) / (wu + wl)
+                tcal = self.tx_cal_phase_l[tx] if tx < len(self.tx_cal_phase_l) else 0.0
+                theta = 0.5 * (p_up_a[bi][ti] - p_lo_a[bi][ti]) - tcal
                 snr = min(snr_up, snr_lo)
                 tr.observe_fmod(0.5 * (f_up + f_lo))
                 key = base + int(b)
-                truth = (tuple(float(v) for v in truth_m[b, ti]) if truth_m is not None
+                truth = (tuple(truth_m[b, ti].tolist()) if truth_m is not None
                          else (math.nan, math.nan, math.nan))
                 tr.pending[key] = (t, tx, u, snr, 0.5 * (f_up + f_lo), truth)
                 for o in tr.elevation.update(t_mid, tx, theta, r_meas, snr, key):

@@ -40,6 +40,7 @@ channels, zero padded to 16384 x 1024).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,41 @@ def window_kernel(x: np.ndarray, n: int, name: str = "hann") -> np.ndarray:
     return k
 
 
+def raw_spectra(samples: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:
+    """Windowed fast-time FFT of one chirp or a batch, phase referenced to the chirp *start*.
+
+    The cheap half of :func:`sideband_spectra`: :func:`measure_peaks` applies the centring and
+    the calibration only to the bins it uses.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (..., n_rx, n_samples)
+        IF samples (V), real or complex. Computed in single precision (complex64).
+    window : str
+        Window name.
+
+    Returns
+    -------
+    upper, lower : ndarray of complex64, shape (..., n_rx, n_samples // 2 + 1)
+        See :func:`sideband_spectra` (without centring or calibration).
+    """
+    x = np.asarray(samples)
+    n = x.shape[-1]
+    nb = n // 2 + 1
+    w = cosine_window(window, n).astype(np.float32)
+    if np.iscomplexobj(x):
+        full = sfft.fft(x.astype(np.complex64, copy=False) * w, axis=-1)
+        return full[..., :nb], np.conj(full[..., (-np.arange(nb)) % n])
+    spec = sfft.rfft(x.astype(np.float32, copy=False) * w, axis=-1)
+    return spec, spec
+
+
+def centring(n: int, nb: int | None = None) -> np.ndarray:
+    """Factors exp(i pi k (N-1) / N) moving bin k's phase reference to the middle of the chirp."""
+    nb = n // 2 + 1 if nb is None else nb
+    return np.exp(1j * np.pi * np.arange(nb) * (n - 1) / n)
+
+
 def sideband_spectra(samples: np.ndarray, window: str = "hann", calibration: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Windowed fast-time spectra of one chirp or a batch, for the upper and the lower sideband.
@@ -139,34 +175,25 @@ def sideband_spectra(samples: np.ndarray, window: str = "hann", calibration: np.
     window : str
         Window name (:data:`WINDOW_COEFFS`).
     calibration : ndarray of complex, shape (n_rx,), optional
-        Per-Rx complex gain of each channel relative to an ideal one; divided out.
+        Per-Rx complex gain g of each channel's complex baseband relative to an ideal one (the
+        capture's ``calibration``): the f_m + f_b sideband is divided by g, the f_m - f_b one by
+        conj(g) (for real sampling the lower sideband is the image of the baseband's -(f_m - f_b)
+        component).
 
     Returns
     -------
     upper, lower : ndarray of complex, shape (..., n_rx, n_samples // 2 + 1)
         Spectra at frequencies k f_S / N (k = 0..N/2), phase referenced to the middle of the
-        chirp. ``upper`` holds the f_m + f_b sideband; ``lower`` the f_m - f_b one (the same array
-        for real sampling; the conjugated negative frequencies for complex sampling).
+        chirp. ``upper`` holds the f_m + f_b sideband; ``lower`` the f_m - f_b one (for real
+        sampling the same bins, calibrated with conj(g); for complex sampling the conjugated
+        negative frequencies).
     """
-    x = np.asarray(samples)
-    n = x.shape[-1]
-    w = cosine_window(window, n).astype(np.float32 if x.dtype in (np.float32, np.complex64) else np.float64)
-    nb = n // 2 + 1
-    centre = np.exp(1j * np.pi * np.arange(nb) * (n - 1) / n)
-    if np.iscomplexobj(x):
-        full = sfft.fft(x * w, axis=-1)
-        upper = full[..., :nb] * centre
-        neg = full[..., (-np.arange(nb)) % n]
-        lower = np.conj(neg) * centre
-        if calibration is not None:
-            g = np.asarray(calibration, dtype=complex).reshape(-1, 1)
-            upper = upper / g
-            lower = lower / np.conj(g)
-        return upper, lower
-    spec = sfft.rfft(x * w, axis=-1) * centre
-    if calibration is not None:
-        spec = spec / np.asarray(calibration, dtype=complex).reshape(-1, 1)
-    return spec, spec
+    up, lo = raw_spectra(samples, window)
+    n = np.asarray(samples).shape[-1]
+    c = centring(n)
+    g = np.ones(up.shape[-2]) if calibration is None else np.asarray(calibration, dtype=complex).reshape(-1)
+    # the channel gain multiplies the complex baseband: the upper sideband sees g, the lower conj(g)
+    return up * c / g[:, None], lo * c / np.conj(g)[:, None]
 
 
 def steering(x_rel_m: np.ndarray, u: np.ndarray, wavelength_m: float, sign: float = -1.0) -> np.ndarray:
@@ -309,20 +336,30 @@ def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iteration
         f1 = 2 * np.real(np.conj(b0) * b1)
         f2 = 2 * (np.abs(b1) ** 2 + np.real(np.conj(b0) * b2))
         step = np.where(f2 < 0, -f1 / np.where(f2 < 0, f2, -1.0), 0.0)
-        u = np.clip(u + np.clip(step, -0.05, 0.05), -1.0, 1.0)
+        u = np.clip(u + np.clip(step, -0.1, 0.1), -1.0, 1.0)
     return u
+
+
+@functools.lru_cache(maxsize=None)
+def _noise_median_factor(n_rx: int) -> float:
+    """Median / mean of a chi-square with 2 n_rx degrees of freedom (channel-summed noise power)."""
+    from scipy.special import gammaincinv
+
+    return float(2.0 * gammaincinv(n_rx, 0.5) / (2 * n_rx))
 
 
 def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow], rx_x_m: np.ndarray,
                   wavelength_m: float, sample_rate_hz: float, n_samples: int, *, window: str = "hann",
-                  min_snr_db: float = 15.0, n_beams: int = 64, half_bins: int = 2, guard_bins: int = 2,
-                  iterations: int = 3) -> PeakPairs:
+                  min_snr_db: float = 15.0, n_beams: int = 16, half_bins: int = 2, guard_bins: int = 2,
+                  iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
+                  refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
     ----------
     upper, lower : ndarray of complex, shape (B, n_rx, n_bins)
-        Sideband spectra (:func:`sideband_spectra`), calibrated.
+        Sideband spectra: :func:`sideband_spectra` (``centred=True``) or :func:`raw_spectra`
+        (``centred=False``; centring and ``calibration`` are then applied to the bins used).
     windows : list of TagWindow
         One search window per tag.
     rx_x_m : ndarray, shape (n_rx,)
@@ -336,15 +373,27 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     window : str
         Fast-time window name.
     min_snr_db : float
-        Detection threshold on the post-FFT SNR of the weaker peak (dB).
+        Detection threshold on the post-FFT SNR of the weaker peak (dB), against the noise per
+        bin estimated from the median channel-summed power in the tag's window.
     n_beams : int
-        Coarse direction-cosine grid size over [-1, 1].
+        Coarse direction-cosine grid size over [-1, 1] (2x oversampled for 8 Rx at lambda/2).
     half_bins : int
         Bins each side of a coarse peak used by the interpolator (h).
     guard_bins : int
         Minimum separation of the two peaks (bins): tags closer than ~guard c / (4 B) are not found.
     iterations : int
         Newton iterations of the interpolator.
+    calibration : ndarray of complex, shape (n_rx,), optional
+        Per-Rx gains to divide out (only with ``centred=False``).
+    centred : bool
+        Whether the spectra are already centred and calibrated.
+    refine : (upper, lower), optional
+        Spectra of the same chirps with another window (same centring convention) for the
+        interpolation stage only, e.g. rectangular: the peak search keeps the low-leakage window
+        while the final fit uses the window that attains the Cramér–Rao bound for a tone in
+        white noise (the unwindowed periodogram maximum is the ML estimator).
+    refine_window : str, optional
+        Window of ``refine`` (default: ``window``).
 
     Returns
     -------
@@ -357,42 +406,60 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     """
     if upper.ndim == 2:
         upper, lower = upper[None], lower[None]
+    same = lower is upper
     bsz, n_rx, n_bins = upper.shape
+    if centred:
+        cvec = np.ones(n_bins, dtype=np.complex64)
+        g = np.ones(n_rx, dtype=np.complex64)
+    else:
+        cvec = centring(n_samples, n_bins).astype(np.complex64)
+        g = (np.ones(n_rx) if calibration is None else np.asarray(calibration, dtype=complex)).astype(np.complex64)
+    gu = (1.0 / g)[:, None]
+    gl = (1.0 / np.conj(g))[:, None]
     xr = np.asarray(rx_x_m, dtype=float) - float(np.mean(rx_x_m))
     ugrid = np.linspace(-1.0, 1.0, n_beams)
-    s_up = np.conj(steering(xr, ugrid, wavelength_m, -1.0))  # (n_beams, n_rx) beamformer
+    s_up = np.conj(steering(xr, ugrid, wavelength_m, -1.0)).astype(np.complex64)  # (n_beams, n_rx)
     s_lo = np.conj(s_up)
+    med = _noise_median_factor(n_rx)
     nt = len(windows)
     shape = (bsz, nt)
-    out = PeakPairs(*(np.zeros(shape, dtype=bool),), *(np.full(shape, np.nan) for _ in range(8)))
+    out = PeakPairs(np.zeros(shape, dtype=bool), *(np.full(shape, np.nan) for _ in range(8)))
     h = half_bins
     rows = np.arange(bsz)
-    # gathered peaks for the vectorized interpolator
-    z_list, k_list, sgn_list, u_list, where_list = [], [], [], [], []
-    noise_list = []
+    j = np.arange(-h, h + 1)
+    z_list, k_list, sgn_list, u_list, where_list, noise_list = [], [], [], [], [], []
     for t, win in enumerate(windows):
         lo = max(win.lo_bin, h + 1)
         hi = min(win.hi_bin, n_bins - h - 1)
         if hi - lo < 2 * guard_bins + 2:
             continue
-        bu = np.einsum("bn,xnk->xbk", s_up, upper[:, :, lo:hi], optimize=True)
-        bl = np.einsum("bn,xnk->xbk", s_lo, lower[:, :, lo:hi], optimize=True)
+        fu = (gu * cvec[lo:hi]).astype(np.complex64)  # calibration and centring of the window's bins
+        xu = upper[:, :, lo:hi] * fu
+        bu = np.matmul(np.swapaxes(xu, 1, 2), s_up.T)  # (B, nk, n_beams), beams contiguous
         pu = bu.real ** 2 + bu.imag ** 2
-        pl = bl.real ** 2 + bl.imag ** 2
-        noise = np.median(pu.reshape(bsz, -1), axis=1) / np.log(2.0)
+        if same:
+            pl = pu[:, :, ::-1]  # real sampling: the lower sideband's beam u is the upper's beam -u
+        else:
+            xl = lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
+            bl = np.matmul(np.swapaxes(xl, 1, 2), s_lo.T)
+            pl = bl.real ** 2 + bl.imag ** 2
+        # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
+        psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)
+        noise = np.median(psum, axis=1) / med
         nk = hi - lo
         kk = np.arange(nk) + lo
         c, tol = win.centre_bin, win.tol_bins
-        # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`
+        # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`;
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
         cands = []
         for first, second, region, sgn_first in ((pu, pl, kk >= c - tol, +1), (pl, pu, kk <= c + tol, -1)):
-            m1 = np.where(region[None, None, :], first, -1.0)
-            flat = m1.reshape(bsz, -1).argmax(axis=1)
-            i1, k1 = np.divmod(flat, nk)
-            p1 = first[rows, i1, k1]
-            row2 = second[rows, i1, :]  # (B, nk): the partner shares the direction cosine
-            if sgn_first > 0:  # partner = lower sideband, below the upper one
+            best_beam = first.argmax(axis=2)  # (B, nk)
+            fmax = np.take_along_axis(first, best_beam[:, :, None], axis=2)[:, :, 0]
+            k1 = np.where(region[None, :], fmax, -1.0).argmax(axis=1)
+            i1 = best_beam[rows, k1]
+            p1 = fmax[rows, k1]
+            row2 = second[rows, :, i1]  # (B, nk): the partner shares the direction cosine
+            if sgn_first > 0:
                 ok = kk[None, :] <= (k1[:, None] + lo) - guard_bins
             else:
                 ok = kk[None, :] >= (k1[:, None] + lo) + guard_bins
@@ -407,41 +474,43 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         k_up = np.where(sgnf > 0, k1, k2) + lo
         k_lo = np.where(sgnf > 0, k2, k1) + lo
         u0 = ugrid[i1]
-        snr_min = 10 * np.log10(np.maximum(score, 1e-300) / np.maximum(noise, 1e-300))
+        snr_min = 10 * np.log10(np.maximum(score, 1e-30) / np.maximum(noise, 1e-30))
         det = snr_min >= min_snr_db
         out.detected[:, t] = det
         idx = np.nonzero(det)[0]
         if idx.size == 0:
             continue
-        j = np.arange(-h, h + 1)
-        zu = upper[idx[:, None], :, (k_up[idx, None] + j)]  # (P, 2h+1, n_rx)
-        zl = lower[idx[:, None], :, (k_lo[idx, None] + j)]
-        z_list += [np.swapaxes(zu, 1, 2), np.swapaxes(zl, 1, 2)]
-        k_list += [k_up[idx], k_lo[idx]]
-        sgn_list += [np.full(idx.size, -1.0), np.full(idx.size, +1.0)]
-        u_list += [u0[idx], u0[idx]]
-        where_list += [(idx, t, 0), (idx, t, 1)]
-        noise_list += [noise[idx], noise[idx]]
+        r_up, r_lo = refine if refine is not None else (upper, lower)
+        for kpk, spec, gg, sgn in ((k_up, r_up, gu, -1.0), (k_lo, r_lo, gl, +1.0)):
+            kj = kpk[idx, None] + j  # (P, 2h+1)
+            zz = spec[idx[:, None], :, kj]  # (P, 2h+1, n_rx)
+            zz = np.swapaxes(zz, 1, 2) * gg[None] * cvec[kj][:, None, :]
+            z_list.append(zz)
+            k_list.append(kpk[idx])
+            sgn_list.append(np.full(idx.size, sgn))
+            u_list.append(u0[idx])
+            noise_list.append(noise[idx])
+            where_list.append((idx, t, 0 if sgn < 0 else 1))
     if not z_list:
         return out
-    z = np.concatenate(z_list)          # (P, n_rx, 2h+1)
+    z = np.concatenate(z_list).astype(np.complex128)  # (P, n_rx, 2h+1)
     k0 = np.concatenate(k_list).astype(float)
     sgn = np.concatenate(sgn_list)
     u = np.concatenate(u_list)
     noise = np.concatenate(noise_list)
     kappa = -sgn[:, None] * 2 * np.pi * xr[None, :] / wavelength_m
-    j = np.arange(-h, h + 1)
+    search_window, window = window, refine_window or window
     x = np.zeros(k0.size)
     for _ in range(2):  # alternate frequency (beamformed) and direction (frequency-matched)
         zb = np.einsum("pnj,pn->pj", z, np.exp(1j * kappa * u[:, None]))
         x = refine_frequency(zb, x, n_samples, window, iterations)
         kern = window_kernel(x[:, None] - j, n_samples, window)
         y = np.einsum("pnj,pj->pn", z, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
-        u = refine_direction(y, u, kappa, iterations)
+        u = refine_direction(y, u, kappa, iterations + 1)
     amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
-    k0c = window_kernel(np.zeros(1), n_samples, window)[0]
+    k0c = window_kernel(np.zeros(1), n_samples, search_window)[0]  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
-    snr = 10 * np.log10(np.maximum(peak_power, 1e-300) / np.maximum(noise, 1e-300))
+    snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise, 1e-30))
     freq = (k0 + x) * sample_rate_hz / n_samples
     phase = np.angle(amp)
     a = 0
@@ -491,10 +560,16 @@ def zeropad_peaks(samples: np.ndarray, windows: list[TagWindow], rx_spacing_m: f
     n_rx, n = x.shape
     w = cosine_window(window, n)
     spec = sfft.rfft(x * w, n=n_fast, axis=-1)
+    ang_lo = None
     if calibration is not None:
-        spec = spec / np.asarray(calibration, dtype=complex).reshape(-1, 1)
+        g = np.asarray(calibration, dtype=complex).reshape(-1, 1)
+        ang_lo = sfft.fftshift(sfft.fft(spec / np.conj(g), n=n_angle, axis=0), axes=0)
+        spec = spec / g
     ang = sfft.fftshift(sfft.fft(spec, n=n_angle, axis=0), axes=0)  # (n_angle, n_fast/2+1)
+    if ang_lo is None:
+        ang_lo = ang
     p = np.abs(ang) ** 2
+    p_lo = np.abs(ang_lo) ** 2
     # angle bin q (centred) <-> spatial frequency q/n_angle cycles per element = -u d / lambda (upper)
     q = np.arange(n_angle) - n_angle // 2
     u_of_q = -q / n_angle * wavelength_m / rx_spacing_m
@@ -510,12 +585,12 @@ def zeropad_peaks(samples: np.ndarray, windows: list[TagWindow], rx_spacing_m: f
         iq, ik = np.unravel_index(np.argmax(m), m.shape)
         k_up = lo + ik
         iq_lo = (n_angle - iq) % n_angle  # mirrored beam for the lower sideband
-        row = np.where(kk <= k_up - guard_bins * r, p[iq_lo, lo:hi], -1)
+        row = np.where(kk <= k_up - guard_bins * r, p_lo[iq_lo, lo:hi], -1)
         k_lo = lo + int(np.argmax(row))
         out.f_up_hz[0, t] = k_up * sample_rate_hz / n_fast
         out.f_lo_hz[0, t] = k_lo * sample_rate_hz / n_fast
         out.u_up[0, t] = u_of_q[iq]
         out.u_lo[0, t] = -u_of_q[iq_lo]
         out.phase_up[0, t] = np.angle(ang[iq, k_up])
-        out.phase_lo[0, t] = np.angle(ang[iq_lo, k_lo])
+        out.phase_lo[0, t] = np.angle(ang_lo[iq_lo, k_lo])
     return out
