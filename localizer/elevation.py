@@ -442,6 +442,7 @@ class ElevationTracker:
         self.elev: ElevationKalman | None = None
         self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
         self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
+        self.prev_beta_rate: float | None = None  # last unwrapped motion-only beta per second (rad/s)
         self.last_t: float | None = None
 
     @property
@@ -489,6 +490,7 @@ class ElevationTracker:
         e_rate = float(np.polyfit(t[d_ok], res.delta[d_ok], 1)[0]) if d_ok.sum() > 3 else 0.0
         self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
                                     t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
+        self.prev_beta_rate = self.k_phase * v_now
         self.last = {}
         for b in buf:
             self.last[b[1]] = (b[0], b[2])
@@ -553,26 +555,42 @@ class ElevationTracker:
         if same is not None:
             dt = t - same[0]
             h = [0.0, self.k_phase * dt, -0.5 * self.k_phase * dt * dt]
-            pred = h[1] * kf.x[1] + h[2] * kf.x[2] + (e_rate * dt if tx == 1 else 0.0)
+            e_term = e_rate * dt if tx == 1 else 0.0  # elevation change seen by Tx1's beta
+            pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
-            b1 = nearest_branch(raw, pred)
             r_beta = 2 * ps * ps
-            # acceleration implied by the innovation over dt: dv = (b - pred) / (k dt), a ~ dv / dt
-            a_implied = abs(b1 - pred) / (self.k_phase * dt * dt)
-            if a_implied > self.accel_threshold and self.prev is not None and self.d_tx_m > 0:
+            b_kf = nearest_branch(raw, pred_kf)
+            cands = [b_kf]
+            if self.prev_beta_rate is not None:
+                # the paper's rule: the candidate within pi/2 of its predecessor
+                b_paper = nearest_branch(raw, self.prev_beta_rate * dt + e_term)
+                if b_paper != b_kf:
+                    cands.append(b_paper)
+            # acceleration implied by the innovation: dv = (b - pred) / (k dt) accrued over ~T_C
+            a_implied = abs(b_kf - pred_kf) / (self.k_phase * dt * self.tx_to_tx_s)
+            if len(cands) == 1 and a_implied > self.accel_threshold:
+                cands.append(b_kf + (PI if b_kf < pred_kf else -PI))
+            b = b_kf
+            if len(cands) > 1 and self.d_tx_m > 0 and self.prev is not None:
+                # section 3.3: score each hypothesis by its radial velocity (radial filter, widened
+                # by the acceleration it would take) and by the elevation it implies (elevation filter)
                 exception = True
                 self.n_exceptions += 1
-                b2 = b1 + (PI if b1 < pred else -PI)
-                best, best_l = b1, -1.0
-                _, s_b = kf.innovation(h, b1, r_beta)
-                for b in (b1, b2):
-                    l_r = math.exp(-0.5 * (b - pred) ** 2 / s_b)
-                    d_cand = self._delta(tx, t, theta, kf, b)
-                    l_e = ef.likelihood(nearest_branch(d_cand, ef.x[0]), 2 * r_beta) if d_cand is not None else 1.0
+                _, s_b = kf.innovation(h, b_kf, r_beta)
+                s_b += (self.k_phase * dt * self.tx_to_tx_s * self.accel_threshold) ** 2
+                best_l = -1.0
+                for c in cands:
+                    l_r = math.exp(-0.5 * (c - pred_kf) ** 2 / s_b)
+                    d_cand = self._delta(tx, t, theta, kf, c - e_term)
+                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), 3 * ps * ps) if d_cand is not None else 1.0)
                     if l_r * l_e > best_l:
-                        best, best_l = b, l_r * l_e
-                b1 = best
-            kf.update(h, b1 - (e_rate * dt if tx == 1 else 0.0), r_beta)
+                        b, best_l = c, l_r * l_e
+                if b != b_kf:  # the radial filter was wrong: let it follow the chosen branch
+                    dv = (b - pred_kf) / (self.k_phase * dt)
+                    kf.P[1][1] += dv * dv
+                    kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
+            kf.update(h, b - e_term, r_beta)
+            self.prev_beta_rate = (b - e_term) / dt
         kf.update([1.0, self.doppler_s, 0.0], r_meas, rs * rs)
         se = math.nan
         if self.d_tx_m > 0:

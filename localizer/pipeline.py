@@ -113,7 +113,7 @@ class PipelineConfig:
     window: str = "hann"
     refine_window: str = "rect"
     min_snr_db: float = 8.0
-    n_beams: int = 16
+    n_beams: int = 24
     interp_half_bins: int = 2
     guard_bins: int = 2
     newton_iterations: int = 3

@@ -335,7 +335,8 @@ def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iteration
         b2 = np.sum(-(kappa ** 2) * y * e, axis=-1)
         f1 = 2 * np.real(np.conj(b0) * b1)
         f2 = 2 * (np.abs(b1) ** 2 + np.real(np.conj(b0) * b2))
-        step = np.where(f2 < 0, -f1 / np.where(f2 < 0, f2, -1.0), 0.0)
+        # Newton inside the main lobe; outside it (not concave) climb by a fixed step
+        step = np.where(f2 < 0, -f1 / np.where(f2 < 0, f2, -1.0), 0.05 * np.sign(f1))
         u = np.clip(u + np.clip(step, -0.1, 0.1), -1.0, 1.0)
     return u
 
@@ -350,9 +351,10 @@ def _noise_median_factor(n_rx: int) -> float:
 
 def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow], rx_x_m: np.ndarray,
                   wavelength_m: float, sample_rate_hz: float, n_samples: int, *, window: str = "hann",
-                  min_snr_db: float = 15.0, n_beams: int = 16, half_bins: int = 2, guard_bins: int = 2,
+                  min_snr_db: float = 15.0, n_beams: int = 24, half_bins: int = 2, guard_bins: int = 2,
                   iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
-                  refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None) -> PeakPairs:
+                  refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None,
+                  deflate: bool = True) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
@@ -376,7 +378,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         Detection threshold on the post-FFT SNR of the weaker peak (dB), against the noise per
         bin estimated from the median channel-summed power in the tag's window.
     n_beams : int
-        Coarse direction-cosine grid size over [-1, 1] (2x oversampled for 8 Rx at lambda/2).
+        Coarse direction-cosine grid size over [-1, 1] (3x oversampled for 8 Rx at lambda/2).
     half_bins : int
         Bins each side of a coarse peak used by the interpolator (h).
     guard_bins : int
@@ -394,6 +396,9 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         white noise (the unwindowed periodogram maximum is the ML estimator).
     refine_window : str, optional
         Window of ``refine`` (default: ``window``).
+    deflate : bool
+        Real sampling: subtract each sideband's fitted leakage from its partner's bins and refit
+        (removes the bias of the other sideband, 2 f_b away).
 
     Returns
     -------
@@ -414,6 +419,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     else:
         cvec = centring(n_samples, n_bins).astype(np.complex64)
         g = (np.ones(n_rx) if calibration is None else np.asarray(calibration, dtype=complex)).astype(np.complex64)
+    cal_phase = bool(np.any(np.abs(np.angle(g)) > 1e-6))  # then the lower sideband needs its own beams
     gu = (1.0 / g)[:, None]
     gl = (1.0 / np.conj(g))[:, None]
     xr = np.asarray(rx_x_m, dtype=float) - float(np.mean(rx_x_m))
@@ -437,7 +443,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         xu = upper[:, :, lo:hi] * fu
         bu = np.matmul(np.swapaxes(xu, 1, 2), s_up.T)  # (B, nk, n_beams), beams contiguous
         pu = bu.real ** 2 + bu.imag ** 2
-        if same:
+        if same and not cal_phase:
             pl = pu[:, :, ::-1]  # real sampling: the lower sideband's beam u is the upper's beam -u
         else:
             xl = lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
@@ -501,13 +507,34 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     kappa = -sgn[:, None] * 2 * np.pi * xr[None, :] / wavelength_m
     search_window, window = window, refine_window or window
     x = np.zeros(k0.size)
-    for _ in range(2):  # alternate frequency (beamformed) and direction (frequency-matched)
-        zb = np.einsum("pnj,pn->pj", z, np.exp(1j * kappa * u[:, None]))
-        x = refine_frequency(zb, x, n_samples, window, iterations)
-        kern = window_kernel(x[:, None] - j, n_samples, window)
-        y = np.einsum("pnj,pj->pn", z, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
-        u = refine_direction(y, u, kappa, iterations + 1)
-    amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
+
+    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int):
+        for _ in range(passes):  # alternate frequency (beamformed) and direction (frequency-matched)
+            zb = np.einsum("pnj,pn->pj", zz, np.exp(1j * kappa * u[:, None]))
+            x = refine_frequency(zb, x, n_samples, window, iterations)
+            kern = window_kernel(x[:, None] - j, n_samples, window)
+            y = np.einsum("pnj,pj->pn", zz, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
+            u = refine_direction(y, u, kappa, iterations + 1)
+        amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
+        return x, u, amp
+
+    x, u, amp = fit(z, x, u, 2)
+    if same and deflate:
+        # Real sampling: each sideband leaks into its partner's bins (2 f_b away), most with a
+        # rectangular refinement window. Subtract the partner's fitted tone and fit again.
+        partner = np.empty(k0.size, dtype=int)
+        a = 0
+        for (idx, _, which) in where_list:
+            n_i = idx.size
+            partner[a:a + n_i] = np.arange(a, a + n_i) + (n_i if which == 0 else -n_i)
+            a += n_i
+        q = partner
+        # partner data calibrated by g (upper) or conj(g) (lower): convert to this peak's calibration
+        conv = np.where(sgn[q][:, None] < 0, (g / np.conj(g))[None, :], (np.conj(g) / g)[None, :])
+        kq = window_kernel((k0[q] + x[q])[:, None] - (k0[:, None] + j), n_samples, window)  # (P, 2h+1)
+        steer_q = np.exp(-1j * kappa[q] * u[q][:, None])  # (P, n_rx)
+        leak = (amp[q][:, None] * steer_q * conv)[:, :, None] * kq[:, None, :]
+        x, u, amp = fit(z - leak, x, u, 1)
     k0c = window_kernel(np.zeros(1), n_samples, search_window)[0]  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise, 1e-30))
