@@ -132,8 +132,8 @@ class SumOfSines:
             w = 2 * np.pi * np.asarray(self.freqs_hz[ax], float)
             ph = np.asarray(self.phases_rad[ax], float)
             arg = np.outer(t, w) + ph
-            p[:, ax] = self.center_m[ax] + np.sin(arg) @ a
-            v[:, ax] = np.cos(arg) @ (a * w)
+            p[:, ax] = self.center_m[ax] + np.einsum("tk,k->t", np.sin(arg), a)   # einsum: no BLAS threads
+            v[:, ax] = np.einsum("tk,k->t", np.cos(arg), a * w)
         return p, v
 
     def acceleration(self, t_s: np.ndarray) -> np.ndarray:
@@ -143,7 +143,7 @@ class SumOfSines:
         for ax in range(3):
             a = np.asarray(self.amplitudes_m[ax], float)
             w = 2 * np.pi * np.asarray(self.freqs_hz[ax], float)
-            acc[:, ax] = -np.sin(np.outer(t, w) + np.asarray(self.phases_rad[ax], float)) @ (a * w * w)
+            acc[:, ax] = -np.einsum("tk,k->t", np.sin(np.outer(t, w) + np.asarray(self.phases_rad[ax], float)), a * w * w)
         return acc
 
 
@@ -190,10 +190,14 @@ class Tag:
     trajectory : Trajectory
         Position and velocity vs time.
     rcs_m2 : float
-        Modulated RCS sigma_m (m^2): the RCS whose radar-equation power is that of the zero-mean
-        ±1 square-wave component of the backscattered field (Table 2: 0.01 m^2).
+        Modulated RCS of one fundamental sideband (m^2): the RCS whose radar-equation power is
+        that of the tone at f_mod + f_b (the same again at f_mod - f_b; tagdesign.link's
+        convention, ``predicted_rcs_m2``); Table 2: 0.01 m^2.
     osc_offset_hz : float
         Oscillator frequency error: the tag really switches at f_mod_hz + osc_offset_hz (Hz).
+    osc_drift_hz_per_s : float
+        Linear drift of the oscillator frequency (Hz/s, e.g. warming up): f(t) = f_mod_hz +
+        osc_offset_hz + drift t; the phase is its exact integral.
     duty : float
         Fraction of each modulation period in the first state (0 < duty < 1; 0.5 = square wave).
     dc_fraction : float
@@ -201,9 +205,10 @@ class Tag:
         balanced about zero (DragonFly), 1 for on-off keying (field 0 or 2x).
     phase0_rad : float or None
         Modulation phase at t = 0 (rad); None draws one from the simulation seed.
-    snr_db : float or None
-        Explicit per-chirp SNR of this tag (dB), overriding the radar equation; see
-        :func:`localizer.simulate.simulate_chirps`.
+    snr_db : float, callable or None
+        Explicit per-chirp SNR of this tag (dB), overriding the radar equation, or a function
+        ``snr_db(t_s) -> dB`` of the chirp's mid time for a per-chirp profile; see
+        :func:`localizer.simulate.expected_snr_db` for the definition.
     co_polarized : bool
         True if the tag returns the radar's transmitted polarization (then a cross-polarized
         radar rejects it by the profile's cross_pol_rejection_db); DragonFly tags are cross-polarizing.
@@ -217,8 +222,9 @@ class Tag:
     duty: float = 0.5
     dc_fraction: float = 0.0
     phase0_rad: float | None = None
-    snr_db: float | None = None
+    snr_db: float | Callable[[float], float] | None = None
     co_polarized: bool = False
+    osc_drift_hz_per_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -261,7 +267,7 @@ class Plane:
         """Mirror images of points ``pts`` (..., 3) in the plane (m)."""
         n = np.asarray(self.normal, float)
         n = n / np.linalg.norm(n)
-        d = (np.asarray(pts, float) - np.asarray(self.point_m, float)) @ n
+        d = np.einsum("...j,j->...", np.asarray(pts, float) - np.asarray(self.point_m, float), n)
         return pts - 2.0 * d[..., None] * n
 
 
@@ -335,8 +341,9 @@ class Scenario:
     clutter : tuple of Reflector
     multipath : tuple of Plane
     impairments : Impairments
-    snr_db : float or None
-        Per-chirp SNR override for every tag without its own (dB); None uses the radar equation.
+    snr_db : float, callable or None
+        Per-chirp SNR override for every tag without its own (dB, or ``f(t_s) -> dB``); None uses
+        the radar equation.
     duration_s : float
         Default capture duration (s).
     description : str
@@ -348,7 +355,7 @@ class Scenario:
     clutter: tuple[Reflector, ...] = ()
     multipath: tuple[Plane, ...] = ()
     impairments: Impairments = field(default_factory=Impairments)
-    snr_db: float | None = None
+    snr_db: float | Callable[[float], float] | None = None
     duration_s: float = 1.0
     description: str = ""
 
@@ -526,7 +533,8 @@ def random_flight(rng: np.random.Generator, center_m: Vec3 = (0.0, 7.0, 0.0), ma
 
 
 def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: float = 7.0, floor_bounce: bool = True,
-                   phase_error_deg_rms: float = 3.0, vibration: bool = False, f_mod_hz: float = 250e3,
+                   phase_error_deg_rms: float = 3.0, vibration: bool = False, vibration_amplitude_m: float = 2e-4,
+                   vibration_hz: float = 40.0, f_mod_hz: float = 250e3,
                    radar: str | RadarProfile | None = None, snr_db: float | None = None,
                    ideal: bool = False) -> Scenario:
     """A drone-like random 3D flight ~7 m from the radar (paper section 7.1).
@@ -534,10 +542,14 @@ def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: fl
     Speeds up to ~3 m/s, accelerations up to ~5 m/s^2, room clutter, the drone's body as a moving
     co-polarized reflector beside the tag, a floor bounce (floor 1.5 m below the radar), a few
     degrees of residual channel phase error (true Rx phase errors of 10° rms of which the stored
-    calibration misses ``phase_error_deg_rms``), optional 40 Hz, 0.3 mm vibration.
+    calibration misses ``phase_error_deg_rms``), optional vibration.
 
     Parameters
     ----------
+    vibration, vibration_amplitude_m, vibration_hz : bool, float, float
+        Add a sinusoidal vibration of the tag along all three axes (m, Hz); its peak acceleration
+        A (2π f)² is 12.6 m/s² by default (0.2 mm at 40 Hz, 0.75 × the eq. 11 limit of 16.9 m/s²);
+        raise the amplitude to exercise the exception handling.
     ideal : bool
         Drop clutter, multipath, channel errors and vibration (thermal noise and the ADC stay).
     """
@@ -545,7 +557,8 @@ def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: fl
     prof, snr, dur = _common(_profile(radar, "dragonfly-24ghz"), snr_db, duration_s, 34.0)
     path: Any = random_flight(rng, center_m=(0.0, distance_m, 0.0), duration_s=dur)
     if vibration and not ideal:
-        path = Vibrating(path, amplitude_m=(0.0002, 0.0003, 0.0003), freq_hz=40.0, phase_rad=float(rng.uniform(0, 6.3)))
+        a = float(vibration_amplitude_m) / math.sqrt(3.0)   # per axis, so the 3D amplitude is as given
+        path = Vibrating(path, amplitude_m=(a, a, a), freq_hz=float(vibration_hz), phase_rad=float(rng.uniform(0, 2 * np.pi)))
     tag = Tag(id=0, f_mod_hz=f_mod_hz, trajectory=path, osc_offset_hz=float(rng.normal(0, 200.0)))
     if ideal:
         return Scenario("drone-ideal", prof, (tag,), snr_db=snr, duration_s=dur,
@@ -645,7 +658,7 @@ SCENARIO_HELP: dict[str, str] = {
     "constant-acceleration": "ramp at constant acceleration (accel_mps2, default 4 m/s^2)",
     "drone": "random 3D flight at ~7 m, clutter, floor bounce, 3° residual channel phase error (34 s)",
     "drone-ideal": "the same flight without clutter, multipath or channel errors",
-    "drone-vibration": "the drone scenario with 40 Hz vibration of the tag",
+    "drone-vibration": "the drone scenario with 0.2 mm, 40 Hz vibration of the tag (12.6 m/s^2 peak)",
     "drive-by": "vehicle drive-by at 10 m/s, 10 m ahead",
     "four-tags": "four tags at ~4 m moving at once (200/275/350/425 kHz)",
     "baseline-walk": "TinyRad, co-polarized 300 Hz OOK tag walked at 0.6 m/s (Millimetro/Hawkeye)",
