@@ -51,26 +51,14 @@ def localizer_for(profile: Any, plan: Any, calibration: Any = None, tx_calibrati
     return Localizer(profile, plan, config or PipelineConfig(), calibration=calibration, tx_calibration=tx_calibration)
 
 
-def _plan_from_args(args: argparse.Namespace, fallback: Any) -> Any:
-    """The tag plan: the track command's --plan / --tags if it has them, else the --like capture's."""
-    plan_path = getattr(args, "plan", None)
-    if plan_path:
-        from firmware_config.plan import load_plan
-
-        return load_plan(plan_path).to_dict()
-    tags = getattr(args, "tags", None)
-    if tags:
-        out = []
-        for item in tags:
-            tid, _, f = str(item).partition("=")
-            try:
-                out.append({"id": tid, "f_mod_hz": float(f)})
-            except ValueError:
-                from localizer.errors import LocalizerError
-
-                raise LocalizerError(f"--tags {item!r}; allowed: ID=FREQ_HZ, e.g. 0=250000") from None
-        return {"format": "tagdesign-frequency-plan", "version": 1, "tags": out}
-    return fallback
+def _as_plan(tags: Any) -> dict | None:
+    """A tags dict from the track command (``{"tags": [...]}``) as a frequency plan a capture stores."""
+    if not tags:
+        return None
+    plan = dict(tags)
+    plan.setdefault("format", "tagdesign-frequency-plan")
+    plan.setdefault("version", 1)
+    return plan
 
 
 def _fmt_fix(f: Any) -> str:
@@ -78,8 +66,17 @@ def _fmt_fix(f: Any) -> str:
             f"R {f.range_m:6.3f} m  az {f.azimuth_deg:+6.2f}°  el {f.elevation_deg:+6.2f}°  SNR {f.snr_db:5.1f} dB")
 
 
-def run_live(args: argparse.Namespace) -> int:
-    """``track --port``: receive, record and track until the link ends; returns the exit status."""
+def run_live(args: argparse.Namespace, tags: Any = None) -> int:
+    """``track --port``: receive, record and track until the link ends; returns the exit status.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The track command's arguments (``port``, ``record``, ``like``, ``out``, ...).
+    tags : dict, optional
+        ``{"tags": [{"id", "f_mod_hz"}, ...]}`` from the track command's ``--plan`` / ``--tags``;
+        default: the ``--like`` capture's plan.
+    """
     import warnings
 
     from firmware_config.radar import get_profile
@@ -104,16 +101,16 @@ def run_live(args: argparse.Namespace) -> int:
     else:
         profile = get_profile(args.radar or DEFAULT_PROFILE)
         vpl = args.volts_per_lsb or 1.0 / 2 ** (profile.adc_bits - 1)
-    plan = _plan_from_args(args, like_plan)
+    plan = _as_plan(tags) or like_plan
     process = None
     if plan:
         loc = localizer_for(profile, plan, calibration, tx_calibration)
         process = loc.process_block
     else:
-        warnings.warn("no tag plan (--like capture without one, no --plan/--tags): recording only, no tracking")
         if args.record is None:
             raise LocalizerError("--port without a tag plan and without --record would do nothing; give --plan, "
                                  "--tags, a --like capture with a plan, or --record")
+        warnings.warn("no tag plan (no --plan/--tags, no --like capture with one): recording only, no tracking")
     reader = SerialChirpReader.for_profile(args.port, profile, idle_timeout_s=args.idle_timeout, baudrate=args.baudrate)
     meta = {"like": str(args.like) if args.like else None}
     session = LiveSession(reader, profile, vpl, process_block=process, record=args.record, plan=plan,
