@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PI = math.pi
+_TRACE: list | None = None
 
 
 def wrap_pi(x):
@@ -282,9 +283,12 @@ class RadialKalman:
         y = z - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
         k0, k1, k2 = ph[0] / s, ph[1] / s, ph[2] / s
         self.x = [x[0] + k0 * y, x[1] + k1 * y, x[2] + k2 * y]
-        self.P = [[P[0][0] - k0 * ph[0], P[0][1] - k0 * ph[1], P[0][2] - k0 * ph[2]],
-                  [P[1][0] - k1 * ph[0], P[1][1] - k1 * ph[1], P[1][2] - k1 * ph[2]],
-                  [P[2][0] - k2 * ph[0], P[2][1] - k2 * ph[1], P[2][2] - k2 * ph[2]]]
+        p01 = P[0][1] - 0.5 * (k0 * ph[1] + k1 * ph[0])  # symmetrized: keeps P a covariance
+        p02 = P[0][2] - 0.5 * (k0 * ph[2] + k2 * ph[0])
+        p12 = P[1][2] - 0.5 * (k1 * ph[2] + k2 * ph[1])
+        self.P = [[max(P[0][0] - k0 * ph[0], 1e-12), p01, p02],
+                  [p01, max(P[1][1] - k1 * ph[1], 1e-12), p12],
+                  [p02, p12, max(P[2][2] - k2 * ph[2], 1e-12)]]
         return y * y / s
 
 
@@ -346,6 +350,8 @@ class ElevationConfig:
         than the Cramer-Rao 4 mm (8 Rx, paper profile) to allow for multipath.
     phase_sigma_rad : float
         Radial-phase noise at 20 dB per-channel SNR (rad), scaled likewise (Cramer-Rao: 0.018 rad).
+    range_floor_m, phase_floor_rad : float
+        Lower limits of those noises (m, rad) at high SNR.
     jerk_psd : float
         Radial filter process noise (m^2/s^5).
     elevation_accel_psd : float
@@ -362,6 +368,8 @@ class ElevationConfig:
     elevation_prior_deg: float = 0.0
     range_sigma_m: float = 0.01
     phase_sigma_rad: float = 0.03
+    range_floor_m: float = 0.003
+    phase_floor_rad: float = 0.01
     jerk_psd: float = 400.0
     elevation_accel_psd: float = 400.0
     accel_threshold_mps2: float | None = None
@@ -452,7 +460,10 @@ class ElevationTracker:
 
     def _sigmas(self, snr_db: float) -> tuple[float, float]:
         scale = 10 ** (-(snr_db - 20.0) / 20.0)
-        return self.config.range_sigma_m * scale, self.config.phase_sigma_rad * scale
+        # floors: model errors (tau^2, Doppler within the chirp, multipath) outlast any SNR, and keep
+        # the filters' covariances well conditioned
+        return (max(self.config.range_sigma_m * scale, self.config.range_floor_m),
+                max(self.config.phase_sigma_rad * scale, self.config.phase_floor_rad))
 
     # -- initialisation ------------------------------------------------------------------------
     def _initialise(self) -> list[ElevationOutput]:
@@ -510,6 +521,17 @@ class ElevationTracker:
         self.buffer = []
         return out
 
+    def flush(self) -> list[ElevationOutput]:
+        """Release the chirps still buffered for initialisation (end of a capture or stream)."""
+        if not self.buffer:
+            return []
+        if len(self.buffer) >= 6:
+            return self._initialise()
+        out = [ElevationOutput(t_s=b[0], sin_elevation=math.nan, radial_velocity_mps=math.nan, range_m=b[3],
+                               exception=False, index=b[5]) for b in self.buffer]
+        self.buffer = []
+        return out
+
     # -- per chirp -----------------------------------------------------------------------------
     def update(self, t_s: float, tx_index: int, theta: float, range_meas_m: float, snr_db: float = 20.0,
                index: int = 0) -> list[ElevationOutput]:
@@ -534,15 +556,17 @@ class ElevationTracker:
         -------
         list of ElevationOutput
         """
+        pending: list[ElevationOutput] = []
         if self.last_t is not None and t_s - self.last_t > self.config.max_gap_s:
+            pending = self.flush()
             self.reset()
         self.last_t = t_s
         if not self.initialized:
             self.buffer.append((t_s, int(tx_index), theta, range_meas_m, snr_db, index))
-            if len(self.buffer) >= max(4, self.config.init_chirps):
-                return self._initialise()
-            return []
-        return [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
+            if len(self.buffer) >= max(6, self.config.init_chirps):
+                return pending + self._initialise()
+            return pending
+        return pending + [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
 
     def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput:
         kf, ef = self.radial, self.elev
@@ -550,12 +574,14 @@ class ElevationTracker:
         kf.predict(t)
         ef.predict(t)
         exception = False
-        e_rate = ef.x[1] if self.d_tx_m > 0 else 0.0
         same = self.last.get(tx)
         if same is not None:
             dt = t - same[0]
             h = [0.0, self.k_phase * dt, -0.5 * self.k_phase * dt * dt]
-            e_term = e_rate * dt if tx == 1 else 0.0  # elevation change seen by Tx1's beta
+            # Tx1's beta also holds the elevation change E(t) - E(t - dt) (a few mrad for a drone); like
+            # Algorithm 1 it is not corrected: feeding the elevation filter's rate back into the radial
+            # filter closes a loop between the two filters.
+            e_term = 0.0
             pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
             r_beta = 2 * ps * ps
@@ -589,6 +615,9 @@ class ElevationTracker:
                     dv = (b - pred_kf) / (self.k_phase * dt)
                     kf.P[1][1] += dv * dv
                     kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
+            if _TRACE is not None:
+                _TRACE.append((index, pred_kf, self.prev_beta_rate * dt if self.prev_beta_rate is not None else None,
+                               raw, list(cands), b))
             kf.update(h, b - e_term, r_beta)
             self.prev_beta_rate = (b - e_term) / dt
         kf.update([1.0, self.doppler_s, 0.0], r_meas, rs * rs)

@@ -52,15 +52,20 @@ class TagChannel:
         Tag identity.
     f_mod_hz : float
         Nominal modulation (square-wave) frequency f_m (Hz).
-    window_hz : float or None
-        Half-width of the tag's search window around f_m (Hz); None: derived from the plan
-        (half the distance to the nearest other tag, at most the beat frequency at
-        ``PipelineConfig.max_range_m`` plus the oscillator tolerance).
+    window_hz : float, (lo, hi) or None
+        A number: half-width of the tag's search window around f_m (Hz). A pair (the
+        ``firmware_config`` plan's ``window_hz``): the oscillator's worst-case f_m range (Hz); the
+        search window is then that range widened by the beat frequency at
+        ``PipelineConfig.max_range_m``. None: f_m within ``PipelineConfig.fmod_tolerance``; the
+        window is limited to half the distance to the nearest other tag.
+    band_hz : (lo, hi) or None
+        The plan's IF band where the tag's two peaks can appear (Hz); used as the search window.
     """
 
     id: str
     f_mod_hz: float
-    window_hz: float | None = None
+    window_hz: float | tuple[float, float] | None = None
+    band_hz: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -203,11 +208,21 @@ def parse_tags(tags: Any) -> list[TagChannel]:
             raise LocalizerError(f"tags[{i}] = {dict(t)!r} lacks 'id' or 'f_mod_hz' (Hz)")
         try:
             f = float(t["f_mod_hz"])
-            w = None if t.get("window_hz") is None else float(t["window_hz"])
+            w = t.get("window_hz")
+            if w is not None:
+                w = tuple(float(v) for v in w) if isinstance(w, (list, tuple)) else float(w)
+                if isinstance(w, tuple) and (len(w) != 2 or not w[0] <= f <= w[1]):
+                    raise ValueError
+            b = t.get("band_hz")
+            if b is not None:
+                b = tuple(float(v) for v in b)
+                if len(b) != 2 or not b[0] < b[1]:
+                    raise ValueError
         except (TypeError, ValueError):
-            raise LocalizerError(f"tags[{i}].f_mod_hz / window_hz = {t.get('f_mod_hz')!r} / {t.get('window_hz')!r}; "
-                                 "allowed: numbers (Hz)") from None
-        out.append(TagChannel(id=str(t["id"]), f_mod_hz=f, window_hz=w))
+            raise LocalizerError(f"tags[{i}]: f_mod_hz = {t.get('f_mod_hz')!r}, window_hz = {t.get('window_hz')!r}, "
+                                 f"band_hz = {t.get('band_hz')!r}; allowed: numbers (Hz), window_hz a half-width or "
+                                 "[lo, hi] around f_mod_hz, band_hz [lo, hi]") from None
+        out.append(TagChannel(id=str(t["id"]), f_mod_hz=f, window_hz=w, band_hz=b))
     if not out:
         raise LocalizerError("no tags to track; give a plan with at least one {'id', 'f_mod_hz'} entry")
     ids = [t.id for t in out]
@@ -294,7 +309,8 @@ class Localizer:
             raise LocalizerError(f"{name} has {c.size} values ({c[:4]}...); allowed: {n} finite non-zero complex gains")
         return c
 
-    def _derive_windows(self) -> list[float]:
+    def _derive_windows(self) -> list[tuple[float, float, float]]:
+        """Per tag: search band (lo, hi) and f_m tolerance (Hz)."""
         nyq = 0.5 * self.fs
         fb_max = 2.0 * self.config.max_range_m * self.slope / C0
         out = []
@@ -303,34 +319,43 @@ class Localizer:
             if not (0 < t.f_mod_hz < nyq):
                 raise LocalizerError(f"tag {t.id!r}: f_mod_hz = {t.f_mod_hz:g}; allowed: 0 < f_mod < f_S/2 = {nyq:g} Hz "
                                      f"(profile {self.profile.name!r})")
-            tol = self.config.fmod_tolerance * t.f_mod_hz
-            w = fb_max + tol + 4 * self.bin_hz
-            others = np.delete(freqs, i)
-            if others.size:
-                w = min(w, 0.5 * float(np.min(np.abs(others - t.f_mod_hz))))
-            if t.window_hz is not None:
-                w = float(t.window_hz)
-            if w < 4 * self.bin_hz:
-                raise LocalizerError(f"tag {t.id!r}: search window +-{w:g} Hz is narrower than 4 FFT bins "
-                                     f"({4 * self.bin_hz:g} Hz); space the tags further apart or give window_hz")
-            if t.f_mod_hz + w > nyq or t.f_mod_hz - w <= 0:
-                warnings.warn(f"tag {t.id!r}: window {t.f_mod_hz - w:g}..{t.f_mod_hz + w:g} Hz crosses 0 or f_S/2 = "
-                              f"{nyq:g} Hz; clipped (aliased peaks cannot be used)")
-            out.append(w)
+            if isinstance(t.window_hz, tuple):
+                osc_lo, osc_hi = t.window_hz
+            else:
+                tol = self.config.fmod_tolerance * t.f_mod_hz
+                osc_lo, osc_hi = t.f_mod_hz - tol, t.f_mod_hz + tol
+            tol_hz = max(t.f_mod_hz - osc_lo, osc_hi - t.f_mod_hz) + self.bin_hz
+            if t.band_hz is not None:
+                lo, hi = t.band_hz
+            elif isinstance(t.window_hz, (int, float)):
+                lo, hi = t.f_mod_hz - t.window_hz, t.f_mod_hz + t.window_hz
+            else:
+                lo, hi = osc_lo - fb_max - 4 * self.bin_hz, osc_hi + fb_max + 4 * self.bin_hz
+                others = np.delete(freqs, i)
+                if others.size:
+                    below, above = others[others < t.f_mod_hz], others[others > t.f_mod_hz]
+                    if below.size:
+                        lo = max(lo, 0.5 * (t.f_mod_hz + below.max()))
+                    if above.size:
+                        hi = min(hi, 0.5 * (t.f_mod_hz + above.min()))
+            if hi - lo < 8 * self.bin_hz:
+                raise LocalizerError(f"tag {t.id!r}: search window {lo:g}..{hi:g} Hz is narrower than 8 FFT bins "
+                                     f"({8 * self.bin_hz:g} Hz); space the tags further apart or give window_hz")
+            if hi > nyq or lo <= 0:
+                warnings.warn(f"tag {t.id!r}: window {lo:g}..{hi:g} Hz crosses 0 or f_S/2 = {nyq:g} Hz; clipped "
+                              "(aliased peaks cannot be used)")
+            out.append((lo, hi, tol_hz))
         return out
 
     def _tag_windows(self) -> list[TagWindow]:
         wins = []
         nb = self.n // 2 + 1
-        for t, tr, w in zip(self.tags, self.trackers, self.windows_hz):
-            if tr.n_detections >= 10:
-                tol = min(self.config.fmod_tracking_tol_hz, self.config.fmod_tolerance * t.f_mod_hz + self.bin_hz)
-            else:
-                tol = self.config.fmod_tolerance * t.f_mod_hz + self.bin_hz
-            lo = int(math.floor((t.f_mod_hz - w) / self.bin_hz))
-            hi = int(math.ceil((t.f_mod_hz + w) / self.bin_hz)) + 1
-            wins.append(TagWindow(lo_bin=max(1, lo), hi_bin=min(nb - 1, hi), centre_bin=tr.f_mod_hz / self.bin_hz,
-                                  tol_bins=tol / self.bin_hz))
+        for tr, (lo, hi, tol) in zip(self.trackers, self.windows_hz):
+            if tr.n_detections >= 10:  # the tag's own frequency is known by now
+                tol = min(tol, self.config.fmod_tracking_tol_hz)
+            wins.append(TagWindow(lo_bin=max(1, int(math.floor(lo / self.bin_hz))),
+                                  hi_bin=min(nb - 1, int(math.ceil(hi / self.bin_hz)) + 1),
+                                  centre_bin=tr.f_mod_hz / self.bin_hz, tol_bins=tol / self.bin_hz))
         return wins
 
     # -- processing ------------------------------------------------------------------------------
@@ -440,9 +465,15 @@ class Localizer:
         fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
         return fixes
 
+    def flush(self) -> list[Fix]:
+        """Fixes still held back by the trackers' initialisation (call at the end of a capture)."""
+        fixes = [self._make_fix(tr, o) for tr in self.trackers for o in tr.elevation.flush()]
+        fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
+        return fixes
+
     def _make_fix(self, tr: TagTracker, o) -> Fix:
         t, tx, u, snr, fmod, truth = tr.pending.pop(o.index)
-        w = o.sin_elevation if not math.isnan(o.sin_elevation) else 0.0
+        w = o.sin_elevation if not math.isnan(o.sin_elevation) else 0.0  # unknown: boresight for x, y
         if self.d_tx == 0.0:
             w = 0.0
         w = max(-0.999, min(0.999, w))
@@ -453,7 +484,8 @@ class Localizer:
         return Fix(t_s=t, tag=tr.tag_id, range_m=r, azimuth_deg=math.degrees(math.atan2(px, py)),
                    elevation_deg=math.degrees(math.asin(pz / r)) if not math.isnan(o.sin_elevation) or self.d_tx == 0
                    else math.nan,
-                   x_m=px, y_m=py, z_m=pz, snr_db=snr, radial_velocity_mps=o.radial_velocity_mps, tx_index=tx,
+                   x_m=px, y_m=py, z_m=pz if not math.isnan(o.sin_elevation) or self.d_tx == 0 else math.nan,
+                   snr_db=snr, radial_velocity_mps=o.radial_velocity_mps, tx_index=tx,
                    chirp_index=o.index, exception=o.exception, f_mod_hz=fmod,
                    truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2])
 
@@ -511,6 +543,7 @@ def iter_track(reader: Any, config: PipelineConfig = PipelineConfig(), progress:
         yield from loc.process_block(chunk.samples, chunk.t_s, chunk.tx_index, truth)
         done += chunk.n_chirps
         progress(done, total, "chirps tracked")
+    yield from loc.flush()
 
 
 def track_capture(reader: Any, config: PipelineConfig = PipelineConfig(),

@@ -299,12 +299,18 @@ def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterati
         k = window_kernel(xx[:, None] - j, n, window)
         return np.abs(np.sum(np.conj(k) * z, axis=-1)) ** 2 / np.sum(np.abs(k) ** 2, axis=-1)
 
+    # start from the best of a 1/8-bin grid: a narrow (rectangular) main lobe is concave only
+    # within ~0.4 bin of the tone, where Newton then converges in a few steps
+    grid = np.linspace(-1.0, 1.0, 17)
+    kg = window_kernel(grid[None, :, None] - j[None, None, :], n, window)  # (1, G, J)
+    gg = np.abs(np.einsum("gj,pj->pg", np.conj(kg[0]), z)) ** 2 / np.sum(np.abs(kg[0]) ** 2, axis=-1)
+    x = grid[np.argmax(gg, axis=1)]
     for _ in range(iterations):
         gm, g0, gp = g(x - eps), g(x), g(x + eps)
         d1 = (gp - gm) / (2 * eps)
         d2 = (gp - 2 * g0 + gm) / eps ** 2
-        step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), np.sign(d1) * 0.25)
-        x = np.clip(x + np.clip(step, -0.5, 0.5), -1.0, 1.0)
+        step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), np.sign(d1) * 0.05)
+        x = np.clip(x + np.clip(step, -0.125, 0.125), -1.0, 1.0)
     return x
 
 
