@@ -362,6 +362,14 @@ class ElevationConfig:
         A tag missing longer than this restarts the tracker.
     acceleration_model : bool
         Motion phase from the radial filter (constant acceleration) instead of beta/2.
+    noise_adapt : float
+        Forgetting factor of the adaptive measurement noise (innovation EWMA; ~1/noise_adapt chirps):
+        multipath that the SNR does not show (an unresolved floor bounce) makes the filters smooth more.
+    smooth_range : bool
+        Report the radial filter's range (Doppler-free, smoothed with the phase-derived velocity)
+        instead of each chirp's Doppler-corrected range.
+    max_sin_elevation : float
+        A track whose |sin(elevation)| exceeds this restarts (0.87: 60 deg).
     """
 
     init_chirps: int = 40
@@ -375,6 +383,9 @@ class ElevationConfig:
     accel_threshold_mps2: float | None = None
     max_gap_s: float = 0.1
     acceleration_model: bool = True
+    noise_adapt: float = 0.05
+    smooth_range: bool = True
+    max_sin_elevation: float = 0.87
 
 
 @dataclass
@@ -390,7 +401,9 @@ class ElevationOutput:
     radial_velocity_mps : float
         Radial velocity (m/s).
     range_m : float
-        Doppler-corrected range R = r - kappa v (m).
+        Range (m): the radial filter's, or this chirp's Doppler-corrected r - kappa v.
+    range_chirp_m : float
+        This chirp's Doppler-corrected range r - kappa v (m).
     exception : bool
         True if the hypothesis test of section 3.3 chose beta on this chirp.
     index : int
@@ -403,6 +416,7 @@ class ElevationOutput:
     range_m: float
     exception: bool
     index: int
+    range_chirp_m: float = math.nan
 
 
 @dataclass
@@ -441,6 +455,7 @@ class ElevationTracker:
         self.dv = velocity_ambiguity_mps(self.wavelength_m, self.tx_to_tx_s)
         self.k_phase = 4 * PI / self.wavelength_m  # rad of round-trip phase per metre of range
         self.n_exceptions = 0
+        self.n_restarts = 0
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -451,6 +466,9 @@ class ElevationTracker:
         self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
         self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
         self.prev_beta_rate: float | None = None  # last unwrapped motion-only beta per second (rad/s)
+        self.noise_beta = 0.0  # adaptive measurement-noise variances (rad^2, m^2, rad^2): multipath
+        self.noise_range = 0.0
+        self.noise_delta = 0.0
         self.last_t: float | None = None
 
     @property
@@ -510,7 +528,8 @@ class ElevationTracker:
         for i, b in enumerate(buf):
             se = float(res.sin_elevation[i]) if self.d_tx_m > 0 and not np.isnan(res.sin_elevation[i]) else math.nan
             out.append(ElevationOutput(t_s=b[0], sin_elevation=se, radial_velocity_mps=float(vi[i]),
-                                       range_m=float(rng[i]), exception=False, index=b[5]))
+                                       range_m=float(rng[i]), exception=False, index=b[5],
+                                       range_chirp_m=float(rng[i])))
         # the first two chirps have no delta: reuse the first available value
         first = next((o.sin_elevation for o in out if not math.isnan(o.sin_elevation)), math.nan)
         for o in out:
@@ -528,7 +547,7 @@ class ElevationTracker:
         if len(self.buffer) >= 6:
             return self._initialise()
         out = [ElevationOutput(t_s=b[0], sin_elevation=math.nan, radial_velocity_mps=math.nan, range_m=b[3],
-                               exception=False, index=b[5]) for b in self.buffer]
+                               exception=False, index=b[5], range_chirp_m=b[3]) for b in self.buffer]
         self.buffer = []
         return out
 
@@ -584,7 +603,7 @@ class ElevationTracker:
             e_term = 0.0
             pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
-            r_beta = 2 * ps * ps
+            r_beta = max(2 * ps * ps, self.noise_beta)
             b_kf = nearest_branch(raw, pred_kf)
             cands = [b_kf]
             if self.prev_beta_rate is not None:
@@ -608,7 +627,8 @@ class ElevationTracker:
                 for c in cands:
                     l_r = math.exp(-0.5 * (c - pred_kf) ** 2 / s_b)
                     d_cand = self._delta(tx, t, theta, kf, c - e_term)
-                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), 3 * ps * ps) if d_cand is not None else 1.0)
+                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), max(3 * ps * ps, self.noise_delta))
+                           if d_cand is not None else 1.0)
                     if l_r * l_e > best_l:
                         b, best_l = c, l_r * l_e
                 if b != b_kf:  # the radial filter was wrong: let it follow the chosen branch
@@ -618,21 +638,39 @@ class ElevationTracker:
             if _TRACE is not None:
                 _TRACE.append((index, pred_kf, self.prev_beta_rate * dt if self.prev_beta_rate is not None else None,
                                raw, list(cands), b))
+            y, s_pred = kf.innovation(h, b - e_term, 0.0)
+            self.noise_beta = self._adapt(self.noise_beta, y, s_pred, (PI / 2) ** 2)
             kf.update(h, b - e_term, r_beta)
             self.prev_beta_rate = (b - e_term) / dt
-        kf.update([1.0, self.doppler_s, 0.0], r_meas, rs * rs)
+        hr = [1.0, self.doppler_s, 0.0]
+        y, s_pred = kf.innovation(hr, r_meas, 0.0)
+        self.noise_range = self._adapt(self.noise_range, y, s_pred, 1.0)
+        kf.update(hr, r_meas, max(rs * rs, self.noise_range))
         se = math.nan
         if self.d_tx_m > 0:
             d = self._delta(tx, t, theta, kf, None)
             if d is not None:
                 d = nearest_branch(d, ef.x[0])
-                ef.update(d, 3 * ps * ps)
+                self.noise_delta = self._adapt(self.noise_delta, d - ef.x[0], ef.P[0][0], (PI / 2) ** 2)
+                ef.update(d, max(3 * ps * ps, self.noise_delta))
             se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
         v = kf.x[1]
-        return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v, range_m=r_meas - self.doppler_s * v,
-                               exception=exception, index=index)
+        r_chirp = r_meas - self.doppler_s * v
+        if abs(se) > self.config.max_sin_elevation:
+            # the elevation track left the physical range (a run of branch slips): start again
+            self.n_restarts += 1
+            self.reset()
+            se = math.nan
+        return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v,
+                               range_m=kf.x[0] if self.config.smooth_range else r_chirp,
+                               exception=exception, index=index, range_chirp_m=r_chirp)
+
+    def _adapt(self, current: float, innov: float, predicted_var: float, cap: float) -> float:
+        """EWMA estimate of a measurement-noise variance from innovations (innov^2 - predicted)."""
+        a = self.config.noise_adapt
+        return (1 - a) * current + a * max(min(innov * innov, cap) - predicted_var, 0.0)
 
     def _delta(self, tx: int, t: float, theta: float, kf: RadialKalman, beta: float | None) -> float | None:
         """delta (mod pi) from this chirp and the previous one on the other Tx."""

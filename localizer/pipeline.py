@@ -157,6 +157,10 @@ class Fix:
         The elevation hypothesis test (paper section 3.3) chose the velocity phase on this chirp.
     f_mod_hz : float
         Measured modulation frequency (f_up + f_lo) / 2 (Hz).
+    range_chirp_m : float
+        This chirp's own range from the two peaks, Doppler-corrected (m); ``range_m`` is the
+        radial filter's (see ``ElevationConfig.smooth_range``), measured between the Tx/Rx phase
+        centres (their mean path length).
     truth_x_m, truth_y_m, truth_z_m : float
         Ground truth at the middle of the chirp when the capture has it (m), else NaN.
     """
@@ -175,6 +179,7 @@ class Fix:
     chirp_index: int = 0
     exception: bool = False
     f_mod_hz: float = math.nan
+    range_chirp_m: float = math.nan
     truth_x_m: float = math.nan
     truth_y_m: float = math.nan
     truth_z_m: float = math.nan
@@ -486,7 +491,7 @@ class Localizer:
                    else math.nan,
                    x_m=px, y_m=py, z_m=pz if not math.isnan(o.sin_elevation) or self.d_tx == 0 else math.nan,
                    snr_db=snr, radial_velocity_mps=o.radial_velocity_mps, tx_index=tx,
-                   chirp_index=o.index, exception=o.exception, f_mod_hz=fmod,
+                   chirp_index=o.index, exception=o.exception, f_mod_hz=fmod, range_chirp_m=o.range_chirp_m,
                    truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2])
 
 

@@ -1,0 +1,266 @@
+"""Benchmark of the DragonFly localization pipeline against the targets of issue 7.
+
+Every figure is computed here from physical captures of ``localizer.simulate`` (exact geometry,
+tau^2 term, harmonics, real sampling, noise, clutter, multipath, channel errors):
+
+1. static tag at 7 m, 20 dB per-chirp SNR: range and azimuth RMSE vs the Cramér–Rao bound;
+2. drone-like flight at ~7 m: median 3D error without impairments, with the scenario's
+   impairments (floor bounce, 3 deg residual channel phase error, clutter), and with the floor
+   bounce of a retro-directive lens tag (cross paths at ``--cross-gain``);
+3. constant acceleration at 0.9x and 1.3x the eq. 11 limit: branch slips and recovery;
+4. four tags: identity swaps;
+5. speed: the paper's profile with 4 tags (per chirp, batched and one at a time), against the
+   literal 16384 x 1024 zero-padded 2D FFT on the same chirps, with both accuracies;
+6. memory: peak allocation while tracking captures of two lengths.
+
+Run from the worktree root: ``python benchmarks/bench_pipeline.py [--quick] [--workdir DIR]``.
+Captures are cached in ``--workdir`` (simulation is the slow part).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from firmware_config.radar import get_profile  # noqa: E402
+from localizer.bounds import chirp_bounds  # noqa: E402
+from localizer.capture import CaptureReader  # noqa: E402
+from localizer.elevation import max_acceleration_mps2  # noqa: E402
+from localizer.pipeline import Localizer, PipelineConfig, iter_track, track_capture, write_track_csv  # noqa: E402
+from localizer.scenarios import Plane, make_scenario  # noqa: E402
+from localizer.simulate import simulate_to_capture  # noqa: E402
+from localizer.spectrum import zeropad_peaks  # noqa: E402
+
+
+def capture(workdir: Path, key: str, make, duration_s: float, seed: int = 1) -> Path:
+    path = workdir / f"{key}.h5"
+    if not path.exists():
+        t0 = time.perf_counter()
+        simulate_to_capture(make(), path, seed=seed, duration_s=duration_s)
+        print(f"  (simulated {key}: {duration_s:g} s of capture in {time.perf_counter() - t0:.0f} s)", flush=True)
+    return path
+
+
+def errors(fixes):
+    est = np.array([[f.x_m, f.y_m, f.z_m] for f in fixes])
+    tru = np.array([[f.truth_x_m, f.truth_y_m, f.truth_z_m] for f in fixes])
+    ok = np.all(np.isfinite(est), axis=1) & np.all(np.isfinite(tru), axis=1)
+    return est[ok], tru[ok]
+
+
+def elevation_slips(fixes, threshold_deg: float = 3.0) -> int:
+    """Runs of fixes whose elevation error exceeds ``threshold_deg`` (a slip costs >= 3.6 deg)."""
+    est, tru = errors(fixes)
+    el_e = np.degrees(np.arcsin(est[:, 2] / np.linalg.norm(est, axis=1)))
+    el_t = np.degrees(np.arcsin(tru[:, 2] / np.linalg.norm(tru, axis=1)))
+    bad = np.abs(el_e - el_t) > threshold_deg
+    return int(np.sum(bad[1:] & ~bad[:-1]) + (1 if bad.size and bad[0] else 0))
+
+
+def stats3d(fixes) -> tuple[float, float]:
+    est, tru = errors(fixes)
+    e = np.linalg.norm(est - tru, axis=1)
+    return float(np.median(e)), float(np.percentile(e, 90))
+
+
+def bench_static(wd: Path, quick: bool) -> dict:
+    print("\n[1] static tag at 7 m (az 10 deg, el 5 deg), 20 dB per-chirp SNR, bench (no clutter)")
+    dur = 0.6 if quick else 2.0
+    path = capture(wd, "static20", lambda: make_scenario("bench", seed=1, distance_m=7.0, azimuth_deg=10.0,
+                                                          elevation_deg=5.0, snr_db=20.0), dur)
+    with CaptureReader(path) as r:
+        fixes = track_capture(r)
+        prof = r.profile
+    tx, c = prof.tx_array(), prof.rx_array().mean(axis=0)
+    p = np.array([f.truth_x_m for f in fixes]), np.array([f.truth_y_m for f in fixes]), np.array([f.truth_z_m for f in fixes])
+    p = np.stack(p, axis=1)
+    txk = tx[[f.tx_index for f in fixes]]
+    r_true = 0.5 * (np.linalg.norm(p - txk, axis=1) + np.linalg.norm(p - c, axis=1))
+    r_est = np.array([f.range_chirp_m for f in fixes])
+    az_true = np.degrees(np.arctan2(p[:, 0], p[:, 1]))
+    az_est = np.array([f.azimuth_deg for f in fixes])
+    snr = float(np.median([f.snr_db for f in fixes]))
+    b = chirp_bounds(prof, snr, 10.0, 5.0, sidebands_for_azimuth=2)
+    rm_r = math.sqrt(np.mean((r_est - r_true) ** 2))
+    rm_a = math.sqrt(np.mean((az_est - az_true) ** 2))
+    print(f"  {len(fixes)} chirps, measured SNR {snr:.1f} dB")
+    print(f"  range   RMSE {rm_r * 1e3:7.3f} mm   CRB {b.range_m * 1e3:7.3f} mm   ratio {rm_r / b.range_m:5.2f} (target <= 1.5)")
+    print(f"  azimuth RMSE {rm_a:7.4f} deg  CRB {b.azimuth_deg:7.4f} deg  ratio {rm_a / b.azimuth_deg:5.2f} (target <= 1.5)")
+    return {"fixes": fixes, "range_rmse_m": rm_r, "az_rmse_deg": rm_a, "crb": b, "path": path}
+
+
+def bench_drone(wd: Path, quick: bool, cross_gain: float) -> None:
+    dur = 3.0 if quick else 10.0
+    print(f"\n[2] drone-like flight at ~7 m ({dur:g} s; speeds to 3 m/s, accelerations to 5 m/s^2)")
+    cases = [("ideal (noise + ADC only)", "drone_ideal", lambda: make_scenario("drone-ideal", seed=1, duration_s=dur)),
+             ("impaired: floor bounce (isotropic tag), 3 deg residual phase error, clutter, drone body", "drone_imp",
+              lambda: make_scenario("drone", seed=1, duration_s=dur))]
+
+    def lens():
+        sc = make_scenario("drone", seed=1, duration_s=dur)
+        mp = tuple(Plane(point_m=p.point_m, normal=p.normal, reflection_coefficient=p.reflection_coefficient,
+                         cross_path_gain=cross_gain) for p in sc.multipath)
+        return sc.with_changes(multipath=mp)
+
+    cases.append((f"impaired, lens-tag floor bounce (cross paths x{cross_gain:g})", f"drone_lens{cross_gain:g}", lens))
+    for label, key, make in cases:
+        path = capture(wd, key, make, dur)
+        with CaptureReader(path) as r:
+            fixes = track_capture(r)
+        med, p90 = stats3d(fixes)
+        print(f"  {label}: {len(fixes)} fixes, median 3D {med * 100:.1f} cm, p90 {p90 * 100:.1f} cm, "
+              f"elevation slips {elevation_slips(fixes)}, exceptions {sum(f.exception for f in fixes)} "
+              f"(target: median <= 12 cm, no slips)")
+
+
+def bench_acceleration(wd: Path, quick: bool) -> None:
+    prof = get_profile("dragonfly-24ghz")
+    a_max = max_acceleration_mps2(prof.center_frequency_hz, prof.tx_to_tx_s)
+    print(f"\n[3] constant acceleration (eq. 11 limit {a_max:.1f} m/s^2 at f0 + B/2, T_C = {prof.tx_to_tx_s * 1e3:.2f} ms)")
+    for frac in (0.9, 1.3):
+        a = frac * a_max
+        path = capture(wd, f"accel{frac:g}", lambda: make_scenario("constant-acceleration", seed=1, accel_mps2=a,
+                                                                    start_m=(0.5, 9.0, 0.3)), 0.7)
+        with CaptureReader(path) as r:
+            fixes = track_capture(r)
+        est, tru = errors(fixes)
+        el_e = np.degrees(np.arcsin(est[:, 2] / np.linalg.norm(est, axis=1)))
+        el_t = np.degrees(np.arcsin(tru[:, 2] / np.linalg.norm(tru, axis=1)))
+        err = np.abs(el_e - el_t)
+        bad = np.nonzero(err > 1.0)[0]
+        last_bad = (fixes[bad[-1]].t_s if bad.size else float("nan"))
+        med, _ = stats3d(fixes)
+        print(f"  {frac:g} x a_max = {a:.1f} m/s^2: median 3D {med * 100:.1f} cm, elevation slips "
+              f"{elevation_slips(fixes)}, exceptions {sum(f.exception for f in fixes)}, "
+              f"chirps with |el err| > 1 deg: {bad.size}" + (f" (last at t = {last_bad:.3f} s)" if bad.size else ""))
+
+
+def bench_four_tags(wd: Path, quick: bool) -> Path:
+    dur = 2.0 if quick else 5.0
+    print(f"\n[4] four tags at ~4 m moving at once ({dur:g} s)")
+    path = capture(wd, "four", lambda: make_scenario("four-tags", seed=1, duration_s=dur), dur)
+    with CaptureReader(path) as r:
+        fixes = track_capture(r)
+        ids = [str(i) for i in r.truth_tag_ids]
+        n_chirps = len(r)
+    # a swap: a fix nearer to another tag's truth than to its own
+    by_chirp: dict[int, dict[str, np.ndarray]] = {}
+    for f in fixes:
+        by_chirp.setdefault(f.chirp_index, {})[f.tag] = np.array([f.truth_x_m, f.truth_y_m, f.truth_z_m])
+    swaps = 0
+    for f in fixes:
+        p = np.array([f.x_m, f.y_m, f.z_m])
+        if not np.all(np.isfinite(p)):
+            continue
+        d = {t: np.linalg.norm(p - q) for t, q in by_chirp[f.chirp_index].items()}
+        if min(d, key=d.get) != f.tag:
+            swaps += 1
+    per = {t: sum(1 for f in fixes if f.tag == t) for t in ids}
+    med, p90 = stats3d(fixes)
+    print(f"  {n_chirps} chirps; fixes per tag {per}; median 3D {med * 100:.1f} cm, p90 {p90 * 100:.1f} cm; "
+          f"identity swaps {swaps} (target 0)")
+    return path
+
+
+def bench_speed(four: Path, static: dict) -> None:
+    print("\n[5] speed on one core, paper profile (4096 real samples x 8 Rx), 4 tags")
+    with CaptureReader(four) as r:
+        ch = r.read(0, min(len(r), 512))
+        prof, plan = r.profile, r.plan
+        cal, tcal = r.calibration, r.tx_calibration
+    x, t, tx = ch.samples, ch.t_s, ch.tx_index
+    n = x.shape[0]
+    best = math.inf
+    for _ in range(3):
+        loc = Localizer(prof, plan, PipelineConfig(), calibration=cal, tx_calibration=tcal)
+        t0 = time.perf_counter()
+        for a in range(0, n, 128):
+            loc.process_block(x[a:a + 128], t[a:a + 128], tx[a:a + 128])
+        loc.flush()
+        best = min(best, (time.perf_counter() - t0) / n)
+    loc = Localizer(prof, plan, PipelineConfig(), calibration=cal, tx_calibration=tcal)
+    m = min(n, 200)
+    t0 = time.perf_counter()
+    for i in range(m):
+        loc.process_chirp(x[i], t[i], tx[i])
+    single = (time.perf_counter() - t0) / m
+    chirp_s = prof.chirp_duration_s
+    print(f"  interpolated pipeline, batched (128 chirps): {best * 1e3:.3f} ms per chirp = "
+          f"{chirp_s / best:.1f}x real time (target >= 10x: <= {chirp_s / 10 * 1e3:.2f} ms)")
+    print(f"  interpolated pipeline, one chirp at a time (live): {single * 1e3:.3f} ms per chirp = "
+          f"{chirp_s / single:.1f}x real time")
+    # the literal zero-padded 2D FFT on the static 20 dB chirps, same detection windows
+    with CaptureReader(static["path"]) as r:
+        chs = r.read(0, 12)
+        loc = Localizer(r.profile, r.plan, calibration=r.calibration)
+        wins = loc._tag_windows()
+        d_rx = float(r.profile.rx_array()[1, 0] - r.profile.rx_array()[0, 0])
+        prof_s = r.profile
+    times, rr, aa = [], [], []
+    tx_a, c = prof_s.tx_array(), prof_s.rx_array().mean(axis=0)
+    for i in range(chs.n_chirps):
+        t0 = time.perf_counter()
+        pk = zeropad_peaks(chs.samples[i], wins, d_rx, loc.wavelength, prof_s.sample_rate_hz, calibration=loc.cal)
+        times.append(time.perf_counter() - t0)
+        p = chs.truth_pos_m[i, 0]
+        r_true = 0.5 * (np.linalg.norm(p - tx_a[chs.tx_index[i]]) + np.linalg.norm(p - c))
+        rr.append(0.5 * (pk.f_up_hz[0, 0] - pk.f_lo_hz[0, 0]) * loc.range_per_hz - r_true)
+        u_true = (p[0] - c[0]) / np.linalg.norm(p - c)
+        aa.append(pk.u_up[0, 0] - u_true)
+    tz = float(np.median(times))
+    rm_zr = math.sqrt(np.mean(np.square(rr)))
+    b = static["crb"]
+    rm_zu = math.sqrt(np.mean(np.square(aa)))
+    rm_zaz = math.degrees(rm_zu / (math.cos(math.radians(10)) * math.cos(math.radians(5))))
+    print(f"  literal 16384 x 1024 zero-padded 2D FFT: {tz * 1e3:.1f} ms per chirp (1 tag) = "
+          f"{tz / best:.0f}x the interpolated pipeline's time for 4 tags")
+    print(f"  accuracy on the same 20 dB static chirps: zero-padded range RMSE {rm_zr * 1e3:.2f} mm, azimuth "
+          f"{rm_zaz:.4f} deg; interpolated {static['range_rmse_m'] * 1e3:.2f} mm, {static['az_rmse_deg']:.4f} deg "
+          f"(CRB {b.range_m * 1e3:.2f} mm, {b.azimuth_deg:.4f} deg)")
+
+
+def bench_memory(wd: Path, quick: bool) -> None:
+    print("\n[6] memory while tracking (peak Python allocation, fixes streamed to CSV)")
+    for dur in ((0.5, 1.5) if quick else (1.0, 4.0)):
+        path = capture(wd, f"mem{dur:g}", lambda: make_scenario("bench", seed=2, distance_m=5.0, snr_db=25.0), dur)
+        with CaptureReader(path) as r:
+            n = len(r)
+            tracemalloc.start()
+            write_track_csv(wd / f"mem{dur:g}.csv", iter_track(r))
+            _, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+        print(f"  {dur:g} s capture ({n} chirps): peak {peak / 2 ** 20:.1f} MiB")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/tagdesign-bench-pipeline"))
+    ap.add_argument("--quick", action="store_true", help="shorter captures")
+    ap.add_argument("--cross-gain", type=float, default=0.3, help="lens tag floor-bounce cross-path gain")
+    ap.add_argument("--only", nargs="*", default=None, help="subset: static drone accel four speed memory")
+    a = ap.parse_args()
+    a.workdir.mkdir(parents=True, exist_ok=True)
+    only = set(a.only or ["static", "drone", "accel", "four", "speed", "memory"])
+    static = bench_static(a.workdir, a.quick) if ("static" in only or "speed" in only) else None
+    if "drone" in only:
+        bench_drone(a.workdir, a.quick, a.cross_gain)
+    if "accel" in only:
+        bench_acceleration(a.workdir, a.quick)
+    four = bench_four_tags(a.workdir, a.quick) if ("four" in only or "speed" in only) else None
+    if "speed" in only:
+        bench_speed(four, static)
+    if "memory" in only:
+        bench_memory(a.workdir, a.quick)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
