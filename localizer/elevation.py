@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PI = math.pi
+_TRACE: list | None = None
 
 
 def wrap_pi(x):
@@ -282,9 +283,12 @@ class RadialKalman:
         y = z - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
         k0, k1, k2 = ph[0] / s, ph[1] / s, ph[2] / s
         self.x = [x[0] + k0 * y, x[1] + k1 * y, x[2] + k2 * y]
-        self.P = [[P[0][0] - k0 * ph[0], P[0][1] - k0 * ph[1], P[0][2] - k0 * ph[2]],
-                  [P[1][0] - k1 * ph[0], P[1][1] - k1 * ph[1], P[1][2] - k1 * ph[2]],
-                  [P[2][0] - k2 * ph[0], P[2][1] - k2 * ph[1], P[2][2] - k2 * ph[2]]]
+        p01 = P[0][1] - 0.5 * (k0 * ph[1] + k1 * ph[0])  # symmetrized: keeps P a covariance
+        p02 = P[0][2] - 0.5 * (k0 * ph[2] + k2 * ph[0])
+        p12 = P[1][2] - 0.5 * (k1 * ph[2] + k2 * ph[1])
+        self.P = [[max(P[0][0] - k0 * ph[0], 1e-12), p01, p02],
+                  [p01, max(P[1][1] - k1 * ph[1], 1e-12), p12],
+                  [p02, p12, max(P[2][2] - k2 * ph[2], 1e-12)]]
         return y * y / s
 
 
@@ -346,6 +350,8 @@ class ElevationConfig:
         than the Cramer-Rao 4 mm (8 Rx, paper profile) to allow for multipath.
     phase_sigma_rad : float
         Radial-phase noise at 20 dB per-channel SNR (rad), scaled likewise (Cramer-Rao: 0.018 rad).
+    range_floor_m, phase_floor_rad : float
+        Lower limits of those noises (m, rad) at high SNR.
     jerk_psd : float
         Radial filter process noise (m^2/s^5).
     elevation_accel_psd : float
@@ -356,17 +362,30 @@ class ElevationConfig:
         A tag missing longer than this restarts the tracker.
     acceleration_model : bool
         Motion phase from the radial filter (constant acceleration) instead of beta/2.
+    noise_adapt : float
+        Forgetting factor of the adaptive measurement noise (innovation EWMA; ~1/noise_adapt chirps):
+        multipath that the SNR does not show (an unresolved floor bounce) makes the filters smooth more.
+    smooth_range : bool
+        Report the radial filter's range (Doppler-free, smoothed with the phase-derived velocity)
+        instead of each chirp's Doppler-corrected range.
+    max_sin_elevation : float
+        A track whose |sin(elevation)| exceeds this restarts (0.87: 60 deg).
     """
 
     init_chirps: int = 40
     elevation_prior_deg: float = 0.0
     range_sigma_m: float = 0.01
     phase_sigma_rad: float = 0.03
+    range_floor_m: float = 0.003
+    phase_floor_rad: float = 0.01
     jerk_psd: float = 400.0
     elevation_accel_psd: float = 400.0
     accel_threshold_mps2: float | None = None
     max_gap_s: float = 0.1
     acceleration_model: bool = True
+    noise_adapt: float = 0.05
+    smooth_range: bool = True
+    max_sin_elevation: float = 0.87
 
 
 @dataclass
@@ -382,7 +401,9 @@ class ElevationOutput:
     radial_velocity_mps : float
         Radial velocity (m/s).
     range_m : float
-        Doppler-corrected range R = r - kappa v (m).
+        Range (m): the radial filter's, or this chirp's Doppler-corrected r - kappa v.
+    range_chirp_m : float
+        This chirp's Doppler-corrected range r - kappa v (m).
     exception : bool
         True if the hypothesis test of section 3.3 chose beta on this chirp.
     index : int
@@ -395,6 +416,7 @@ class ElevationOutput:
     range_m: float
     exception: bool
     index: int
+    range_chirp_m: float = math.nan
 
 
 @dataclass
@@ -433,6 +455,7 @@ class ElevationTracker:
         self.dv = velocity_ambiguity_mps(self.wavelength_m, self.tx_to_tx_s)
         self.k_phase = 4 * PI / self.wavelength_m  # rad of round-trip phase per metre of range
         self.n_exceptions = 0
+        self.n_restarts = 0
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -443,6 +466,9 @@ class ElevationTracker:
         self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
         self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
         self.prev_beta_rate: float | None = None  # last unwrapped motion-only beta per second (rad/s)
+        self.noise_beta = 0.0  # adaptive measurement-noise variances (rad^2, m^2, rad^2): multipath
+        self.noise_range = 0.0
+        self.noise_delta = 0.0
         self.last_t: float | None = None
 
     @property
@@ -452,7 +478,10 @@ class ElevationTracker:
 
     def _sigmas(self, snr_db: float) -> tuple[float, float]:
         scale = 10 ** (-(snr_db - 20.0) / 20.0)
-        return self.config.range_sigma_m * scale, self.config.phase_sigma_rad * scale
+        # floors: model errors (tau^2, Doppler within the chirp, multipath) outlast any SNR, and keep
+        # the filters' covariances well conditioned
+        return (max(self.config.range_sigma_m * scale, self.config.range_floor_m),
+                max(self.config.phase_sigma_rad * scale, self.config.phase_floor_rad))
 
     # -- initialisation ------------------------------------------------------------------------
     def _initialise(self) -> list[ElevationOutput]:
@@ -499,7 +528,8 @@ class ElevationTracker:
         for i, b in enumerate(buf):
             se = float(res.sin_elevation[i]) if self.d_tx_m > 0 and not np.isnan(res.sin_elevation[i]) else math.nan
             out.append(ElevationOutput(t_s=b[0], sin_elevation=se, radial_velocity_mps=float(vi[i]),
-                                       range_m=float(rng[i]), exception=False, index=b[5]))
+                                       range_m=float(rng[i]), exception=False, index=b[5],
+                                       range_chirp_m=float(rng[i])))
         # the first two chirps have no delta: reuse the first available value
         first = next((o.sin_elevation for o in out if not math.isnan(o.sin_elevation)), math.nan)
         for o in out:
@@ -507,6 +537,17 @@ class ElevationTracker:
                 o.sin_elevation = first
             else:
                 break
+        self.buffer = []
+        return out
+
+    def flush(self) -> list[ElevationOutput]:
+        """Release the chirps still buffered for initialisation (end of a capture or stream)."""
+        if not self.buffer:
+            return []
+        if len(self.buffer) >= 6:
+            return self._initialise()
+        out = [ElevationOutput(t_s=b[0], sin_elevation=math.nan, radial_velocity_mps=math.nan, range_m=b[3],
+                               exception=False, index=b[5], range_chirp_m=b[3]) for b in self.buffer]
         self.buffer = []
         return out
 
@@ -534,15 +575,17 @@ class ElevationTracker:
         -------
         list of ElevationOutput
         """
+        pending: list[ElevationOutput] = []
         if self.last_t is not None and t_s - self.last_t > self.config.max_gap_s:
+            pending = self.flush()
             self.reset()
         self.last_t = t_s
         if not self.initialized:
             self.buffer.append((t_s, int(tx_index), theta, range_meas_m, snr_db, index))
-            if len(self.buffer) >= max(4, self.config.init_chirps):
-                return self._initialise()
-            return []
-        return [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
+            if len(self.buffer) >= max(6, self.config.init_chirps):
+                return pending + self._initialise()
+            return pending
+        return pending + [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
 
     def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput:
         kf, ef = self.radial, self.elev
@@ -550,15 +593,17 @@ class ElevationTracker:
         kf.predict(t)
         ef.predict(t)
         exception = False
-        e_rate = ef.x[1] if self.d_tx_m > 0 else 0.0
         same = self.last.get(tx)
         if same is not None:
             dt = t - same[0]
             h = [0.0, self.k_phase * dt, -0.5 * self.k_phase * dt * dt]
-            e_term = e_rate * dt if tx == 1 else 0.0  # elevation change seen by Tx1's beta
+            # Tx1's beta also holds the elevation change E(t) - E(t - dt) (a few mrad for a drone); like
+            # Algorithm 1 it is not corrected: feeding the elevation filter's rate back into the radial
+            # filter closes a loop between the two filters.
+            e_term = 0.0
             pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
-            r_beta = 2 * ps * ps
+            r_beta = max(2 * ps * ps, self.noise_beta)
             b_kf = nearest_branch(raw, pred_kf)
             cands = [b_kf]
             if self.prev_beta_rate is not None:
@@ -582,28 +627,50 @@ class ElevationTracker:
                 for c in cands:
                     l_r = math.exp(-0.5 * (c - pred_kf) ** 2 / s_b)
                     d_cand = self._delta(tx, t, theta, kf, c - e_term)
-                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), 3 * ps * ps) if d_cand is not None else 1.0)
+                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), max(3 * ps * ps, self.noise_delta))
+                           if d_cand is not None else 1.0)
                     if l_r * l_e > best_l:
                         b, best_l = c, l_r * l_e
                 if b != b_kf:  # the radial filter was wrong: let it follow the chosen branch
                     dv = (b - pred_kf) / (self.k_phase * dt)
                     kf.P[1][1] += dv * dv
                     kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
+            if _TRACE is not None:
+                _TRACE.append((index, pred_kf, self.prev_beta_rate * dt if self.prev_beta_rate is not None else None,
+                               raw, list(cands), b))
+            y, s_pred = kf.innovation(h, b - e_term, 0.0)
+            self.noise_beta = self._adapt(self.noise_beta, y, s_pred, (PI / 2) ** 2)
             kf.update(h, b - e_term, r_beta)
             self.prev_beta_rate = (b - e_term) / dt
-        kf.update([1.0, self.doppler_s, 0.0], r_meas, rs * rs)
+        hr = [1.0, self.doppler_s, 0.0]
+        y, s_pred = kf.innovation(hr, r_meas, 0.0)
+        self.noise_range = self._adapt(self.noise_range, y, s_pred, 1.0)
+        kf.update(hr, r_meas, max(rs * rs, self.noise_range))
         se = math.nan
         if self.d_tx_m > 0:
             d = self._delta(tx, t, theta, kf, None)
             if d is not None:
                 d = nearest_branch(d, ef.x[0])
-                ef.update(d, 3 * ps * ps)
+                self.noise_delta = self._adapt(self.noise_delta, d - ef.x[0], ef.P[0][0], (PI / 2) ** 2)
+                ef.update(d, max(3 * ps * ps, self.noise_delta))
             se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
         v = kf.x[1]
-        return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v, range_m=r_meas - self.doppler_s * v,
-                               exception=exception, index=index)
+        r_chirp = r_meas - self.doppler_s * v
+        if abs(se) > self.config.max_sin_elevation:
+            # the elevation track left the physical range (a run of branch slips): start again
+            self.n_restarts += 1
+            self.reset()
+            se = math.nan
+        return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v,
+                               range_m=kf.x[0] if self.config.smooth_range else r_chirp,
+                               exception=exception, index=index, range_chirp_m=r_chirp)
+
+    def _adapt(self, current: float, innov: float, predicted_var: float, cap: float) -> float:
+        """EWMA estimate of a measurement-noise variance from innovations (innov^2 - predicted)."""
+        a = self.config.noise_adapt
+        return (1 - a) * current + a * max(min(innov * innov, cap) - predicted_var, 0.0)
 
     def _delta(self, tx: int, t: float, theta: float, kf: RadialKalman, beta: float | None) -> float | None:
         """delta (mod pi) from this chirp and the previous one on the other Tx."""
