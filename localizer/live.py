@@ -128,6 +128,9 @@ class LiveSession:
     process : callable, optional
         ``process(volts (n_rx, n_samples), t_s, tx_index) -> list``, one chirp at a time (used
         when ``process_block`` is None). Neither: record only.
+    finish : callable, optional
+        ``finish() -> list``: fixes the processor still holds when the stream ends (e.g.
+        ``Localizer.flush``).
     record : path, optional
         Capture file to write (must not exist: a live recording is never overwritten).
     plan, calibration, tx_calibration, meta : optional
@@ -142,7 +145,7 @@ class LiveSession:
     def __init__(self, reader: SerialChirpReader, profile: Any, volts_per_lsb: float, *,
                  process_block: Callable[[np.ndarray, np.ndarray, np.ndarray], Sequence[Any]] | None = None,
                  process: Callable[[np.ndarray, float, int], Sequence[Any]] | None = None,
-                 record: str | Path | None = None, plan: Mapping[str, Any] | None = None,
+                 finish: Callable[[], Sequence[Any]] | None = None, record: str | Path | None = None, plan: Mapping[str, Any] | None = None,
                  calibration: Any = None, tx_calibration: Any = None, meta: Mapping[str, Any] | None = None,
                  flush_interval_s: float = 0.5, max_batch: int = 32) -> None:
         if not (np.isfinite(volts_per_lsb) and volts_per_lsb > 0):
@@ -156,6 +159,7 @@ class LiveSession:
         self.volts_per_lsb = float(volts_per_lsb)
         self.process_block = process_block
         self.process = process
+        self.finish = finish
         self.flush_interval_s = float(flush_interval_s)
         self.max_batch = int(max_batch)
         self.writer: CaptureWriter | None = None
@@ -242,43 +246,54 @@ class LiveSession:
         processing = self.process_block is not None or self.process is not None
         heartbeat = min(self.flush_interval_s, status_interval_s) / 2
         try:
-            for batch in self.reader.batches(heartbeat_s=heartbeat, max_batch=self.max_batch):
-                if max_chirps is not None:
-                    batch = batch[:max(0, max_chirps - s.chirps)]
-                if batch:
-                    s.chirps += len(batch)
-                    if self.writer is not None:
-                        self.writer.append(np.stack([_to_capture_codes(c.samples) for c in batch]),
-                                           np.array([c.t_s for c in batch]), np.array([c.tx_index for c in batch]))
-                        s.recorded = self.writer.n_chirps
-                        if oldest_unflushed is None:
-                            oldest_unflushed = batch[0].received_s
-                    fixes = self._process(batch) if processing else []
+            try:
+                for batch in self.reader.batches(heartbeat_s=heartbeat, max_batch=self.max_batch):
+                    if max_chirps is not None:
+                        batch = batch[:max(0, max_chirps - s.chirps)]
+                    if batch:
+                        s.chirps += len(batch)
+                        if self.writer is not None:
+                            self.writer.append(np.stack([_to_capture_codes(c.samples) for c in batch]),
+                                               np.array([c.t_s for c in batch]), np.array([c.tx_index for c in batch]))
+                            s.recorded = self.writer.n_chirps
+                            if oldest_unflushed is None:
+                                oldest_unflushed = batch[0].received_s
+                        fixes = self._process(batch) if processing else []
+                        now = time.monotonic()
+                        for c in batch:
+                            st.note_lag(c.t_s, now)
+                        if fixes:
+                            s.fixes += len(fixes)
+                            yield fixes
+                        if on_gap is not None and st.gaps > n_gaps:
+                            for g in list(self.reader.gap_log)[-(st.gaps - n_gaps):]:
+                                on_gap(g)
+                        n_gaps = st.gaps
                     now = time.monotonic()
-                    for c in batch:
-                        st.note_lag(c.t_s, now)
-                    if fixes:
-                        s.fixes += len(fixes)
-                        yield fixes
-                    if on_gap is not None and st.gaps > n_gaps:
-                        for g in list(self.reader.gap_log)[-(st.gaps - n_gaps):]:
-                            on_gap(g)
-                    n_gaps = st.gaps
-                now = time.monotonic()
-                if self.writer is not None and oldest_unflushed is not None and now - last_flush >= self.flush_interval_s:
-                    self._flush(now, oldest_unflushed)
-                    last_flush, oldest_unflushed = now, None
-                if on_status is not None and now - last_status >= status_interval_s:
-                    on_status(st, s)
-                    last_status = now
-                if max_chirps is not None and s.chirps >= max_chirps:
-                    s.end_reason = "max chirps"
-                    break
-                if duration_s is not None and now - t_start >= duration_s:
-                    s.end_reason = "duration"
-                    break
-        except KeyboardInterrupt:
-            s.end_reason = "interrupted"
+                    if self.writer is not None and oldest_unflushed is not None and now - last_flush >= self.flush_interval_s:
+                        self._flush(now, oldest_unflushed)
+                        last_flush, oldest_unflushed = now, None
+                    if on_status is not None and now - last_status >= status_interval_s:
+                        on_status(st, s)
+                        last_status = now
+                    if max_chirps is not None and s.chirps >= max_chirps:
+                        s.end_reason = "max chirps"
+                        break
+                    if duration_s is not None and now - t_start >= duration_s:
+                        s.end_reason = "duration"
+                        break
+            except KeyboardInterrupt:
+                s.end_reason = "interrupted"
+            if self.finish is not None and processing:
+                try:
+                    fixes = list(self.finish())
+                except Exception as exc:  # noqa: BLE001 - the recording must still be closed cleanly
+                    s.processor_errors += 1
+                    s.last_processor_error = f"{type(exc).__name__}: {exc}"
+                    fixes = []
+                if fixes:
+                    s.fixes += len(fixes)
+                    yield fixes
         finally:
             self.reader.close()
             if self.writer is not None:

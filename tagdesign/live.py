@@ -66,7 +66,7 @@ def _fmt_fix(f: Any) -> str:
             f"R {f.range_m:6.3f} m  az {f.azimuth_deg:+6.2f}°  el {f.elevation_deg:+6.2f}°  SNR {f.snr_db:5.1f} dB")
 
 
-def run_live(args: argparse.Namespace, tags: Any = None) -> int:
+def run_live(args: argparse.Namespace, tags: Any = None, config: Any = None) -> int:
     """``track --port``: receive, record and track until the link ends; returns the exit status.
 
     Parameters
@@ -76,6 +76,8 @@ def run_live(args: argparse.Namespace, tags: Any = None) -> int:
     tags : dict, optional
         ``{"tags": [{"id", "f_mod_hz"}, ...]}`` from the track command's ``--plan`` / ``--tags``;
         default: the ``--like`` capture's plan.
+    config : localizer.pipeline.PipelineConfig, optional
+        The track command's pipeline configuration (the same as for a capture file).
     """
     import warnings
 
@@ -85,6 +87,8 @@ def run_live(args: argparse.Namespace, tags: Any = None) -> int:
     from localizer.live import LiveSession
     from localizer.serial_link import SerialChirpReader
 
+    if getattr(args, "method", "dragonfly") != "dragonfly":
+        raise LocalizerError(f"--method {args.method}: live tracking (--port) uses the dragonfly method only")
     if getattr(args, "file", None) is not None:
         raise LocalizerError(f"track: give either a capture file ({args.file}) or --port {args.port}, not both")
     calibration = tx_calibration = None
@@ -102,10 +106,10 @@ def run_live(args: argparse.Namespace, tags: Any = None) -> int:
         profile = get_profile(args.radar or DEFAULT_PROFILE)
         vpl = args.volts_per_lsb or 1.0 / 2 ** (profile.adc_bits - 1)
     plan = _as_plan(tags) or like_plan
-    process = None
+    process = finish = None
     if plan:
-        loc = localizer_for(profile, plan, calibration, tx_calibration)
-        process = loc.process_block
+        loc = localizer_for(profile, plan, calibration, tx_calibration, config)
+        process, finish = loc.process_block, loc.flush
     else:
         if args.record is None:
             raise LocalizerError("--port without a tag plan and without --record would do nothing; give --plan, "
@@ -113,8 +117,12 @@ def run_live(args: argparse.Namespace, tags: Any = None) -> int:
         warnings.warn("no tag plan (no --plan/--tags, no --like capture with one): recording only, no tracking")
     reader = SerialChirpReader.for_profile(args.port, profile, idle_timeout_s=args.idle_timeout, baudrate=args.baudrate)
     meta = {"like": str(args.like) if args.like else None}
-    session = LiveSession(reader, profile, vpl, process_block=process, record=args.record, plan=plan,
-                          calibration=calibration, tx_calibration=tx_calibration, meta=meta)
+    try:
+        session = LiveSession(reader, profile, vpl, process_block=process, finish=finish, record=args.record,
+                              plan=plan, calibration=calibration, tx_calibration=tx_calibration, meta=meta)
+    except BaseException:
+        reader.close()
+        raise
     print(f"tracking {args.port} ({profile.name}, {profile.n_rx} × {profile.n_samples} samples per chirp"
           + (f", recording to {args.record}" if args.record else "") + ")", file=sys.stderr, flush=True)
 
@@ -139,7 +147,7 @@ def run_live(args: argparse.Namespace, tags: Any = None) -> int:
     quiet = getattr(args, "quiet_fixes", False)
 
     def fixes():
-        for _, fs in it:
+        for fs in it:
             for f in fs:
                 if not quiet:
                     print(_fmt_fix(f), flush=True)

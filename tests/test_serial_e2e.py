@@ -41,7 +41,7 @@ def _live(cap, faults=FaultPlan(), record=None, speed=1.0):
     emu = EmulatorThread(capture_chirps(cap), chirp_duration_s=prof.chirp_duration_s, speed=speed, faults=faults)
     loc = localizer_for(prof, plan, cal, tcal)
     reader = SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30)
-    sess = LiveSession(reader, prof, vpl, process_block=loc.process_block, record=record, plan=plan,
+    sess = LiveSession(reader, prof, vpl, process_block=loc.process_block, finish=loc.flush, record=record, plan=plan,
                        calibration=cal, tx_calibration=tcal)
     fixes = [f for fs in sess.iter_fixes() for f in fs]
     return fixes, sess.summary, emu.join()
@@ -112,10 +112,62 @@ def test_emulate_command_ledger_matches_the_reader(tmp_path):
     assert len(got) == exp["frames_ok"] > 0
 
 
-def test_emulate_command_bad_input(cli, tmp_path):
-    rc, out, err = cli("emulate", "--pty", "--scenario", "no-such-scenario")
+def _main(capsys, *argv):
+    """Run the command line in-process (fast): (exit status, stdout, stderr)."""
+    from tagdesign.cli import main
+
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_emulate_command_bad_input(capsys, tmp_path):
+    rc, out, err = _main(capsys, "emulate", "--pty", "--scenario", "no-such-scenario")
     assert rc == 2 and "no-such-scenario" in err and "allowed" in err
-    rc, out, err = cli("emulate", "--pty", "--capture", str(tmp_path / "missing.h5"))
+    rc, out, err = _main(capsys, "emulate", "--pty", "--capture", tmp_path / "missing.h5")
     assert rc == 2 and "missing.h5" in err
-    rc, out, err = cli("emulate", "--pty", "--scenario", "static", "--corrupt", "2")
+    rc, out, err = _main(capsys, "emulate", "--pty", "--scenario", "static", "--corrupt", "2")
     assert rc == 2 and "corrupt_rate" in err
+
+
+def test_cli_emulate_and_track_port_record_then_track_the_recording(flight, tmp_path, cli):
+    """The issue's workflow: `emulate --pty` | `track --port PTY --record cap.h5`, then `track cap.h5`."""
+    cap, offline = flight
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    emu = subprocess.Popen([sys.executable, "-m", "tagdesign", "emulate", "--pty", "--capture", str(cap), "--quiet"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    pty = emu.stdout.readline().split()[1]
+    rec, live_csv, off_csv = tmp_path / "cap.h5", tmp_path / "live.csv", tmp_path / "off.csv"
+    trk = subprocess.run([sys.executable, "-m", "tagdesign", "track", "--port", pty, "--like", str(cap),
+                          "--record", str(rec), "--out", str(live_csv), "--status-interval", "0.2"],
+                         capture_output=True, text=True, env=env, timeout=120)
+    emu_out, emu_err = emu.communicate(timeout=60)
+    assert trk.returncode == 0, trk.stderr
+    assert emu.returncode == 0, emu_err
+    fix_lines = [ln for ln in trk.stdout.splitlines() if ln.startswith("t ")]
+    assert len(fix_lines) == len(offline) and " tag " in fix_lines[0] and " SNR " in fix_lines[0]
+    assert "link: " in trk.stderr and "frames/s" in trk.stderr and "lag " in trk.stderr
+    assert "ended (disconnected)" in trk.stdout and f"recorded {len(CaptureReader(cap))} chirps" in trk.stdout
+    rc, out, err = cli("track", str(rec), "--out", str(off_csv))
+    assert rc == 0, err
+    assert live_csv.read_text() == off_csv.read_text()  # live and offline: the same fixes, to the last digit
+
+
+def test_cli_track_port_bad_input(capsys, tmp_path):
+    rc, out, err = _main(capsys, "track", "--port", "/dev/no-such-radar", "--tags", "a=250kHz")
+    assert rc == 2 and "/dev/no-such-radar" in err and "allowed" in err
+    rc, out, err = _main(capsys, "track", "--port", "/dev/no-such-radar")
+    assert rc == 2 and "tag plan" in err
+    rc, out, err = _main(capsys, "track", tmp_path / "a.h5", "--port", "/dev/no-such-radar")
+    assert rc == 2 and "not both" in err
+    rc, out, err = _main(capsys, "track", "--port", "/dev/no-such-radar", "--like", tmp_path / "missing.h5")
+    assert rc == 2 and "missing.h5" in err
+    rc, out, err = _main(capsys, "track")
+    assert rc == 2 and "--out" in err
+    existing = tmp_path / "keep.h5"
+    existing.write_bytes(b"precious")
+    from localizer.emulator import EmulatorThread
+
+    emu = EmulatorThread([], reader_timeout_s=2)
+    rc, out, err = _main(capsys, "track", "--port", emu.path, "--tags", "a=250kHz", "--record", existing)
+    assert rc == 2 and "exists" in err and existing.read_bytes() == b"precious"

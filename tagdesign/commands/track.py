@@ -197,13 +197,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "(paper section 3) and write one row per tag and chirp. With ground truth in the "
                        "capture, print and save the error statistics and plot the trajectory. Exit 2 on bad input.")
     p.add_argument("file", type=Path, nargs="?", help="capture file (.h5, tagdesign-capture format)")
-    p.add_argument("--out", type=Path, required=True, help="output CSV (t_s, tag, range_m, azimuth_deg, ...)")
+    p.add_argument("--out", type=Path, help="output CSV (t_s, tag, range_m, azimuth_deg, ...); required for a capture file")
     p.add_argument("--plan", type=Path, help="frequency plan JSON (default: the capture's own plan)")
     p.add_argument("--tags", nargs="+", metavar="ID=FREQ", help="tags to track, e.g. a=250kHz b=325e3 (overrides the plan)")
     p.add_argument("--method", choices=sorted(METHODS), default="dragonfly", help="localization method")
     p.add_argument("--min-snr-db", type=float, default=None,
                    help="detection threshold, per-channel per-chirp SNR (dB; default %.0f)" % PipelineConfig.min_snr_db)
     p.add_argument("--plot", type=Path, default=None, help="trajectory PNG (default: OUT with .png)")
+    from ..live import add_live_arguments
+
+    add_live_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -223,6 +226,12 @@ def run(args: argparse.Namespace) -> int:
     elif args.plan is not None:
         tags = load_plan(args.plan)
     cfg = _config(args)
+    if getattr(args, "port", None):
+        from ..live import run_live
+
+        return run_live(args, tags, cfg)
+    if args.out is None:
+        raise LocalizerError("track: --out FILE.csv is required when tracking a capture file")
     out = Path(args.out)
     if out.parent and not out.parent.exists():
         raise LocalizerError(f"--out {out}: directory {out.parent} does not exist")
