@@ -12,6 +12,7 @@ readable.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -140,6 +141,9 @@ class LiveSession:
         Longest time between capture flushes (s); a crash loses at most this much.
     max_batch : int
         Most chirps handed to ``process_block`` at once.
+    switch_interval_s : float
+        Python thread switch interval during the session (s; ``sys.setswitchinterval``), short
+        so the reader thread drains the port promptly while the pipeline computes.
     """
 
     def __init__(self, reader: SerialChirpReader, profile: Any, volts_per_lsb: float, *,
@@ -147,7 +151,7 @@ class LiveSession:
                  process: Callable[[np.ndarray, float, int], Sequence[Any]] | None = None,
                  finish: Callable[[], Sequence[Any]] | None = None, record: str | Path | None = None, plan: Mapping[str, Any] | None = None,
                  calibration: Any = None, tx_calibration: Any = None, meta: Mapping[str, Any] | None = None,
-                 flush_interval_s: float = 0.5, max_batch: int = 32) -> None:
+                 flush_interval_s: float = 0.5, max_batch: int = 32, switch_interval_s: float = 2e-4) -> None:
         if not (np.isfinite(volts_per_lsb) and volts_per_lsb > 0):
             raise LocalizerError(f"volts_per_lsb = {volts_per_lsb}; allowed: a positive scale in V/LSB")
         if not 0 < flush_interval_s <= 1.0:
@@ -162,6 +166,7 @@ class LiveSession:
         self.finish = finish
         self.flush_interval_s = float(flush_interval_s)
         self.max_batch = int(max_batch)
+        self.switch_interval_s = float(switch_interval_s)
         self.writer: CaptureWriter | None = None
         if record is not None:
             m = {"source": "live serial link", "port": reader.url, **dict(meta or {})}
@@ -245,6 +250,11 @@ class LiveSession:
         n_gaps = 0
         processing = self.process_block is not None or self.process is not None
         heartbeat = min(self.flush_interval_s, status_interval_s) / 2
+        # The reader thread must get the GIL within ~1 ms whenever data waits: a pty or a USB-CDC
+        # tty buffers only some 12-64 KB (1-7 ms of the paper's stream); at Python's default 5 ms
+        # switch interval a busy pipeline would starve it and throttle the radar.
+        old_switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(old_switch, self.switch_interval_s))
         try:
             try:
                 for batch in self.reader.batches(heartbeat_s=heartbeat, max_batch=self.max_batch):
@@ -295,6 +305,7 @@ class LiveSession:
                     s.fixes += len(fixes)
                     yield fixes
         finally:
+            sys.setswitchinterval(old_switch)
             self.reader.close()
             if self.writer is not None:
                 self._flush(time.monotonic(), oldest_unflushed)

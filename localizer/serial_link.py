@@ -43,7 +43,7 @@ import time
 import zlib
 from collections import deque
 from dataclasses import asdict, dataclass, field
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -599,76 +599,17 @@ def open_port(url: str, *, baudrate: int = 3_000_000, timeout_s: float = 0.01, *
                              "pyserial URL (socket://host:port, rfc2217://host:port, loop://, ...)") from None
 
 
-class SerialChirpReader:
-    """Read chirps from a serial port or pyserial URL, in large blocks, on a background thread.
+class _BlockReader:
+    """Large-block reads from an open pyserial port (shared by the reader thread and process)."""
 
-    Parameters
-    ----------
-    port : str or serial.SerialBase
-        A pyserial URL / device path (opened with :func:`open_port`) or an open pyserial port.
-    n_channels, n_samples, sample_format, n_tx : int, optional
-        Expected frame shape (see :class:`FrameDecoder`); usually the radar profile's n_rx,
-        n_samples, real/complex format and n_tx (see :meth:`for_profile`).
-    block_size : int
-        Largest block one read asks for (bytes).
-    read_timeout_s : float
-        Longest a block read waits for its bytes (s); bounds the reading latency.
-    idle_timeout_s : float, optional
-        End the run when no byte arrives for this long (s); None waits forever.
-    max_payload_bytes : int
-        See :class:`FrameDecoder`.
-    baudrate : int
-        Line rate for a real UART (bit/s).
-
-    Notes
-    -----
-    Iterate :meth:`chirps`. A disconnect (the device or pty going away, EOF, an OS error) ends the
-    iteration cleanly with ``stats.end_reason == "disconnected"``; the reader never raises on
-    the data it receives.
-    """
-
-    def __init__(self, port: Any, *, n_channels: int | None = None, n_samples: int | None = None,
-                 sample_format: int | None = None, n_tx: int | None = None, block_size: int = 1 << 20,
-                 read_timeout_s: float = 0.01,
-                 idle_timeout_s: float | None = None, max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES,
-                 baudrate: int = 3_000_000) -> None:
-        if isinstance(port, str):
-            self.port = open_port(port, baudrate=baudrate, timeout_s=read_timeout_s)
-            self._owns = True
-        else:
-            self.port = port
-            self._owns = False
-        self.url = getattr(self.port, "portstr", None) or str(port)
-        self.decoder = FrameDecoder(n_channels, n_samples, sample_format, n_tx=n_tx,
-                                    max_payload_bytes=max_payload_bytes)
+    def __init__(self, port: Any, block_size: int) -> None:
+        self.port = port
         self.block_size = int(block_size)
-        self.idle_timeout_s = idle_timeout_s
-        self._q: queue.Queue = queue.Queue()
         self._deferred: BaseException | None = None
         # the OS serial back-ends report exact byte counts in in_waiting; URL handlers may only say 0/1
-        self._exact_in_waiting = type(self.port).__module__ in ("serial.serialposix", "serial.serialwin32")
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.backlog_bytes = 0
+        self._exact_in_waiting = type(port).__module__ in ("serial.serialposix", "serial.serialwin32")
 
-    @classmethod
-    def for_profile(cls, port: Any, profile: Any, **kwargs: Any) -> "SerialChirpReader":
-        """A reader expecting the frames of a :class:`~firmware_config.radar.RadarProfile`."""
-        fmt = FORMAT_INT16_COMPLEX if profile.complex_sampling else FORMAT_INT16_REAL
-        return cls(port, n_channels=profile.n_rx, n_samples=profile.n_samples, sample_format=fmt,
-                   n_tx=profile.n_tx, **kwargs)
-
-    @property
-    def stats(self) -> LinkStats:
-        """The decoder's :class:`LinkStats`."""
-        return self.decoder.stats
-
-    @property
-    def gap_log(self) -> deque:
-        """Recent :class:`Gap` records."""
-        return self.decoder.gap_log
-
-    def _read_block(self) -> bytes:
+    def read(self) -> bytes:
         """Wait (≤ the read timeout) for a first byte, then take everything already waiting, up to a block.
 
         Reading only what has arrived keeps the latency at the transfer time instead of the read
@@ -705,27 +646,151 @@ class SerialChirpReader:
             self._deferred = exc
         return bytes(buf)
 
-    def _read_loop(self) -> None:
-        import serial
 
-        last = time.monotonic()
-        reason = "stopped"
+def _pump(blocks: _BlockReader, put: Callable[[Any], None], stop: Any, idle_timeout_s: float | None) -> None:
+    """Read blocks until stop, disconnect or idle; ``put((bytes, t))`` each, then ``put((None, reason))``."""
+    import serial
+
+    last = time.monotonic()
+    reason = "stopped"
+    try:
+        while not stop.is_set():
+            try:
+                data = blocks.read()
+            except (serial.SerialException, OSError, ValueError, TypeError, AttributeError):
+                reason = "disconnected"  # pyserial's EOF / EIO / closed-port errors
+                break
+            now = time.monotonic()
+            if data:
+                last = now
+                put((data, now))
+            elif idle_timeout_s is not None and now - last > idle_timeout_s:
+                reason = "idle"
+                break
+    finally:
+        put((None, reason))
+
+
+def _reader_process(url: str, baudrate: int, timeout_s: float, block_size: int, idle_timeout_s: float | None,
+                    q: Any, stop: Any) -> None:
+    """Body of the reader process: open the port, report, pump blocks into ``q``."""
+    try:
+        port = open_port(url, baudrate=baudrate, timeout_s=timeout_s)
+    except LocalizerError as exc:
+        q.put(("error", str(exc)))
+        return
+    q.put(("open", getattr(port, "portstr", None) or url))
+    try:
+        _pump(_BlockReader(port, block_size), q.put, stop, idle_timeout_s)
+    finally:
         try:
-            while not self._stop.is_set():
-                try:
-                    data = self._read_block()
-                except (serial.SerialException, OSError, ValueError, TypeError, AttributeError):
-                    reason = "disconnected"  # pyserial's EOF / EIO / closed-port errors
-                    break
-                now = time.monotonic()
-                if data:
-                    last = now
-                    self._q.put((data, now))
-                elif self.idle_timeout_s is not None and now - last > self.idle_timeout_s:
-                    reason = "idle"
-                    break
-        finally:
-            self._q.put((None, reason))
+            port.close()
+        except Exception:  # noqa: BLE001 - a vanished device may not close; nothing to save
+            pass
+
+
+class SerialChirpReader:
+    """Read chirps from a serial port or pyserial URL, in large blocks, on a background thread or process.
+
+    Parameters
+    ----------
+    port : str or serial.SerialBase
+        A pyserial URL / device path (opened with :func:`open_port`) or an open pyserial port.
+    n_channels, n_samples, sample_format, n_tx : int, optional
+        Expected frame shape (see :class:`FrameDecoder`); usually the radar profile's n_rx,
+        n_samples, real/complex format and n_tx (see :meth:`for_profile`).
+    block_size : int
+        Largest block one read asks for (bytes).
+    read_timeout_s : float
+        Longest a block read waits for its bytes (s); bounds the reading latency.
+    idle_timeout_s : float, optional
+        End the run when no byte arrives for this long (s); None waits forever.
+    max_payload_bytes : int
+        See :class:`FrameDecoder`.
+    baudrate : int
+        Line rate for a real UART (bit/s).
+    process : bool
+        Drain the port in a separate process (``port`` must then be a URL string). The OS buffers
+        of a pty or USB-CDC tty hold only ~1-7 ms of the paper's stream; a reader thread shares
+        the interpreter lock with the pipeline, a reader process does not, so the radar is never
+        throttled however busy the pipeline is (the backlog waits in the reader's memory).
+
+    Notes
+    -----
+    Iterate :meth:`chirps` or :meth:`batches`. A disconnect (the device or pty going away, EOF,
+    an OS error) ends the iteration cleanly with ``stats.end_reason == "disconnected"``; the
+    reader never raises on the data it receives.
+    """
+
+    def __init__(self, port: Any, *, n_channels: int | None = None, n_samples: int | None = None,
+                 sample_format: int | None = None, n_tx: int | None = None, block_size: int = 1 << 20,
+                 read_timeout_s: float = 0.01,
+                 idle_timeout_s: float | None = None, max_payload_bytes: int = DEFAULT_MAX_PAYLOAD_BYTES,
+                 baudrate: int = 3_000_000, process: bool = False) -> None:
+        self.decoder = FrameDecoder(n_channels, n_samples, sample_format, n_tx=n_tx,
+                                    max_payload_bytes=max_payload_bytes)
+        self.block_size = int(block_size)
+        self.idle_timeout_s = idle_timeout_s
+        self._thread: threading.Thread | None = None
+        self._proc = None
+        self.port = None
+        self._owns = False
+        if process:
+            if not isinstance(port, str):
+                raise LocalizerError("SerialChirpReader(process=True) needs the port as a URL or device path")
+            import multiprocessing as mp
+
+            # spawn, not fork: a forked child would inherit (and keep open) every descriptor of this
+            # process, e.g. the far end of a pty, and so never see a disconnect
+            ctx = mp.get_context("spawn")
+            self._q = ctx.Queue()
+            self._stop = ctx.Event()
+            self._proc = ctx.Process(target=_reader_process, name="serial-reader", daemon=True,
+                                     args=(port, baudrate, read_timeout_s, block_size, idle_timeout_s, self._q,
+                                           self._stop))
+            self._proc.start()
+            try:
+                kind, value = self._q.get(timeout=30)
+            except queue.Empty:
+                self._proc.terminate()
+                raise LocalizerError(f"--port {port!r}: the reader process did not open it within 30 s") from None
+            if kind == "error":
+                self._proc.join(2)
+                raise LocalizerError(value)
+            self.url = value
+        else:
+            if isinstance(port, str):
+                self.port = open_port(port, baudrate=baudrate, timeout_s=read_timeout_s)
+                self._owns = True
+            else:
+                self.port = port
+            self.url = getattr(self.port, "portstr", None) or str(port)
+            self._q = queue.Queue()
+            self._stop = threading.Event()
+
+    @classmethod
+    def for_profile(cls, port: Any, profile: Any, **kwargs: Any) -> "SerialChirpReader":
+        """A reader expecting the frames of a :class:`~firmware_config.radar.RadarProfile`."""
+        fmt = FORMAT_INT16_COMPLEX if profile.complex_sampling else FORMAT_INT16_REAL
+        return cls(port, n_channels=profile.n_rx, n_samples=profile.n_samples, sample_format=fmt,
+                   n_tx=profile.n_tx, **kwargs)
+
+    @property
+    def stats(self) -> LinkStats:
+        """The decoder's :class:`LinkStats`."""
+        return self.decoder.stats
+
+    @property
+    def gap_log(self) -> deque:
+        """Recent :class:`Gap` records."""
+        return self.decoder.gap_log
+
+    def _start(self) -> None:
+        if self._proc is None and self._thread is None:
+            blocks = _BlockReader(self.port, self.block_size)
+            self._thread = threading.Thread(target=_pump, name="serial-reader", daemon=True,
+                                            args=(blocks, self._q.put, self._stop, self.idle_timeout_s))
+            self._thread.start()
 
     def batches(self, heartbeat_s: float | None = None, max_batch: int = 64) -> Iterator[list[Chirp]]:
         """Yield lists of good chirps: everything decoded from the blocks that have arrived so far.
@@ -741,17 +806,22 @@ class SerialChirpReader:
         max_batch : int
             Largest list yielded (chirps).
         """
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._read_loop, name="serial-reader", daemon=True)
-            self._thread.start()
+        self._start()
         pending: list[Chirp] = []
         ended = False
+        # a reader process that died without a word (killed) must not leave us waiting for ever
+        wait = heartbeat_s if heartbeat_s is not None or self._proc is None else 0.5
         while not ended:
             try:
-                item = self._q.get(timeout=heartbeat_s)
+                item = self._q.get(timeout=wait)
             except queue.Empty:
-                yield []
-                continue
+                if self._proc is not None and not self._proc.is_alive():
+                    item = (None, "disconnected")
+                elif heartbeat_s is None:
+                    continue
+                else:
+                    yield []
+                    continue
             while True:
                 data, now = item
                 if data is None:
@@ -784,18 +854,25 @@ class SerialChirpReader:
             yield from batch
 
     def stop(self) -> None:
-        """Ask the reading thread to end; :meth:`chirps` then finishes with reason "stopped"."""
+        """Ask the reading thread or process to end; iteration then finishes with reason "stopped"."""
         self._stop.set()
-        try:
-            self.port.cancel_read()
-        except Exception:  # noqa: BLE001 - not every pyserial backend can cancel
-            pass
+        if self.port is not None:
+            try:
+                self.port.cancel_read()
+            except Exception:  # noqa: BLE001 - not every pyserial backend can cancel
+                pass
 
     def close(self) -> None:
         """Stop reading and close the port if this reader opened it."""
         self.stop()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+        if self._proc is not None:
+            self._proc.join(timeout=2.0)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(timeout=2.0)
+            self._q.cancel_join_thread()
         if self._owns:
             try:
                 self.port.close()

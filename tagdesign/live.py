@@ -115,7 +115,8 @@ def run_live(args: argparse.Namespace, tags: Any = None, config: Any = None) -> 
             raise LocalizerError("--port without a tag plan and without --record would do nothing; give --plan, "
                                  "--tags, a --like capture with a plan, or --record")
         warnings.warn("no tag plan (no --plan/--tags, no --like capture with one): recording only, no tracking")
-    reader = SerialChirpReader.for_profile(args.port, profile, idle_timeout_s=args.idle_timeout, baudrate=args.baudrate)
+    reader = SerialChirpReader.for_profile(args.port, profile, idle_timeout_s=args.idle_timeout, baudrate=args.baudrate,
+                                           process=True)
     meta = {"like": str(args.like) if args.like else None}
     try:
         session = LiveSession(reader, profile, vpl, process_block=process, finish=finish, record=args.record,

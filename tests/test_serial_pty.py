@@ -18,13 +18,13 @@ from localizer.serial_link import SerialChirpReader, encode_frame
 SMALL = get_profile("dragonfly-24ghz").with_changes(n_samples=256)
 
 
-def _session(chirps, **kw):
+def _session(chirps, process=False, **kw):
     """Stream ``chirps`` through a fresh pty; returns (received chirps, reader stats, ledger)."""
     chirps = list(chirps)
     emu = EmulatorThread(chirps, chirp_duration_s=SMALL.chirp_duration_s, **kw)
     got = []
     with SerialChirpReader(emu.path, n_channels=chirps[0][0].shape[0], n_samples=chirps[0][0].shape[1],
-                           idle_timeout_s=20) as rd:
+                           idle_timeout_s=20, process=process) as rd:
         for ch in rd.chirps():
             got.append(ch)
         stats = rd.stats
@@ -41,9 +41,10 @@ def test_clean_stream_arrives_bit_exact():
     assert s.bytes_received == led.bytes_sent
 
 
-def test_faults_are_counted_exactly_and_never_passed_on():
+@pytest.mark.parametrize("process", [False, True], ids=["reader-thread", "reader-process"])
+def test_faults_are_counted_exactly_and_never_passed_on(process):
     faults = FaultPlan(corrupt_rate=0.15, drop_rate=0.1, garbage_rate=0.2, seed=4)
-    src, got, s, led = _session(noise_chirps(SMALL, 200, seed=2), speed=0, faults=faults)
+    src, got, s, led = _session(noise_chirps(SMALL, 200, seed=2), process=process, speed=0, faults=faults)
     assert len(led.damaged) > 30 and led.garbage_bursts > 20  # the faults did happen
     assert {k.split("-")[1] for k in led.damaged.values()} == {"magic", "header", "payload"}
     exp = led.expected_counts()
@@ -93,11 +94,26 @@ def test_reader_stops_on_request():
     link.close()
 
 
-def test_bad_port_is_a_clear_error():
+@pytest.mark.parametrize("process", [False, True], ids=["reader-thread", "reader-process"])
+def test_bad_port_is_a_clear_error(process):
     from localizer.errors import LocalizerError
 
     with pytest.raises(LocalizerError, match="/dev/nonexistent-radar"):
-        SerialChirpReader("/dev/nonexistent-radar")
+        SerialChirpReader("/dev/nonexistent-radar", process=process)
+
+
+def test_reader_process_stops_and_survives_a_killed_child():
+    link = PtyLink()
+    rd = SerialChirpReader(link.path, process=True)
+    threading.Timer(0.3, rd.stop).start()
+    assert list(rd.chirps()) == [] and rd.stats.end_reason == "stopped"
+    rd.close()
+    rd = SerialChirpReader(link.path, process=True)
+    threading.Timer(0.3, rd._proc.kill).start()
+    t0 = time.monotonic()
+    assert list(rd.chirps()) == [] and rd.stats.end_reason == "disconnected" and time.monotonic() - t0 < 10
+    rd.close()
+    link.close()
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
@@ -156,6 +172,7 @@ def test_socket_url_both_ways():
     def source():
         conn, _ = srv.accept()
         with conn:
+            time.sleep(0.3)  # pyserial discards what arrives while it opens a socket:// port
             conn.sendall(bytes(received))
 
     th = threading.Thread(target=source)
