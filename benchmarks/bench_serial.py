@@ -46,10 +46,10 @@ def bench_decoder(prof, n=200):
     return len(blob) / dt / 1e6, dt / len(frames)
 
 
-def bench_pty(prof, n=300):
+def bench_pty(prof, n=300, process=False):
     chirps = list(noise_chirps(prof, n, seed=2))
     emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=0)
-    with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30) as rd:
+    with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30, process=process) as rd:
         t0 = None
         got = 0
         for ch in rd.chirps():
@@ -61,13 +61,13 @@ def bench_pty(prof, n=300):
     return st.throughput_mb_s, st
 
 
-def bench_lag(prof, chirps, process_block=None, volts_per_lsb=1.0, max_batch=32):
+def bench_lag(prof, chirps, process_block=None, volts_per_lsb=1.0, max_batch=32, process=False):
     """Lag from the emulator writing a frame to the chirp decoded (and processed) (ms)."""
     from localizer.live import counts_to_volts
 
     emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=1.0)
-    proc_s, sizes = [], []
-    with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30) as rd:
+    proc_s, sizes = [], [0]
+    with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30, process=process) as rd:
         done = {}
         for batch in rd.batches(max_batch=max_batch):
             if process_block is not None:
@@ -92,14 +92,19 @@ def main() -> None:
     args = ap.parse_args()
     prof = get_profile("dragonfly-24ghz")
     r = data_rates(prof)
+    import os
+
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (figures scale with it)")
     print(f"profile {prof.name}: {r['frame_bytes_per_chirp']:.0f} B/frame, {r['chirps_per_s']:.1f} chirps/s, "
           f"stream {r['schedule_mb_s']:.2f} MB/s (every slot: {r['every_slot_mb_s']:.2f} MB/s)")
     mb, per = bench_decoder(prof)
     print(f"decoder, in memory:   {mb:8.1f} MB/s   ({per * 1e6:.0f} µs per frame; "
           f"{mb / r['schedule_mb_s']:.0f}x the paper's stream)")
-    mb, st = bench_pty(prof)
-    print(f"reader through a pty: {mb:8.1f} MB/s   ({mb / r['schedule_mb_s']:.1f}x the paper's stream, "
-          f"{mb / r['every_slot_mb_s']:.1f}x every slot; {st.frames_ok} frames, {st.errors} errors)")
+    for process in (False, True):
+        mb, st = bench_pty(prof, process=process)
+        print(f"reader through a pty ({'process' if process else 'thread '}): {mb:6.1f} MB/s   "
+              f"({mb / r['schedule_mb_s']:.1f}x the paper's stream, {mb / r['every_slot_mb_s']:.1f}x every slot; "
+              f"{st.frames_ok} frames, {st.errors} errors)")
 
     n = int(args.seconds * r["chirps_per_s"])
     lags, _, st, _ = bench_lag(prof, list(noise_chirps(prof, n, seed=3)))
@@ -123,8 +128,9 @@ def main() -> None:
     with CaptureReader(cap) as rd:
         loc = localizer_for(rd.profile, rd.plan, rd.calibration, rd.tx_calibration)
         vpl = rd.volts_per_lsb
-    lags, proc, st, sizes = bench_lag(sc.profile, list(capture_chirps(cap)), loc.process_block, vpl)
-    print(f"lag, decode + pipeline ({args.scenario}, {len(lags)} chirps, real rate): median {np.median(lags):.2f} ms, "
+    lags, proc, st, sizes = bench_lag(sc.profile, list(capture_chirps(cap)), loc.process_block, vpl, process=True)
+    print(f"lag, reader process + decode + pipeline ({args.scenario}, {len(lags)} chirps, real rate): "
+          f"median {np.median(lags):.2f} ms, "
           f"p99 {np.percentile(lags, 99):.2f} ms, max {lags.max():.2f} ms; pipeline {np.median(proc):.2f} ms per "
           f"chirp (median; budget {sc.profile.tx_to_tx_s * 1e3:.2f} ms), blocks of median {np.median(sizes):.0f}, "
           f"max {sizes.max()} chirps; {st.frames_per_s:.1f} frames/s")
