@@ -36,6 +36,7 @@ every 3.4 ms, schedule Tx1-idle-Tx2-idle (13.6 ms cycle).
 
 from __future__ import annotations
 
+import os
 import queue
 import struct
 import threading
@@ -680,8 +681,15 @@ def _reader_process(url: str, baudrate: int, timeout_s: float, block_size: int, 
         q.put(("error", str(exc)))
         return
     q.put(("open", getattr(port, "portstr", None) or url))
+    parent = os.getppid()
+
+    class _StopOrOrphaned:  # a reader whose parent was killed must not go on eating the radar's stream
+        @staticmethod
+        def is_set() -> bool:
+            return stop.is_set() or os.getppid() != parent
+
     try:
-        _pump(_BlockReader(port, block_size), q.put, stop, idle_timeout_s)
+        _pump(_BlockReader(port, block_size), q.put, _StopOrOrphaned, idle_timeout_s)
     finally:
         try:
             port.close()

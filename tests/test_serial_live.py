@@ -6,7 +6,6 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -81,46 +80,39 @@ def test_existing_recording_is_never_overwritten(tmp_path):
     assert cap.read_bytes() == b"precious"
 
 
-_RECORDER = textwrap.dedent("""
-    import sys
-    sys.path.insert(0, {root!r})
-    from firmware_config.radar import get_profile
-    from localizer.live import LiveSession
-    from localizer.serial_link import SerialChirpReader
-    prof = get_profile("dragonfly-24ghz").with_changes(n_samples=256)
-    reader = SerialChirpReader.for_profile({port!r}, prof, idle_timeout_s=30)
-    def status(st, s):
-        print(s.chirps, s.recorded, s.flushes, flush=True)
-    LiveSession(reader, prof, 1 / 2048, record={cap!r}, flush_interval_s=0.5).run(on_status=status, status_interval_s=0.2)
-""")
-
-
 def test_a_killed_recorder_loses_at_most_the_last_second(tmp_path):
-    """kill -9 while recording at the radar's real rate: the capture opens and holds all but ≤ 1 s."""
+    """`kill -9` of `tagdesign track --port --record` at the radar's real rate: the capture opens and
+    holds all but at most the last second; the orphaned reader process gives the port up."""
+    from localizer.capture import CaptureWriter
+
+    like = tmp_path / "radar.h5"  # a chirp-less capture: just the radar's description (no tag plan)
+    CaptureWriter(like, SMALL, volts_per_lsb=VPL).close()
     n = 146 * 4
     src = list(noise_chirps(SMALL, n, seed=5))
-    emu = EmulatorThread(src, chirp_duration_s=SMALL.chirp_duration_s, speed=1.0, reader_timeout_s=20)
+    emu = EmulatorThread(src, chirp_duration_s=SMALL.chirp_duration_s, speed=1.0, reader_timeout_s=30)
     cap = tmp_path / "crash.h5"
-    proc = subprocess.Popen([sys.executable, "-c", _RECORDER.format(root=str(ROOT), port=emu.path, cap=str(cap))],
-                            stdout=subprocess.PIPE, text=True)
-    last = None
-    t_end = time.monotonic() + 30
+    proc = subprocess.Popen([sys.executable, "-m", "tagdesign", "track", "--port", emu.path, "--like", str(like),
+                             "--record", str(cap), "--status-interval", "0.2"], stderr=subprocess.PIPE, text=True,
+                            stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    recorded = 0
+    t_end = time.monotonic() + 60
     while time.monotonic() < t_end:
-        line = proc.stdout.readline().split()
-        if line:
-            last = [int(v) for v in line]
-            if last[2] >= 3 and last[0] >= 200:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        if line.startswith("link:") and "recorded " in line:
+            recorded = int(line.rsplit("recorded ", 1)[1])
+            if recorded >= 200:
                 break
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    emu.join()
-    assert last is not None and last[0] >= 200
-    received = last[0]
+    led = emu.join()
+    assert recorded >= 200
+    assert led.end_reason == "reader closed"  # the orphaned reader process let go of the pty
     per_s = 1 / SMALL.tx_to_tx_s
     with CaptureReader(cap) as r:
         kept = r.n_chirps
         chunk = r.read()
-    assert received - 1.2 * per_s <= kept  # the last flush was at most ~0.5 s before the kill (+ status slack)
-    assert kept > 0
+    assert recorded - 1.2 * per_s <= kept  # the last flush was at most ~0.5 s before the kill (+ status slack)
     for k in range(kept):  # what survived is exactly what was sent, in order
-        assert np.array_equal(chunk.samples[k], counts_to_volts(src[k][0], 1 / 2048))
+        assert np.array_equal(chunk.samples[k], counts_to_volts(src[k][0], VPL))
