@@ -162,7 +162,6 @@ def test_finish_counts_truncated_frame():
 def test_fuzzed_streams_never_crash_nor_pass_corrupt_chirps(parts, chunk):
     """Random mixtures of frames, garbage, magic words, cut and bit-flipped frames."""
     frames = _frames(4, n_ch=2, n_s=3, seed=1)
-    good = {f: x for x, f in frames}
     stream = bytearray()
     k = 0
     for p in parts:
@@ -187,8 +186,7 @@ def test_fuzzed_streams_never_crash_nor_pass_corrupt_chirps(parts, chunk):
     valid = {(c.sequence, c.samples.tobytes()) for x, f in frames for c in [decode_frame(f)]}
     assert all((c.sequence, c.samples.tobytes()) in valid for c in got)
     assert s.bytes_received == len(stream) == s.bytes_in_frames + s.bytes_skipped + s.truncated_bytes
-    assert s.frames_ok == len(got) and len(got) >= parts.count("frame") - 0  # every intact frame found
-    assert good  # (frames were built)
+    assert s.frames_ok == len(got) >= parts.count("frame")  # no intact frame is ever missed
 
 
 @settings(max_examples=200, deadline=None)
