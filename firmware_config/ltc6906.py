@@ -222,6 +222,16 @@ def series_step(series: str) -> float:
     return 10.0 ** (1.0 / n) - 1.0
 
 
+def series_max_gap(series: str) -> float:
+    """Largest relative gap between adjacent standard values of a series (E96: 0.030, from 133 to 137).
+
+    The published values are rounded, so this exceeds :func:`series_step`; half of it bounds the
+    error of the nearest value.
+    """
+    v = resistor_values(series, 100.0, 1000.0)
+    return max(b / a - 1.0 for a, b in zip(v, v[1:]))
+
+
 def _series_key(series: str) -> int:
     try:
         return SERIES[series.upper()]
@@ -441,6 +451,8 @@ class PowerBudget:
         Cell capacity / battery current (s).
     cell : Cell
         The cell.
+    notes : tuple of str
+        Assumptions worth knowing (boost converter).
     """
 
     oscillator_current_a: float
@@ -450,6 +462,7 @@ class PowerBudget:
     battery_power_w: float
     battery_life_s: float
     cell: Cell
+    notes: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Summary dict with units in the keys."""
@@ -483,22 +496,25 @@ def power_budget(setting: OscillatorSetting, cell: Cell | str = "CR2032", load_c
     -------
     PowerBudget
 
-    Raises
-    ------
-    FirmwareConfigError
-        If a linear regulator cannot make the supply from the cell (cell voltage below it).
+    Notes
+    -----
+    A cell below the supply voltage needs a boost converter; the life is then bounded with a
+    lossless one and ``notes`` says so.
     """
     c = get_cell(cell) if isinstance(cell, str) else cell
-    if c.voltage_v < setting.supply_v:
-        raise FirmwareConfigError(
-            f"cell {c.name} ({c.voltage_v:g} V) is below the oscillator supply {setting.supply_v:g} V; allowed: a cell "
-            f"of at least {setting.supply_v:g} V for a linear regulator (or add a boost converter and model it)")
     i_osc = supply_current_a(setting.achieved_hz, setting.divider_n, setting.supply_v, load_capacitance_f)
     p_tag = setting.supply_v * i_osc
-    i_bat = i_osc + regulator_quiescent_a
+    notes: tuple[str, ...] = ()
+    if c.voltage_v >= setting.supply_v:
+        i_bat = i_osc + regulator_quiescent_a  # linear regulator: same current plus its ground current
+    else:
+        # a linear regulator cannot step up; bound the life with an ideal (lossless) boost converter
+        i_bat = p_tag / c.voltage_v + regulator_quiescent_a
+        notes = (f"cell {c.name} ({c.voltage_v:g} V) is below the {setting.supply_v:g} V supply: a boost converter is "
+                 "needed; battery life assumes a lossless one (an upper bound)",)
     return PowerBudget(oscillator_current_a=i_osc, regulator_quiescent_a=regulator_quiescent_a, tag_power_w=p_tag,
                        battery_current_a=i_bat, battery_power_w=i_bat * c.voltage_v,
-                       battery_life_s=c.capacity_c / i_bat, cell=c)
+                       battery_life_s=c.capacity_c / i_bat, cell=c, notes=notes)
 
 
 def implied_load_capacitance_f(measured_power_w: float = PAPER_TAG_POWER_W, f_out_hz: float = 250e3,
@@ -533,9 +549,10 @@ def choose_setting(target_hz: float, series: str = "E96", supply_v: float = PAPE
     For every N in (1, 3, 10) with the ideal R_SET = 10^11 / (N f) inside 100 kΩ-1 MΩ, the two
     neighbouring standard values of ``series`` are tried. ``prefer="error"`` returns the smallest
     frequency error. ``prefer="power"`` (default) returns, among the settings whose error is within
-    the series' quantization bound (half a step, E96: 1.2 %), the one with the smallest N - the
+    the series' quantization bound (half its largest gap between adjacent values, E96: 1.5 %), the one
+    with the smallest N - the
     master oscillator runs at N·f, so N = 3 costs more than twice the current of N = 1 - and the
-    smallest error among those; e.g. 250 kHz gives N = 1, 402 kΩ (-0.5 %) rather than N = 3, 133 kΩ.
+    smallest error among those (the smallest error overall if none is within it); e.g. 250 kHz gives N = 1, 402 kΩ (-0.5 %) rather than N = 3, 133 kΩ.
 
     Parameters
     ----------
@@ -582,13 +599,13 @@ def choose_setting(target_hz: float, series: str = "E96", supply_v: float = PAPE
                 cands.append((abs(f / target_hz - 1.0), n, r, f))
     if not cands:  # pragma: no cover - the divider ranges overlap, so 10 kHz-1 MHz always has one
         raise FirmwareConfigError(f"LTC6906 target frequency = {target_hz:g} Hz: no R_SET in 100 kΩ-1 MΩ")
+    err, n, r, f = min(cands, key=lambda c: (c[0], c[1]))
     if prefer == "power":
-        bound = 0.5 * series_step(series) * (1 + 1e-9)
-        ok = [c for c in cands if c[0] <= bound] or cands
-        best_n = min(c[1] for c in ok)
-        err, n, r, f = min((c for c in ok if c[1] == best_n), key=lambda c: c[0])
-    else:
-        err, n, r, f = min(cands, key=lambda c: (c[0], c[1]))
+        bound = 0.5 * series_max_gap(series) * (1 + 1e-9)
+        ok = [c for c in cands if c[0] <= bound]
+        if ok:
+            best_n = min(c[1] for c in ok)
+            err, n, r, f = min((c for c in ok if c[1] == best_n), key=lambda c: c[0])
     return make_setting(r, n, series, target_hz=target_hz, supply_v=supply_v, tolerances=tolerances,
                         figures=figures, notes=notes, warn=warn)
 

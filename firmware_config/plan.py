@@ -58,8 +58,7 @@ from scipy import signal
 
 from .errors import FirmwareConfigError
 from .ltc6906 import (PAPER_SUPPLY_V, LTC6906Figures, DATASHEET, OscillatorSetting, Tolerances,
-                      candidate_settings, check_frequency, choose_setting, frequency_window, make_setting,
-                      series_tolerance)
+                      candidate_settings, check_frequency, choose_setting, frequency_window, make_setting)
 from .radar import RadarProfile, get_profile
 
 PLAN_FORMAT = "tagdesign-frequency-plan"
@@ -354,10 +353,14 @@ class TagAssignment:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "TagAssignment":
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`; a minimal ``{"id", "f_mod_hz"}`` entry is accepted (window = that frequency)."""
         try:
-            return cls(id=str(d["id"]), f_mod_hz=float(d["f_mod_hz"]), window_hz=tuple(map(float, d["window_hz"])),
-                       band_hz=tuple(map(float, d.get("band_hz", d["window_hz"]))), divider_n=int(d.get("divider_n", 1)),
+            f = float(d["f_mod_hz"])
+            win = tuple(map(float, d.get("window_hz") or (f, f)))
+            if len(win) != 2:
+                raise ValueError("window_hz needs [lo, hi]")
+            return cls(id=str(d["id"]), f_mod_hz=f, window_hz=win,
+                       band_hz=tuple(map(float, d.get("band_hz") or win)), divider_n=int(d.get("divider_n", 1)),
                        div_pin=str(d.get("div_pin", "GND")), r_set_ohm=float(d.get("r_set_ohm", float("nan"))),
                        r_set_series=str(d.get("r_set_series", "")), r_set_part=str(d.get("r_set_part", "")),
                        target_hz=float(d.get("target_hz", d["f_mod_hz"])),
@@ -365,8 +368,8 @@ class TagAssignment:
                        harmonic_images_hz=[(int(h[0]), float(h[1]), float(h[2])) for h in d.get("harmonic_images_hz", [])],
                        supply_current_a=float(d.get("supply_current_a", 0.0)))
         except (KeyError, TypeError, ValueError) as exc:
-            raise FirmwareConfigError(f"frequency plan tag entry {dict(d)!r} is invalid ({exc}); required: id, "
-                                      "f_mod_hz, window_hz") from None
+            raise FirmwareConfigError(f"frequency plan tag entry {dict(d)!r} is invalid ({exc}); required: id and "
+                                      "f_mod_hz (window_hz, band_hz, ... optional)") from None
 
 
 @dataclass
@@ -678,7 +681,8 @@ def _best_set(profile: RadarProfile, req: PlanRequirements, series: str, supply_
 
 def plan_tags(profile: RadarProfile | str, n_tags: int, requirements: PlanRequirements = PlanRequirements(),
               series: str = "E96", supply_v: float = PAPER_SUPPLY_V, tolerances: Tolerances = Tolerances(),
-              figures: LTC6906Figures = DATASHEET, ids: Iterable[str] | None = None) -> FrequencyPlan:
+              figures: LTC6906Figures = DATASHEET, ids: Iterable[str] | None = None,
+              warn: bool = True) -> FrequencyPlan:
     """Assign ``n_tags`` collision-free modulation frequencies, each made by one standard resistor.
 
     Parameters
@@ -699,6 +703,8 @@ def plan_tags(profile: RadarProfile | str, n_tags: int, requirements: PlanRequir
         Oscillator datasheet figures.
     ids : iterable of str, optional
         Tag ids (default ``tag-01``, ``tag-02``, ...).
+    warn : bool
+        Emit warnings (requirement violations, supply below 2.25 V); they are in ``notes`` either way.
 
     Returns
     -------
@@ -713,10 +719,10 @@ def plan_tags(profile: RadarProfile | str, n_tags: int, requirements: PlanRequir
     if not isinstance(n_tags, int) or isinstance(n_tags, bool) or n_tags < 1:
         raise FirmwareConfigError(f"number of tags = {n_tags!r}; allowed: an integer >= 1")
     req = requirements.validated()
-    notes = list(_requirement_notes(prof, req))
+    notes = list(_requirement_notes(prof, req, warn=warn))
     from .ltc6906 import supply_notes
 
-    notes += supply_notes(supply_v, warn=True)
+    notes += supply_notes(supply_v, warn=warn)
     id_list = list(ids) if ids is not None else None
     if id_list is not None and (len(id_list) < n_tags or len(set(id_list)) != len(id_list)):
         raise FirmwareConfigError(f"tag ids: {len(id_list)} given ({len(set(id_list))} distinct); required: {n_tags} distinct ids")
@@ -781,6 +787,8 @@ def plan_for_frequencies(profile: RadarProfile | str, frequencies: Mapping[str, 
     prof = get_profile(profile) if isinstance(profile, str) else profile
     if not frequencies:
         raise FirmwareConfigError("plan_for_frequencies: no tags given; required: {id: f_mod_hz, ...}")
+    for tag_id, f in frequencies.items():
+        check_frequency(f, f"f_mod of {tag_id}")
     req = requirements.validated()
     geom = spectrum_geometry(prof, req)
     notes = list(_requirement_notes(prof, req, warn=warn))
@@ -789,7 +797,6 @@ def plan_for_frequencies(profile: RadarProfile | str, frequencies: Mapping[str, 
     notes += supply_notes(supply_v, warn=warn)
     tags = []
     for tag_id, f in frequencies.items():
-        check_frequency(f, f"f_mod of {tag_id}")
         s = choose_setting(float(f), series, supply_v, tolerances, figures=figures, warn=False)
         win = (min(s.window_hz[0], float(f)), max(s.window_hz[1], float(f)))
         tags.append(_assignment(str(tag_id), s, geom, f_mod_hz=float(f), window_hz=win))
