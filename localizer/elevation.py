@@ -46,7 +46,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PI = math.pi
-_TRACE: list | None = None
 
 
 def wrap_pi(x):
@@ -286,9 +285,12 @@ class RadialKalman:
         p01 = P[0][1] - 0.5 * (k0 * ph[1] + k1 * ph[0])  # symmetrized: keeps P a covariance
         p02 = P[0][2] - 0.5 * (k0 * ph[2] + k2 * ph[0])
         p12 = P[1][2] - 0.5 * (k1 * ph[2] + k2 * ph[1])
-        self.P = [[max(P[0][0] - k0 * ph[0], 1e-12), p01, p02],
-                  [p01, max(P[1][1] - k1 * ph[1], 1e-12), p12],
-                  [p02, p12, max(P[2][2] - k2 * ph[2], 1e-12)]]
+        p00 = P[0][0] - k0 * ph[0]
+        p11 = P[1][1] - k1 * ph[1]
+        p22 = P[2][2] - k2 * ph[2]
+        self.P = [[p00 if p00 > 1e-12 else 1e-12, p01, p02],
+                  [p01, p11 if p11 > 1e-12 else 1e-12, p12],
+                  [p02, p12, p22 if p22 > 1e-12 else 1e-12]]
         return y * y / s
 
 
@@ -321,7 +323,7 @@ class ElevationKalman:
 
     def likelihood(self, z: float, r: float) -> float:
         """Gaussian likelihood of a measurement z (rad) with variance r."""
-        s = self.P[0][0] + r
+        s = max(self.P[0][0] + r, 1e-12)
         return math.exp(-0.5 * (z - self.x[0]) ** 2 / s) / math.sqrt(2 * PI * s)
 
     def update(self, z: float, r: float) -> None:
@@ -331,7 +333,8 @@ class ElevationKalman:
         k0, k1 = p00 / s, p10 / s
         y = z - self.x[0]
         self.x = [self.x[0] + k0 * y, self.x[1] + k1 * y]
-        self.P = [[p00 - k0 * p00, p01 - k0 * p01], [p10 - k1 * p00, p11 - k1 * p01]]
+        q00, q01, q11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+        self.P = [[q00 if q00 > 1e-12 else 1e-12, q01], [q01, q11 if q11 > 1e-12 else 1e-12]]
 
 
 @dataclass(frozen=True)
@@ -456,6 +459,7 @@ class ElevationTracker:
         self.k_phase = 4 * PI / self.wavelength_m  # rad of round-trip phase per metre of range
         self.n_exceptions = 0
         self.n_restarts = 0
+        self.noise_adapt = self.config.noise_adapt
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -480,8 +484,10 @@ class ElevationTracker:
         scale = 10 ** (-(snr_db - 20.0) / 20.0)
         # floors: model errors (tau^2, Doppler within the chirp, multipath) outlast any SNR, and keep
         # the filters' covariances well conditioned
-        return (max(self.config.range_sigma_m * scale, self.config.range_floor_m),
-                max(self.config.phase_sigma_rad * scale, self.config.phase_floor_rad))
+        rs = self.config.range_sigma_m * scale
+        ps = self.config.phase_sigma_rad * scale
+        return (rs if rs > self.config.range_floor_m else self.config.range_floor_m,
+                ps if ps > self.config.phase_floor_rad else self.config.phase_floor_rad)
 
     # -- initialisation ------------------------------------------------------------------------
     def _initialise(self) -> list[ElevationOutput]:
@@ -576,7 +582,8 @@ class ElevationTracker:
         list of ElevationOutput
         """
         pending: list[ElevationOutput] = []
-        if self.last_t is not None and t_s - self.last_t > self.config.max_gap_s:
+        if self.last_t is not None and not (0.0 <= t_s - self.last_t <= self.config.max_gap_s):
+            # a gap (or time running backwards: a new stream) ends the track
             pending = self.flush()
             self.reset()
         self.last_t = t_s
@@ -603,7 +610,9 @@ class ElevationTracker:
             e_term = 0.0
             pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
-            r_beta = max(2 * ps * ps, self.noise_beta)
+            r_beta = 2 * ps * ps
+            if self.noise_beta > r_beta:
+                r_beta = self.noise_beta
             b_kf = nearest_branch(raw, pred_kf)
             cands = [b_kf]
             if self.prev_beta_rate is not None:
@@ -635,9 +644,6 @@ class ElevationTracker:
                     dv = (b - pred_kf) / (self.k_phase * dt)
                     kf.P[1][1] += dv * dv
                     kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
-            if _TRACE is not None:
-                _TRACE.append((index, pred_kf, self.prev_beta_rate * dt if self.prev_beta_rate is not None else None,
-                               raw, list(cands), b))
             y, s_pred = kf.innovation(h, b - e_term, 0.0)
             self.noise_beta = self._adapt(self.noise_beta, y, s_pred, (PI / 2) ** 2)
             kf.update(h, b - e_term, r_beta)
@@ -645,14 +651,15 @@ class ElevationTracker:
         hr = [1.0, self.doppler_s, 0.0]
         y, s_pred = kf.innovation(hr, r_meas, 0.0)
         self.noise_range = self._adapt(self.noise_range, y, s_pred, 1.0)
-        kf.update(hr, r_meas, max(rs * rs, self.noise_range))
+        kf.update(hr, r_meas, rs * rs if rs * rs > self.noise_range else self.noise_range)
         se = math.nan
         if self.d_tx_m > 0:
             d = self._delta(tx, t, theta, kf, None)
             if d is not None:
                 d = nearest_branch(d, ef.x[0])
                 self.noise_delta = self._adapt(self.noise_delta, d - ef.x[0], ef.P[0][0], (PI / 2) ** 2)
-                ef.update(d, max(3 * ps * ps, self.noise_delta))
+                rd = 3 * ps * ps
+                ef.update(d, rd if rd > self.noise_delta else self.noise_delta)
             se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
@@ -669,8 +676,10 @@ class ElevationTracker:
 
     def _adapt(self, current: float, innov: float, predicted_var: float, cap: float) -> float:
         """EWMA estimate of a measurement-noise variance from innovations (innov^2 - predicted)."""
-        a = self.config.noise_adapt
-        return (1 - a) * current + a * max(min(innov * innov, cap) - predicted_var, 0.0)
+        a = self.noise_adapt
+        e = innov * innov
+        e = (e if e < cap else cap) - predicted_var
+        return (1 - a) * current + (a * e if e > 0.0 else 0.0)
 
     def _delta(self, tx: int, t: float, theta: float, kf: RadialKalman, beta: float | None) -> float | None:
         """delta (mod pi) from this chirp and the previous one on the other Tx."""

@@ -34,8 +34,8 @@ from firmware_config.radar import C0, RadarProfile
 
 from .elevation import ElevationConfig
 from .errors import LocalizerError
-from .spectrum import TagWindow, enbw_bins, measure_peaks, raw_spectra
-from .tracker import Geometry, TagTracker, make_elevation_tracker, solve_position
+from .spectrum import WINDOW_COEFFS, TagWindow, enbw_bins, measure_peaks, raw_spectra, window_from_rect
+from .tracker import Geometry, TagTracker, make_elevation_tracker, solve_positions
 
 
 def _noop(done: int, total: int, what: str) -> None:
@@ -425,17 +425,32 @@ class Localizer:
         if not active.any():
             return []
         xa = x[active]
-        upper, lower = raw_spectra(xa, self.config.window)
+        wins = self._tag_windows()
         refine = None
-        if self.config.refine_window != self.config.window:
-            refine = raw_spectra(xa, self.config.refine_window)
-        pk = measure_peaks(upper, lower, self._tag_windows(), self.rx_x, self.wavelength, self.fs, self.n,
+        if self.config.refine_window == "rect" and self.config.window != "rect":
+            # one unwindowed FFT; the search window's bins follow from it by a short convolution
+            refine = raw_spectra(xa, "rect")
+            m = len(WINDOW_COEFFS[self.config.window]) - 1
+            h = self.config.interp_half_bins + 1
+            upper = np.empty_like(refine[0])
+            lower = upper if refine[1] is refine[0] else np.empty_like(refine[1])
+            for w in wins:  # only the tags' windows are ever read
+                a = max(m, w.lo_bin - h)
+                b = min(refine[0].shape[-1] - m, w.hi_bin + h)
+                window_from_rect(refine[0], self.config.window, a, b, out=upper)
+                if lower is not upper:
+                    window_from_rect(refine[1], self.config.window, a, b, out=lower)
+        else:
+            upper, lower = raw_spectra(xa, self.config.window)
+            if self.config.refine_window != self.config.window:
+                refine = raw_spectra(xa, self.config.refine_window)
+        pk = measure_peaks(upper, lower, wins, self.rx_x, self.wavelength, self.fs, self.n,
                            window=self.config.window, min_snr_db=self.config.min_snr_db + self.snr_offset_db,
                            n_beams=self.config.n_beams, half_bins=self.config.interp_half_bins,
                            guard_bins=self.config.guard_bins, iterations=self.config.newton_iterations,
                            calibration=self.cal, centred=False, refine=refine, refine_window=self.config.refine_window)
         idx_all = np.nonzero(active)[0]
-        fixes: list[Fix] = []
+        outs: list = []
         det = pk.detected.tolist()
         f_up_a, f_lo_a = pk.f_up_hz.tolist(), pk.f_lo_hz.tolist()
         s_up_a, s_lo_a = pk.snr_up_db.tolist(), pk.snr_lo_db.tolist()
@@ -466,33 +481,37 @@ class Localizer:
                          else (math.nan, math.nan, math.nan))
                 tr.pending[key] = (t, tx, u, snr, 0.5 * (f_up + f_lo), truth)
                 for o in tr.elevation.update(t_mid, tx, theta, r_meas, snr, key):
-                    fixes.append(self._make_fix(tr, o))
-        fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
-        return fixes
+                    outs.append((tr, o))
+        return self._make_fixes(outs)
 
     def flush(self) -> list[Fix]:
-        """Fixes still held back by the trackers' initialisation (call at the end of a capture)."""
-        fixes = [self._make_fix(tr, o) for tr in self.trackers for o in tr.elevation.flush()]
+        """Fixes still held back by the trackers' initialisation (call at the end of a capture or stream)."""
+        return self._make_fixes([(tr, o) for tr in self.trackers for o in tr.elevation.flush()])
+
+    def _make_fixes(self, outs: list) -> list[Fix]:
+        """Fixes from elevation-tracker outputs: positions solved for all at once."""
+        if not outs:
+            return []
+        rows = [(tr, o, tr.pending.pop(o.index)) for tr, o in outs]
+        sin_el = np.array([o.sin_elevation for _, o, _ in rows])
+        known = np.isfinite(sin_el) | (self.d_tx == 0.0)
+        w = np.clip(np.where(np.isfinite(sin_el) & (self.d_tx != 0.0), sin_el, 0.0), -0.999, 0.999)
+        pos = solve_positions(np.array([o.range_m for _, o, _ in rows]), np.array([p[2] for _, _, p in rows]), w,
+                              np.array([p[1] for _, _, p in rows]), self.geom)
+        r = np.linalg.norm(pos, axis=1)
+        az = np.degrees(np.arctan2(pos[:, 0], pos[:, 1]))
+        el = np.where(known, np.degrees(np.arcsin(np.clip(pos[:, 2] / r, -1, 1))), np.nan)
+        z = np.where(known, pos[:, 2], np.nan)
+        fixes = []
+        for i, (tr, o, (t, tx, u, snr, fmod, truth)) in enumerate(rows):
+            tr.n_fixes += 1
+            fixes.append(Fix(t_s=t, tag=tr.tag_id, range_m=float(r[i]), azimuth_deg=float(az[i]),
+                             elevation_deg=float(el[i]), x_m=float(pos[i, 0]), y_m=float(pos[i, 1]), z_m=float(z[i]),
+                             snr_db=snr, radial_velocity_mps=o.radial_velocity_mps, tx_index=tx, chirp_index=o.index,
+                             exception=o.exception, f_mod_hz=fmod, range_chirp_m=o.range_chirp_m,
+                             truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2]))
         fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
         return fixes
-
-    def _make_fix(self, tr: TagTracker, o) -> Fix:
-        t, tx, u, snr, fmod, truth = tr.pending.pop(o.index)
-        w = o.sin_elevation if not math.isnan(o.sin_elevation) else 0.0  # unknown: boresight for x, y
-        if self.d_tx == 0.0:
-            w = 0.0
-        w = max(-0.999, min(0.999, w))
-        rng = o.range_m if self.config.doppler_correction else o.range_m
-        px, py, pz = solve_position(rng, u, w, tx, self.geom)
-        r = math.sqrt(px * px + py * py + pz * pz)
-        tr.n_fixes += 1
-        return Fix(t_s=t, tag=tr.tag_id, range_m=r, azimuth_deg=math.degrees(math.atan2(px, py)),
-                   elevation_deg=math.degrees(math.asin(pz / r)) if not math.isnan(o.sin_elevation) or self.d_tx == 0
-                   else math.nan,
-                   x_m=px, y_m=py, z_m=pz if not math.isnan(o.sin_elevation) or self.d_tx == 0 else math.nan,
-                   snr_db=snr, radial_velocity_mps=o.radial_velocity_mps, tx_index=tx,
-                   chirp_index=o.index, exception=o.exception, f_mod_hz=fmod, range_chirp_m=o.range_chirp_m,
-                   truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2])
 
 
 def _reader_tags(reader: Any, tags: Any) -> Any:

@@ -150,12 +150,49 @@ def raw_spectra(samples: np.ndarray, window: str = "hann") -> tuple[np.ndarray, 
     x = np.asarray(samples)
     n = x.shape[-1]
     nb = n // 2 + 1
-    w = cosine_window(window, n).astype(np.float32)
+    w = None if window == "rect" else cosine_window(window, n).astype(np.float32)
     if np.iscomplexobj(x):
-        full = sfft.fft(x.astype(np.complex64, copy=False) * w, axis=-1)
+        xc = x.astype(np.complex64, copy=False)
+        full = sfft.fft(xc if w is None else xc * w, axis=-1)
         return full[..., :nb], np.conj(full[..., (-np.arange(nb)) % n])
-    spec = sfft.rfft(x.astype(np.float32, copy=False) * w, axis=-1)
+    xr = x.astype(np.float32, copy=False)
+    spec = sfft.rfft(xr if w is None else xr * w, axis=-1)
     return spec, spec
+
+
+def window_from_rect(rect: np.ndarray, window: str, lo: int, hi: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Bins lo..hi-1 of the windowed FFT computed from the unwindowed one (no second FFT).
+
+    For a periodic cosine-sum window w_t = sum_m (-1)^m a_m cos(2 pi m t / N) the windowed spectrum
+    is exactly sum_m (-1)^m (a_m / 2) (X[k - m] + X[k + m]) (a_0 X[k] for m = 0).
+
+    Parameters
+    ----------
+    rect : ndarray of complex, shape (..., n_bins)
+        Unwindowed spectrum, phase referenced to the chirp start (:func:`raw_spectra` with ``rect``).
+    window : str
+        Window name.
+    lo, hi : int
+        Bin range; needs lo >= M and hi <= n_bins - M for an M-term window.
+    out : ndarray, optional
+        Array to fill (same shape as ``rect``); only bins lo..hi-1 are written.
+
+    Returns
+    -------
+    ndarray
+        ``out`` (a new uninitialised array if not given) with bins lo..hi-1 set.
+    """
+    a = _coeffs(window)
+    m_max = len(a) - 1
+    if lo < m_max or hi > rect.shape[-1] - m_max:
+        raise LocalizerError(f"window_from_rect: bins {lo}..{hi} too close to 0 or Nyquist for window {window!r}")
+    if out is None:
+        out = np.empty_like(rect)
+    acc = a[0] * rect[..., lo:hi]
+    for m in range(1, len(a)):
+        acc = acc + ((-1) ** m * 0.5 * a[m]) * (rect[..., lo - m:hi - m] + rect[..., lo + m:hi + m])
+    out[..., lo:hi] = acc
+    return out
 
 
 def centring(n: int, nb: int | None = None) -> np.ndarray:
@@ -447,13 +484,14 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             continue
         fu = (gu * cvec[lo:hi]).astype(np.complex64)  # calibration and centring of the window's bins
         xu = upper[:, :, lo:hi] * fu
-        bu = np.matmul(np.swapaxes(xu, 1, 2), s_up.T)  # (B, nk, n_beams), beams contiguous
+        # beams first, (n_beams, B, nk): reductions over beams then run over contiguous rows
+        bu = np.tensordot(s_up, xu, axes=([1], [1]))
         pu = bu.real ** 2 + bu.imag ** 2
         if same and not cal_phase:
-            pl = pu[:, :, ::-1]  # real sampling: the lower sideband's beam u is the upper's beam -u
+            pl = pu[::-1]  # real sampling: the lower sideband's beam u is the upper's beam -u
         else:
             xl = lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
-            bl = np.matmul(np.swapaxes(xl, 1, 2), s_lo.T)
+            bl = np.tensordot(s_lo, xl, axes=([1], [1]))
             pl = bl.real ** 2 + bl.imag ** 2
         # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
         psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)
@@ -465,12 +503,11 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
         cands = []
         for first, second, region, sgn_first in ((pu, pl, kk >= c - tol, +1), (pl, pu, kk <= c + tol, -1)):
-            best_beam = first.argmax(axis=2)  # (B, nk)
-            fmax = np.take_along_axis(first, best_beam[:, :, None], axis=2)[:, :, 0]
+            fmax = np.maximum.reduce(first, axis=0)  # (B, nk): best beam per bin (contiguous reduction)
             k1 = np.where(region[None, :], fmax, -1.0).argmax(axis=1)
-            i1 = best_beam[rows, k1]
+            i1 = first[:, rows, k1].argmax(axis=0)  # the beam, only where it is needed
             p1 = fmax[rows, k1]
-            row2 = second[rows, :, i1]  # (B, nk): the partner shares the direction cosine
+            row2 = second[i1, rows, :]  # (B, nk): the partner shares the direction cosine
             if sgn_first > 0:
                 ok = kk[None, :] <= (k1[:, None] + lo) - guard_bins
             else:

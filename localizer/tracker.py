@@ -76,6 +76,31 @@ def solve_position(range_m: float, u: float, w: float, tx_index: int, geom: Geom
     return px, py, pz
 
 
+def solve_positions(range_m: np.ndarray, u: np.ndarray, w: np.ndarray, tx_index: np.ndarray, geom: Geometry,
+                    iterations: int = 4) -> np.ndarray:
+    """Vectorized :func:`solve_position` for many fixes; returns positions (n, 3) in metres."""
+    r = np.asarray(range_m, float)
+    u = np.asarray(u, float)
+    w = np.asarray(w, float)
+    txi = np.clip(np.asarray(tx_index, int), 0, len(geom.tx_m) - 1)
+    tx = geom.tx_m[txi]
+    c, m = geom.rx_centroid_m, geom.tx_mid_m
+    px = u * r + c[0]
+    py = np.sqrt(np.maximum(1e-12, 1.0 - u * u - w * w)) * r
+    pz = w * r + m[2]
+    for _ in range(iterations):
+        rc = np.sqrt((px - c[0]) ** 2 + (py - c[1]) ** 2 + (pz - c[2]) ** 2)
+        rm = np.sqrt((px - m[0]) ** 2 + (py - m[1]) ** 2 + (pz - m[2]) ** 2)
+        px = c[0] + u * rc
+        pz = m[2] + w * rm
+        rt = np.sqrt((px - tx[:, 0]) ** 2 + (py - tx[:, 1]) ** 2 + (pz - tx[:, 2]) ** 2)
+        rc = np.sqrt((px - c[0]) ** 2 + (py - c[1]) ** 2 + (pz - c[2]) ** 2)
+        d = 0.5 * (rt + rc)
+        dd = 0.5 * ((py - tx[:, 1]) / rt + (py - c[1]) / rc)
+        py = np.maximum(1e-6, py + (r - d) / np.maximum(dd, 1e-3))
+    return np.stack([px, py, pz], axis=-1)
+
+
 @dataclass
 class TagTracker:
     """State of one tag across chirps.
