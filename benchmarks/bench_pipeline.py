@@ -21,12 +21,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 import tracemalloc
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one core: no threaded BLAS behind numpy
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -178,25 +182,29 @@ def bench_speed(four: Path, static: dict) -> None:
         cal, tcal = r.calibration, r.tx_calibration
     x, t, tx = ch.samples, ch.t_s, ch.tx_index
     n = x.shape[0]
-    best = math.inf
+    best = best_wall = math.inf
     for _ in range(3):
         loc = Localizer(prof, plan, PipelineConfig(), calibration=cal, tx_calibration=tcal)
-        t0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         for a in range(0, n, 128):
             loc.process_block(x[a:a + 128], t[a:a + 128], tx[a:a + 128])
         loc.flush()
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (time.process_time() - c0) / n)
+        best_wall = min(best_wall, (time.perf_counter() - w0) / n)
     loc = Localizer(prof, plan, PipelineConfig(), calibration=cal, tx_calibration=tcal)
     m = min(n, 200)
-    t0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     for i in range(m):
         loc.process_chirp(x[i], t[i], tx[i])
-    single = (time.perf_counter() - t0) / m
+    single = (time.process_time() - c0) / m
+    single_wall = (time.perf_counter() - w0) / m
     chirp_s = prof.chirp_duration_s
-    print(f"  interpolated pipeline, batched (128 chirps): {best * 1e3:.3f} ms per chirp = "
+    print(f"  (machine load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; CPU time of this process "
+          "is the one-core figure, wall time in brackets)")
+    print(f"  interpolated pipeline, batched (128 chirps): {best * 1e3:.3f} ms per chirp [{best_wall * 1e3:.3f}] = "
           f"{chirp_s / best:.1f}x real time (target >= 10x: <= {chirp_s / 10 * 1e3:.2f} ms)")
-    print(f"  interpolated pipeline, one chirp at a time (live): {single * 1e3:.3f} ms per chirp = "
-          f"{chirp_s / single:.1f}x real time")
+    print(f"  interpolated pipeline, one chirp at a time (live): {single * 1e3:.3f} ms per chirp "
+          f"[{single_wall * 1e3:.3f}] = {chirp_s / single:.1f}x real time")
     # the literal zero-padded 2D FFT on the static 20 dB chirps, same detection windows
     with CaptureReader(static["path"]) as r:
         chs = r.read(0, 12)
@@ -207,9 +215,9 @@ def bench_speed(four: Path, static: dict) -> None:
     times, rr, aa = [], [], []
     tx_a, c = prof_s.tx_array(), prof_s.rx_array().mean(axis=0)
     for i in range(chs.n_chirps):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         pk = zeropad_peaks(chs.samples[i], wins, d_rx, loc.wavelength, prof_s.sample_rate_hz, calibration=loc.cal)
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
         p = chs.truth_pos_m[i, 0]
         r_true = 0.5 * (np.linalg.norm(p - tx_a[chs.tx_index[i]]) + np.linalg.norm(p - c))
         rr.append(0.5 * (pk.f_up_hz[0, 0] - pk.f_lo_hz[0, 0]) * loc.range_per_hz - r_true)

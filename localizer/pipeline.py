@@ -121,7 +121,7 @@ class PipelineConfig:
     n_beams: int = 24
     interp_half_bins: int = 2
     guard_bins: int = 2
-    newton_iterations: int = 3
+    newton_iterations: int = 2
     max_range_m: float = 60.0
     fmod_tolerance: float = 0.005
     fmod_tracking_tol_hz: float = 400.0

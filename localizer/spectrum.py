@@ -561,7 +561,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
         return x, u, amp
 
-    x, u, amp = fit(z, x, u, 2)
+    x, u, amp = fit(z, x, u, 1)  # frequency and direction are decoupled for one tone: one pass
     if same and deflate:
         # Real sampling: each sideband leaks into its partner's bins (2 f_b away), most with a
         # rectangular refinement window. Subtract the partner's fitted tone and fit again.
