@@ -120,8 +120,8 @@ class Algorithm1Result:
 
 
 def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_tx_m: float, tx_to_tx_s: float,
-               *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True
-               ) -> Algorithm1Result:
+               *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True,
+               extrapolate: bool = False, beta_unwrapped: np.ndarray | None = None) -> Algorithm1Result:
     """The paper's Algorithm 1 on a sequence of radial phases of alternating Tx chirps.
 
     Parameters
@@ -144,6 +144,11 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     acceleration_model : bool
         Motion phase between chirps (3 beta_k - beta_{k-1}) / 4 (exact at constant acceleration)
         instead of the paper's beta_k / 2 (exact at constant velocity).
+    extrapolate : bool
+        Pick beta within pi/2 of 2 beta_{k-1} - beta_{k-2} (constant acceleration) instead of
+        beta_{k-1} (the paper): the limit becomes a jerk instead of eq. 11's acceleration.
+    beta_unwrapped : ndarray, optional
+        Already unwrapped beta per chirp (NaN for the first two): skips the unwrapping.
 
     Returns
     -------
@@ -159,13 +164,18 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     beta = np.full(k_n, np.nan)
     alpha = np.full(k_n, np.nan)
     delta = np.full(k_n, np.nan)
-    prev = None
+    prev = prev2 = None
+    given = None if beta_unwrapped is None else np.asarray(beta_unwrapped, dtype=float)
     for k in range(2, k_n):
         b = _wrap_pi_f(th[k] - th[k - 2])
-        if prev is None:
+        if given is not None:
+            b = float(given[k])
+        elif prev is None:
             b = b if beta0 is None else nearest_branch(b, beta0)
+        elif prev2 is not None and extrapolate:
+            b = nearest_branch(b, 2.0 * prev - prev2)  # constant-acceleration prediction: limited by jerk
         else:
-            b = nearest_branch(b, prev)  # the candidate less than pi/2 from its predecessor
+            b = nearest_branch(b, prev)  # the candidate less than pi/2 from its predecessor (eq. 11)
         beta[k] = b
         a = _wrap_pi_f(th[k] - th[k - 1])
         alpha[k] = a
@@ -175,7 +185,7 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
             motion = b / 2.0
         s = 1.0 if tx[k] == 1 else -1.0  # Tx1 after Tx0: alpha = E + motion; Tx0 after Tx1: alpha = -E + motion
         delta[k] = _wrap_pi_f(s * (a - motion))
-        prev = b
+        prev2, prev = prev, b
     ok = ~np.isnan(delta)
     if ok.any():
         d = delta[ok]
@@ -220,6 +230,44 @@ def resolve_velocity_ambiguity(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_
     a = np.vstack([np.ones_like(t), ambiguity_mps * (t + doppler_s)]).T
     (r0, jr), *_ = np.linalg.lstsq(a, y, rcond=None)
     return int(round(jr)), float(jr), float(r0)
+
+
+def resolve_branches(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_mps: np.ndarray, doppler_s: float,
+                     ambiguity_mps: float, step_s: float) -> tuple[int, int, float]:
+    """Velocity branch j and acceleration branch m of a beta sequence, from the ranges.
+
+    The pi/2 rule of eq. 11 unwraps beta wrongly by pi on every chirp when the acceleration
+    exceeds its limit; a constant acceleration a then shows as a - m * dv / T_C. With
+    v = v_rel + j dv + m dv (t - t_0) / T_C the Doppler-shifted ranges obey
+    r - kappa v_rel - int v_rel = R_0 + j dv (t + kappa) + m (dv / T_C) (t^2 / 2 + kappa t).
+
+    Parameters
+    ----------
+    t_s, range_meas_m, v_rel_mps : ndarray
+        Chirp times (s), measured ranges (m), velocities of the unwrapped beta (m/s).
+    doppler_s : float
+        kappa = f_c / S (s).
+    ambiguity_mps : float
+        dv = lambda / (8 T_C) (m/s).
+    step_s : float
+        T_C (s).
+
+    Returns
+    -------
+    j, m : int
+    r0_m : float
+    """
+    t = np.asarray(t_s, float) - float(t_s[0])
+    v = np.asarray(v_rel_mps, float)
+    integ = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    y = np.asarray(range_meas_m, float) - doppler_s * v - integ
+    da = ambiguity_mps / step_s
+    a = np.vstack([np.ones_like(t), ambiguity_mps * (t + doppler_s), da * (0.5 * t * t + doppler_s * t)]).T
+    (_, _, mr), *_ = np.linalg.lstsq(a, y, rcond=None)
+    m = int(round(mr))  # the acceleration branch is coarse (2 a_max apart): settle it first
+    y = y - m * da * (0.5 * t * t + doppler_s * t)
+    (r0, jr), *_ = np.linalg.lstsq(a[:, :2], y, rcond=None)
+    return int(round(jr)), m, float(r0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -500,11 +548,19 @@ class ElevationTracker:
                          acceleration_model=self.config.acceleration_model)
         v_rel = res.velocity_mps
         ok = ~np.isnan(v_rel)
-        j, _, _ = resolve_velocity_ambiguity(t[ok], r[ok], v_rel[ok], self.doppler_s, self.dv)
-        # v = v_rel + j dv; an odd j flips beta by pi, i.e. the other hypothesis of eq. 10
-        beta0 = float(res.beta[ok][0] + j * PI)
+        tk = t[ok]
+        steps = np.cumsum(ok) - 1
+        _, m, _ = resolve_branches(tk, r[ok], v_rel[ok], self.doppler_s, self.dv, self.tx_to_tx_s)
+        if abs(m) > 3:  # not a constant acceleration beyond eq. 11
+            m = 0
+        v_m = v_rel[ok] + m * self.dv * steps[ok]
+        # beta_k is the mean velocity over [t_{k-2}, t_k]: move it to t_k with the local slope
+        v_at = v_m + np.gradient(v_m, tk) * self.tx_to_tx_s if ok.sum() > 2 else v_m
+        j, _, _ = resolve_velocity_ambiguity(tk, r[ok], v_at, self.doppler_s, self.dv)
+        # v = v_rel + j dv (+ m dv per chirp): an odd j flips beta by pi, the other hypothesis of eq. 10
+        beta_fixed = np.where(ok, res.beta + PI * (j + m * steps), np.nan)
         prior = -2 * PI * self.d_tx_m * math.sin(math.radians(self.config.elevation_prior_deg)) / self.wavelength_m
-        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta0=beta0,
+        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta_unwrapped=beta_fixed,
                          delta_prior=prior, acceleration_model=self.config.acceleration_model)
         v = res.velocity_mps
         # beta_k is the mean velocity over [t_{k-2}, t_k], i.e. the velocity at t_{k-1}

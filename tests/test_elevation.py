@@ -135,3 +135,31 @@ def test_tracker_recovers_after_an_acceleration_spike_above_eq11():
     err = np.degrees(np.abs(np.arcsin(s) - el))
     after = t > 1.03 + 10 * TC  # within a few Tx cycles
     assert np.median(err[after]) < 0.5
+
+
+def test_tracker_constant_acceleration_beyond_eq11():
+    """1.3 x a_max from the start: the pi/2 rule slips on every chirp, the ranges reveal it (m branch)."""
+    rng = np.random.default_rng(12)
+    a = 1.3 * max_acceleration_mps2(PR.center_frequency_hz, TC)
+    t = np.arange(100) * TC
+    r = 9.0 - 0.5 * a * t ** 2
+    el = np.full(t.size, np.radians(-2.0))
+    outs, v, trk = _run_tracker(r, np.sin(el), rng)
+    err = np.degrees(np.abs(np.arcsin(np.array([o.sin_elevation for o in outs])) - el))
+    vv = np.array([o.radial_velocity_mps for o in outs])
+    assert np.median(err) < 0.3 and np.max(err[5:]) < 1.0
+    assert np.max(np.abs(vv[45:] - v[45:])) < 0.05
+
+
+def test_resolve_branches_finds_the_acceleration_branch():
+    from localizer.elevation import resolve_branches
+
+    rng = np.random.default_rng(4)
+    dv = velocity_ambiguity_mps(LAM, TC)
+    t = np.arange(40) * TC
+    a = 22.0
+    v = -a * t
+    r_meas = 9.0 - 0.5 * a * t ** 2 + KAPPA * v + rng.normal(0, 0.005, t.size)
+    v_rel = v + 2 * dv + (dv / TC) * t  # what the pi/2 rule gives: one pi too many per chirp, 2 dv off
+    j, m, _ = resolve_branches(t, r_meas, v_rel, KAPPA, dv, TC)
+    assert m == -1 and j == -2
