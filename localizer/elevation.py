@@ -46,7 +46,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PI = math.pi
-_TRACE: list | None = None
 
 
 def wrap_pi(x):
@@ -121,8 +120,8 @@ class Algorithm1Result:
 
 
 def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_tx_m: float, tx_to_tx_s: float,
-               *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True
-               ) -> Algorithm1Result:
+               *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True,
+               extrapolate: bool = False, beta_unwrapped: np.ndarray | None = None) -> Algorithm1Result:
     """The paper's Algorithm 1 on a sequence of radial phases of alternating Tx chirps.
 
     Parameters
@@ -145,6 +144,11 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     acceleration_model : bool
         Motion phase between chirps (3 beta_k - beta_{k-1}) / 4 (exact at constant acceleration)
         instead of the paper's beta_k / 2 (exact at constant velocity).
+    extrapolate : bool
+        Pick beta within pi/2 of 2 beta_{k-1} - beta_{k-2} (constant acceleration) instead of
+        beta_{k-1} (the paper): the limit becomes a jerk instead of eq. 11's acceleration.
+    beta_unwrapped : ndarray, optional
+        Already unwrapped beta per chirp (NaN for the first two): skips the unwrapping.
 
     Returns
     -------
@@ -160,13 +164,18 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     beta = np.full(k_n, np.nan)
     alpha = np.full(k_n, np.nan)
     delta = np.full(k_n, np.nan)
-    prev = None
+    prev = prev2 = None
+    given = None if beta_unwrapped is None else np.asarray(beta_unwrapped, dtype=float)
     for k in range(2, k_n):
         b = _wrap_pi_f(th[k] - th[k - 2])
-        if prev is None:
+        if given is not None:
+            b = float(given[k])
+        elif prev is None:
             b = b if beta0 is None else nearest_branch(b, beta0)
+        elif prev2 is not None and extrapolate:
+            b = nearest_branch(b, 2.0 * prev - prev2)  # constant-acceleration prediction: limited by jerk
         else:
-            b = nearest_branch(b, prev)  # the candidate less than pi/2 from its predecessor
+            b = nearest_branch(b, prev)  # the candidate less than pi/2 from its predecessor (eq. 11)
         beta[k] = b
         a = _wrap_pi_f(th[k] - th[k - 1])
         alpha[k] = a
@@ -176,7 +185,7 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
             motion = b / 2.0
         s = 1.0 if tx[k] == 1 else -1.0  # Tx1 after Tx0: alpha = E + motion; Tx0 after Tx1: alpha = -E + motion
         delta[k] = _wrap_pi_f(s * (a - motion))
-        prev = b
+        prev2, prev = prev, b
     ok = ~np.isnan(delta)
     if ok.any():
         d = delta[ok]
@@ -221,6 +230,44 @@ def resolve_velocity_ambiguity(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_
     a = np.vstack([np.ones_like(t), ambiguity_mps * (t + doppler_s)]).T
     (r0, jr), *_ = np.linalg.lstsq(a, y, rcond=None)
     return int(round(jr)), float(jr), float(r0)
+
+
+def resolve_branches(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_mps: np.ndarray, doppler_s: float,
+                     ambiguity_mps: float, step_s: float) -> tuple[int, int, float]:
+    """Velocity branch j and acceleration branch m of a beta sequence, from the ranges.
+
+    The pi/2 rule of eq. 11 unwraps beta wrongly by pi on every chirp when the acceleration
+    exceeds its limit; a constant acceleration a then shows as a - m * dv / T_C. With
+    v = v_rel + j dv + m dv (t - t_0) / T_C the Doppler-shifted ranges obey
+    r - kappa v_rel - int v_rel = R_0 + j dv (t + kappa) + m (dv / T_C) (t^2 / 2 + kappa t).
+
+    Parameters
+    ----------
+    t_s, range_meas_m, v_rel_mps : ndarray
+        Chirp times (s), measured ranges (m), velocities of the unwrapped beta (m/s).
+    doppler_s : float
+        kappa = f_c / S (s).
+    ambiguity_mps : float
+        dv = lambda / (8 T_C) (m/s).
+    step_s : float
+        T_C (s).
+
+    Returns
+    -------
+    j, m : int
+    r0_m : float
+    """
+    t = np.asarray(t_s, float) - float(t_s[0])
+    v = np.asarray(v_rel_mps, float)
+    integ = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    y = np.asarray(range_meas_m, float) - doppler_s * v - integ
+    da = ambiguity_mps / step_s
+    a = np.vstack([np.ones_like(t), ambiguity_mps * (t + doppler_s), da * (0.5 * t * t + doppler_s * t)]).T
+    (_, _, mr), *_ = np.linalg.lstsq(a, y, rcond=None)
+    m = int(round(mr))  # the acceleration branch is coarse (2 a_max apart): settle it first
+    y = y - m * da * (0.5 * t * t + doppler_s * t)
+    (r0, jr), *_ = np.linalg.lstsq(a[:, :2], y, rcond=None)
+    return int(round(jr)), m, float(r0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -286,9 +333,12 @@ class RadialKalman:
         p01 = P[0][1] - 0.5 * (k0 * ph[1] + k1 * ph[0])  # symmetrized: keeps P a covariance
         p02 = P[0][2] - 0.5 * (k0 * ph[2] + k2 * ph[0])
         p12 = P[1][2] - 0.5 * (k1 * ph[2] + k2 * ph[1])
-        self.P = [[max(P[0][0] - k0 * ph[0], 1e-12), p01, p02],
-                  [p01, max(P[1][1] - k1 * ph[1], 1e-12), p12],
-                  [p02, p12, max(P[2][2] - k2 * ph[2], 1e-12)]]
+        p00 = P[0][0] - k0 * ph[0]
+        p11 = P[1][1] - k1 * ph[1]
+        p22 = P[2][2] - k2 * ph[2]
+        self.P = [[p00 if p00 > 1e-12 else 1e-12, p01, p02],
+                  [p01, p11 if p11 > 1e-12 else 1e-12, p12],
+                  [p02, p12, p22 if p22 > 1e-12 else 1e-12]]
         return y * y / s
 
 
@@ -321,7 +371,7 @@ class ElevationKalman:
 
     def likelihood(self, z: float, r: float) -> float:
         """Gaussian likelihood of a measurement z (rad) with variance r."""
-        s = self.P[0][0] + r
+        s = max(self.P[0][0] + r, 1e-12)
         return math.exp(-0.5 * (z - self.x[0]) ** 2 / s) / math.sqrt(2 * PI * s)
 
     def update(self, z: float, r: float) -> None:
@@ -331,7 +381,8 @@ class ElevationKalman:
         k0, k1 = p00 / s, p10 / s
         y = z - self.x[0]
         self.x = [self.x[0] + k0 * y, self.x[1] + k1 * y]
-        self.P = [[p00 - k0 * p00, p01 - k0 * p01], [p10 - k1 * p00, p11 - k1 * p01]]
+        q00, q01, q11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+        self.P = [[q00 if q00 > 1e-12 else 1e-12, q01], [q01, q11 if q11 > 1e-12 else 1e-12]]
 
 
 @dataclass(frozen=True)
@@ -456,6 +507,7 @@ class ElevationTracker:
         self.k_phase = 4 * PI / self.wavelength_m  # rad of round-trip phase per metre of range
         self.n_exceptions = 0
         self.n_restarts = 0
+        self.noise_adapt = self.config.noise_adapt
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -480,8 +532,10 @@ class ElevationTracker:
         scale = 10 ** (-(snr_db - 20.0) / 20.0)
         # floors: model errors (tau^2, Doppler within the chirp, multipath) outlast any SNR, and keep
         # the filters' covariances well conditioned
-        return (max(self.config.range_sigma_m * scale, self.config.range_floor_m),
-                max(self.config.phase_sigma_rad * scale, self.config.phase_floor_rad))
+        rs = self.config.range_sigma_m * scale
+        ps = self.config.phase_sigma_rad * scale
+        return (rs if rs > self.config.range_floor_m else self.config.range_floor_m,
+                ps if ps > self.config.phase_floor_rad else self.config.phase_floor_rad)
 
     # -- initialisation ------------------------------------------------------------------------
     def _initialise(self) -> list[ElevationOutput]:
@@ -494,11 +548,19 @@ class ElevationTracker:
                          acceleration_model=self.config.acceleration_model)
         v_rel = res.velocity_mps
         ok = ~np.isnan(v_rel)
-        j, _, _ = resolve_velocity_ambiguity(t[ok], r[ok], v_rel[ok], self.doppler_s, self.dv)
-        # v = v_rel + j dv; an odd j flips beta by pi, i.e. the other hypothesis of eq. 10
-        beta0 = float(res.beta[ok][0] + j * PI)
+        tk = t[ok]
+        steps = np.cumsum(ok) - 1
+        _, m, _ = resolve_branches(tk, r[ok], v_rel[ok], self.doppler_s, self.dv, self.tx_to_tx_s)
+        if abs(m) > 3:  # not a constant acceleration beyond eq. 11
+            m = 0
+        v_m = v_rel[ok] + m * self.dv * steps[ok]
+        # beta_k is the mean velocity over [t_{k-2}, t_k]: move it to t_k with the local slope
+        v_at = v_m + np.gradient(v_m, tk) * self.tx_to_tx_s if ok.sum() > 2 else v_m
+        j, _, _ = resolve_velocity_ambiguity(tk, r[ok], v_at, self.doppler_s, self.dv)
+        # v = v_rel + j dv (+ m dv per chirp): an odd j flips beta by pi, the other hypothesis of eq. 10
+        beta_fixed = np.where(ok, res.beta + PI * (j + m * steps), np.nan)
         prior = -2 * PI * self.d_tx_m * math.sin(math.radians(self.config.elevation_prior_deg)) / self.wavelength_m
-        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta0=beta0,
+        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta_unwrapped=beta_fixed,
                          delta_prior=prior, acceleration_model=self.config.acceleration_model)
         v = res.velocity_mps
         # beta_k is the mean velocity over [t_{k-2}, t_k], i.e. the velocity at t_{k-1}
@@ -576,7 +638,8 @@ class ElevationTracker:
         list of ElevationOutput
         """
         pending: list[ElevationOutput] = []
-        if self.last_t is not None and t_s - self.last_t > self.config.max_gap_s:
+        if self.last_t is not None and not (0.0 <= t_s - self.last_t <= self.config.max_gap_s):
+            # a gap (or time running backwards: a new stream) ends the track
             pending = self.flush()
             self.reset()
         self.last_t = t_s
@@ -603,7 +666,9 @@ class ElevationTracker:
             e_term = 0.0
             pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
-            r_beta = max(2 * ps * ps, self.noise_beta)
+            r_beta = 2 * ps * ps
+            if self.noise_beta > r_beta:
+                r_beta = self.noise_beta
             b_kf = nearest_branch(raw, pred_kf)
             cands = [b_kf]
             if self.prev_beta_rate is not None:
@@ -635,9 +700,6 @@ class ElevationTracker:
                     dv = (b - pred_kf) / (self.k_phase * dt)
                     kf.P[1][1] += dv * dv
                     kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
-            if _TRACE is not None:
-                _TRACE.append((index, pred_kf, self.prev_beta_rate * dt if self.prev_beta_rate is not None else None,
-                               raw, list(cands), b))
             y, s_pred = kf.innovation(h, b - e_term, 0.0)
             self.noise_beta = self._adapt(self.noise_beta, y, s_pred, (PI / 2) ** 2)
             kf.update(h, b - e_term, r_beta)
@@ -645,14 +707,15 @@ class ElevationTracker:
         hr = [1.0, self.doppler_s, 0.0]
         y, s_pred = kf.innovation(hr, r_meas, 0.0)
         self.noise_range = self._adapt(self.noise_range, y, s_pred, 1.0)
-        kf.update(hr, r_meas, max(rs * rs, self.noise_range))
+        kf.update(hr, r_meas, rs * rs if rs * rs > self.noise_range else self.noise_range)
         se = math.nan
         if self.d_tx_m > 0:
             d = self._delta(tx, t, theta, kf, None)
             if d is not None:
                 d = nearest_branch(d, ef.x[0])
                 self.noise_delta = self._adapt(self.noise_delta, d - ef.x[0], ef.P[0][0], (PI / 2) ** 2)
-                ef.update(d, max(3 * ps * ps, self.noise_delta))
+                rd = 3 * ps * ps
+                ef.update(d, rd if rd > self.noise_delta else self.noise_delta)
             se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
@@ -669,8 +732,10 @@ class ElevationTracker:
 
     def _adapt(self, current: float, innov: float, predicted_var: float, cap: float) -> float:
         """EWMA estimate of a measurement-noise variance from innovations (innov^2 - predicted)."""
-        a = self.config.noise_adapt
-        return (1 - a) * current + a * max(min(innov * innov, cap) - predicted_var, 0.0)
+        a = self.noise_adapt
+        e = innov * innov
+        e = (e if e < cap else cap) - predicted_var
+        return (1 - a) * current + (a * e if e > 0.0 else 0.0)
 
     def _delta(self, tx: int, t: float, theta: float, kf: RadialKalman, beta: float | None) -> float | None:
         """delta (mod pi) from this chirp and the previous one on the other Tx."""
