@@ -85,6 +85,28 @@ def bench_lag(prof, chirps, process_block=None, volts_per_lsb=1.0, max_batch=32,
     return lags, np.array(proc_s) * 1e3, st, np.array(sizes)
 
 
+def bench_busy(prof, n, process, busy_ms=6.0):
+    """A consumer busy in pure Python for ``busy_ms`` per chirp (like a pipeline), at the real rate.
+
+    Returns (radar time / emulator wall time: 1 = the radar was never throttled, max lag ms).
+    """
+    chirps = list(noise_chirps(prof, n, seed=4))
+    emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=1.0)
+    with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30, process=process) as rd:
+        for batch in rd.batches(max_batch=32):
+            t_end = time.perf_counter() + busy_ms * 1e-3 * len(batch)
+            x = 0
+            while time.perf_counter() < t_end:  # holds the interpreter lock, as Python-level pipeline code does
+                x += 1
+            now = time.monotonic()
+            for c in batch:
+                rd.stats.note_lag(c.t_s, now)
+        st = rd.stats
+    led = emu.join()
+    radar_s = chirps[-1][1] - chirps[0][1]
+    return radar_s / led.elapsed_s, st.max_lag_s * 1e3
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="radar time for the lag measurement (s)")
@@ -107,6 +129,10 @@ def main() -> None:
               f"{st.frames_ok} frames, {st.errors} errors)")
 
     n = int(args.seconds * r["chirps_per_s"])
+    for process in (False, True):
+        pace, lag = bench_busy(prof, n, process)
+        print(f"busy consumer (6 ms of Python per chirp, budget 6.83 ms), reader {'process' if process else 'thread '}: radar pace "
+              f"kept {100 * pace:5.1f} % (100 % = never throttled), max lag {lag:.1f} ms")
     lags, _, st, _ = bench_lag(prof, list(noise_chirps(prof, n, seed=3)))
     print(f"lag, decode only, real rate, {n} chirps: median {np.median(lags):.2f} ms, p99 "
           f"{np.percentile(lags, 99):.2f} ms, max {lags.max():.2f} ms; {st.frames_per_s:.1f} frames/s")

@@ -721,7 +721,9 @@ class SerialChirpReader:
         Drain the port in a separate process (``port`` must then be a URL string). The OS buffers
         of a pty or USB-CDC tty hold only ~1-7 ms of the paper's stream; a reader thread shares
         the interpreter lock with the pipeline, a reader process does not, so the radar is never
-        throttled however busy the pipeline is (the backlog waits in the reader's memory).
+        throttled however busy the pipeline is (the backlog waits in the reader's memory). The
+        process is started with multiprocessing's "spawn" (so it inherits no descriptors, which
+        would hide a disconnect): a script using it needs the ``if __name__ == "__main__":`` guard.
 
     Notes
     -----
@@ -757,11 +759,17 @@ class SerialChirpReader:
                                      args=(port, baudrate, read_timeout_s, block_size, idle_timeout_s, self._q,
                                            self._stop))
             self._proc.start()
-            try:
-                kind, value = self._q.get(timeout=30)
-            except queue.Empty:
-                self._proc.terminate()
-                raise LocalizerError(f"--port {port!r}: the reader process did not open it within 30 s") from None
+            t_end = time.monotonic() + 60.0
+            while True:
+                try:
+                    kind, value = self._q.get(timeout=0.2)
+                    break
+                except queue.Empty:
+                    if not self._proc.is_alive() or time.monotonic() > t_end:
+                        self._proc.terminate()
+                        raise LocalizerError(f"--port {port!r}: the reader process ended before opening it (exit code "
+                                             f"{self._proc.exitcode}); the script starting it needs an "
+                                             "`if __name__ == '__main__':` guard (multiprocessing spawn)") from None
             if kind == "error":
                 self._proc.join(2)
                 raise LocalizerError(value)
