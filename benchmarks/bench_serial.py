@@ -65,7 +65,7 @@ def bench_lag(prof, chirps, process_block=None, volts_per_lsb=1.0, max_batch=32,
     """Lag from the emulator writing a frame to the chirp decoded (and processed) (ms)."""
     from localizer.live import counts_to_volts
 
-    emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=1.0)
+    emu = EmulatorThread(chirps, chirp_duration_s=prof.chirp_duration_s, speed=1.0, keep_send_times=True)
     proc_s, sizes = [], [0]
     with SerialChirpReader.for_profile(emu.path, prof, idle_timeout_s=30, process=process) as rd:
         done = {}

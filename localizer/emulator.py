@@ -231,6 +231,8 @@ class Ledger:
         ``"interrupted"``.
     elapsed_s : float
         Wall time from the first frame to the end (s).
+    send_times_s : dict
+        Sequence number -> host time the frame was written (s), if ``keep_send_times``.
     """
 
     frames: int = 0
@@ -324,7 +326,7 @@ ChirpSource = Iterable[tuple[np.ndarray, float, int]]
 def emulate(chirps: ChirpSource, link: Any, *, chirp_duration_s: float = 0.0, speed: float = 1.0,
             faults: FaultPlan = FaultPlan(), first_sequence: int = 0,
             should_stop: Callable[[], bool] | None = None,
-            progress: Callable[[int, int, str], None] | None = None) -> Ledger:
+            progress: Callable[[int, int, str], None] | None = None, keep_send_times: bool = False) -> Ledger:
     """Stream chirps over a link as wire frames, paced in real time, injecting faults.
 
     Parameters
@@ -346,6 +348,9 @@ def emulate(chirps: ChirpSource, link: Any, *, chirp_duration_s: float = 0.0, sp
         Polled between frames; True ends the run (reason "interrupted").
     progress : callable, optional
         ``progress(done, total, what)``; total is 0 (unknown).
+    keep_send_times : bool
+        Record the host ``time.monotonic()`` at which each frame was written, in
+        ``Ledger.send_times_s`` (for lag measurements; grows with the run).
 
     Returns
     -------
@@ -408,7 +413,8 @@ def emulate(chirps: ChirpSource, link: Any, *, chirp_duration_s: float = 0.0, sp
                     led.garbage_bytes += len(g)
                 frame, kind = _damage(frame, faults, rng)
             link.write(frame)
-            led.send_times_s[seq] = time.monotonic()
+            if keep_send_times:
+                led.send_times_s[seq] = time.monotonic()
             led.bytes_sent += len(frame)
             led.frames += 1
             if kind is None:
