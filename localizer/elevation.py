@@ -421,6 +421,11 @@ class ElevationConfig:
         instead of each chirp's Doppler-corrected range.
     max_sin_elevation : float
         A track whose |sin(elevation)| exceeds this restarts (0.87: 60 deg).
+    max_tangential_speed_mps : float
+        Bound on the elevation filter's rate, as a speed across the line of sight (m/s).
+    max_range_innovation_m : float
+        A track whose measured range departs this far from the radial filter's prediction restarts
+        (a wrong velocity branch drifts by 0.23 m/s; multipath moves a chirp's range by ~0.15 m).
     """
 
     init_chirps: int = 40
@@ -437,6 +442,8 @@ class ElevationConfig:
     noise_adapt: float = 0.05
     smooth_range: bool = True
     max_sin_elevation: float = 0.87
+    max_range_innovation_m: float = 0.4
+    max_tangential_speed_mps: float = 15.0
 
 
 @dataclass
@@ -648,9 +655,10 @@ class ElevationTracker:
             if len(self.buffer) >= max(6, self.config.init_chirps):
                 return pending + self._initialise()
             return pending
-        return pending + [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
+        o = self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)
+        return pending if o is None else pending + [o]
 
-    def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput:
+    def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput | None:
         kf, ef = self.radial, self.elev
         rs, ps = self._sigmas(snr_db)
         kf.predict(t)
@@ -706,7 +714,8 @@ class ElevationTracker:
             self.prev_beta_rate = (b - e_term) / dt
         hr = [1.0, self.doppler_s, 0.0]
         y, s_pred = kf.innovation(hr, r_meas, 0.0)
-        self.noise_range = self._adapt(self.noise_range, y, s_pred, 1.0)
+        diverged = abs(y) > self.config.max_range_innovation_m
+        self.noise_range = self._adapt(self.noise_range, y, s_pred, 0.09)
         kf.update(hr, r_meas, rs * rs if rs * rs > self.noise_range else self.noise_range)
         se = math.nan
         if self.d_tx_m > 0:
@@ -716,16 +725,23 @@ class ElevationTracker:
                 self.noise_delta = self._adapt(self.noise_delta, d - ef.x[0], ef.P[0][0], (PI / 2) ** 2)
                 rd = 3 * ps * ps
                 ef.update(d, rd if rd > self.noise_delta else self.noise_delta)
+                # the elevation cannot turn faster than the tag's tangential speed allows
+                e_max = 2 * PI * self.d_tx_m / self.wavelength_m * self.config.max_tangential_speed_mps / max(kf.x[0], 0.5)
+                if abs(ef.x[1]) > e_max:
+                    ef.x[1] = e_max if ef.x[1] > 0 else -e_max
             se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
         v = kf.x[1]
         r_chirp = r_meas - self.doppler_s * v
-        if abs(se) > self.config.max_sin_elevation:
-            # the elevation track left the physical range (a run of branch slips): start again
+        if abs(se) > self.config.max_sin_elevation or diverged:
+            # the elevation track left the physical range, or the ranges no longer follow the
+            # velocity (a run of branch slips): start again from this chirp
             self.n_restarts += 1
             self.reset()
-            se = math.nan
+            self.last_t = t
+            self.buffer.append((t, tx, theta, r_meas, snr_db, index))  # reported after the new start
+            return None
         return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v,
                                range_m=kf.x[0] if self.config.smooth_range else r_chirp,
                                exception=exception, index=index, range_chirp_m=r_chirp)
