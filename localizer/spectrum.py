@@ -397,7 +397,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                   min_snr_db: float = 15.0, n_beams: int = 24, half_bins: int = 2, guard_bins: int = 2,
                   iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
                   refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None,
-                  deflate: bool = True) -> PeakPairs:
+                  deflate: bool = True, preselect: int = 4) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
@@ -442,6 +442,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     deflate : bool
         Real sampling: subtract each sideband's fitted leakage from its partner's bins and refit
         (removes the bias of the other sideband, 2 f_b away).
+    preselect : int
+        Beamform only this many bins per sideband, those with the most channel-summed power, then
+        the partner's beam over the window (~10x less work than beamforming every bin on every
+        beam); 0 searches every (bin, beam) cell.
 
     Returns
     -------
@@ -484,30 +488,46 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             continue
         fu = (gu * cvec[lo:hi]).astype(np.complex64)  # calibration and centring of the window's bins
         xu = upper[:, :, lo:hi] * fu
-        # beams first, (n_beams, B, nk): reductions over beams then run over contiguous rows
-        bu = np.tensordot(s_up, xu, axes=([1], [1]))
-        pu = bu.real ** 2 + bu.imag ** 2
-        if same and not cal_phase:
-            pl = pu[::-1]  # real sampling: the lower sideband's beam u is the upper's beam -u
-        else:
-            xl = lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
-            bl = np.tensordot(s_lo, xl, axes=([1], [1]))
-            pl = bl.real ** 2 + bl.imag ** 2
+        xl = xu if (same and not cal_phase) else lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
         # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
         psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)
         noise = np.median(psum, axis=1) / med
         nk = hi - lo
         kk = np.arange(nk) + lo
         c, tol = win.centre_bin, win.tol_bins
+        if not preselect:
+            bu = np.matmul(s_up, xu)  # (B, n_beams, nk)
+            pu = bu.real ** 2 + bu.imag ** 2
+            bl = bu[:, ::-1] if xl is xu else np.matmul(s_lo, xl)  # real: lower beam u = upper beam -u
+            pl = pu[:, ::-1] if xl is xu else bl.real ** 2 + bl.imag ** 2
         # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`;
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
         cands = []
-        for first, second, region, sgn_first in ((pu, pl, kk >= c - tol, +1), (pl, pu, kk <= c + tol, -1)):
-            fmax = np.maximum.reduce(first, axis=0)  # (B, nk): best beam per bin (contiguous reduction)
-            k1 = np.where(region[None, :], fmax, -1.0).argmax(axis=1)
-            i1 = first[:, rows, k1].argmax(axis=0)  # the beam, only where it is needed
-            p1 = fmax[rows, k1]
-            row2 = second[i1, rows, :]  # (B, nk): the partner shares the direction cosine
+        for x1, x2, s1, s2, region, sgn_first in ((xu, xl, s_up, s_lo, kk >= c - tol, +1),
+                                                   (xl, xu, s_lo, s_up, kk <= c + tol, -1)):
+            if preselect:
+                # beamform only the few bins with the most channel-summed power (a tone well above
+                # the noise in the beamformed spectrum is also the top of the channel sum)
+                ps = psum if x1 is xu else np.sum(x1.real ** 2 + x1.imag ** 2, axis=1)
+                m1 = np.where(region[None, :], ps, -1.0)
+                top = np.argpartition(m1, nk - preselect, axis=1)[:, nk - preselect:]  # (B, K)
+                g1 = x1[rows[:, None], :, top]  # (B, K, n_rx)
+                bb = np.matmul(g1, s1.T)  # (B, K, n_beams)
+                pp = bb.real ** 2 + bb.imag ** 2
+                pp = np.where(region[top][:, :, None], pp, -1.0)
+                flat = pp.reshape(bsz, -1).argmax(axis=1)
+                ki, i1 = np.divmod(flat, n_beams)
+                k1 = top[rows, ki]
+                p1 = pp.reshape(bsz, -1)[rows, flat]
+                b2 = np.einsum("bn,bnk->bk", s2[i1], x2)  # the partner's beam over the whole window
+                row2 = b2.real ** 2 + b2.imag ** 2
+            else:
+                first, second = (pu, pl) if sgn_first > 0 else (pl, pu)
+                fmax = np.maximum.reduce(first, axis=1)  # (B, nk): best beam per bin
+                k1 = np.where(region[None, :], fmax, -1.0).argmax(axis=1)
+                i1 = first[rows, :, k1].argmax(axis=1)
+                p1 = fmax[rows, k1]
+                row2 = second[rows, i1, :]  # (B, nk): the partner shares the direction cosine
             if sgn_first > 0:
                 ok = kk[None, :] <= (k1[:, None] + lo) - guard_bins
             else:
