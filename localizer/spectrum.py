@@ -303,7 +303,8 @@ class PeakPairs:
     snr_lo_db: np.ndarray
 
 
-def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterations: int = 3) -> np.ndarray:
+def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterations: int = 3,
+                     grid_start: bool = True) -> np.ndarray:
     """Frequency of a windowed tone from bins around its peak (Newton on the exact model).
 
     Maximises |sum_j conj(K(x - j)) z_j|^2 / sum_j |K(x - j)|^2, the least-squares fit of one
@@ -338,10 +339,11 @@ def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterati
 
     # start from the best of a 1/8-bin grid: a narrow (rectangular) main lobe is concave only
     # within ~0.4 bin of the tone, where Newton then converges in a few steps
-    grid = np.linspace(-1.0, 1.0, 17)
-    kg = window_kernel(grid[None, :, None] - j[None, None, :], n, window)  # (1, G, J)
-    gg = np.abs(np.einsum("gj,pj->pg", np.conj(kg[0]), z)) ** 2 / np.sum(np.abs(kg[0]) ** 2, axis=-1)
-    x = grid[np.argmax(gg, axis=1)]
+    if grid_start:
+        grid = np.linspace(-1.0, 1.0, 17)
+        kg = window_kernel(grid[None, :, None] - j[None, None, :], n, window)  # (1, G, J)
+        gg = np.abs(np.einsum("gj,pj->pg", np.conj(kg[0]), z)) ** 2 / np.sum(np.abs(kg[0]) ** 2, axis=-1)
+        x = grid[np.argmax(gg, axis=1)]
     for _ in range(iterations):
         gm, g0, gp = g(x - eps), g(x), g(x + eps)
         d1 = (gp - gm) / (2 * eps)
@@ -491,7 +493,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         xl = xu if (same and not cal_phase) else lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
         # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
         psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)
-        noise = np.median(psum, axis=1) / med
+        half = psum.shape[1] // 2
+        noise = np.partition(psum, half, axis=1)[:, half] / med  # median (upper middle), cheaper
         nk = hi - lo
         kk = np.arange(nk) + lo
         c, tol = win.centre_bin, win.tol_bins
@@ -571,10 +574,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     search_window, window = window, refine_window or window
     x = np.zeros(k0.size)
 
-    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int):
+    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int, grid_start: bool = True):
         for _ in range(passes):  # alternate frequency (beamformed) and direction (frequency-matched)
             zb = np.einsum("pnj,pn->pj", zz, np.exp(1j * kappa * u[:, None]))
-            x = refine_frequency(zb, x, n_samples, window, iterations)
+            x = refine_frequency(zb, x, n_samples, window, iterations, grid_start)
             kern = window_kernel(x[:, None] - j, n_samples, window)
             y = np.einsum("pnj,pj->pn", zz, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
             u = refine_direction(y, u, kappa, iterations + 1)
@@ -597,7 +600,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         kq = window_kernel((k0[q] + x[q])[:, None] - (k0[:, None] + j), n_samples, window)  # (P, 2h+1)
         steer_q = np.exp(-1j * kappa[q] * u[q][:, None])  # (P, n_rx)
         leak = (amp[q][:, None] * steer_q * conv)[:, :, None] * kq[:, None, :]
-        x, u, amp = fit(z - leak, x, u, 1)
+        x, u, amp = fit(z - leak, x, u, 1, grid_start=False)
     k0c = window_kernel(np.zeros(1), n_samples, search_window)[0]  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise, 1e-30))
