@@ -303,7 +303,8 @@ class PeakPairs:
     snr_lo_db: np.ndarray
 
 
-def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterations: int = 3) -> np.ndarray:
+def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterations: int = 3,
+                     grid_start: bool = True) -> np.ndarray:
     """Frequency of a windowed tone from bins around its peak (Newton on the exact model).
 
     Maximises |sum_j conj(K(x - j)) z_j|^2 / sum_j |K(x - j)|^2, the least-squares fit of one
@@ -338,10 +339,11 @@ def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterati
 
     # start from the best of a 1/8-bin grid: a narrow (rectangular) main lobe is concave only
     # within ~0.4 bin of the tone, where Newton then converges in a few steps
-    grid = np.linspace(-1.0, 1.0, 17)
-    kg = window_kernel(grid[None, :, None] - j[None, None, :], n, window)  # (1, G, J)
-    gg = np.abs(np.einsum("gj,pj->pg", np.conj(kg[0]), z)) ** 2 / np.sum(np.abs(kg[0]) ** 2, axis=-1)
-    x = grid[np.argmax(gg, axis=1)]
+    if grid_start:
+        grid = np.linspace(-1.0, 1.0, 17)
+        kg = window_kernel(grid[None, :, None] - j[None, None, :], n, window)  # (1, G, J)
+        gg = np.abs(np.einsum("gj,pj->pg", np.conj(kg[0]), z)) ** 2 / np.sum(np.abs(kg[0]) ** 2, axis=-1)
+        x = grid[np.argmax(gg, axis=1)]
     for _ in range(iterations):
         gm, g0, gp = g(x - eps), g(x), g(x + eps)
         d1 = (gp - gm) / (2 * eps)
@@ -397,7 +399,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                   min_snr_db: float = 15.0, n_beams: int = 24, half_bins: int = 2, guard_bins: int = 2,
                   iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
                   refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None,
-                  deflate: bool = True) -> PeakPairs:
+                  deflate: bool = True, preselect: int = 4) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
@@ -442,6 +444,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     deflate : bool
         Real sampling: subtract each sideband's fitted leakage from its partner's bins and refit
         (removes the bias of the other sideband, 2 f_b away).
+    preselect : int
+        Beamform only this many bins per sideband, those with the most channel-summed power, then
+        the partner's beam over the window (~10x less work than beamforming every bin on every
+        beam); 0 searches every (bin, beam) cell.
 
     Returns
     -------
@@ -484,30 +490,47 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             continue
         fu = (gu * cvec[lo:hi]).astype(np.complex64)  # calibration and centring of the window's bins
         xu = upper[:, :, lo:hi] * fu
-        # beams first, (n_beams, B, nk): reductions over beams then run over contiguous rows
-        bu = np.tensordot(s_up, xu, axes=([1], [1]))
-        pu = bu.real ** 2 + bu.imag ** 2
-        if same and not cal_phase:
-            pl = pu[::-1]  # real sampling: the lower sideband's beam u is the upper's beam -u
-        else:
-            xl = lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
-            bl = np.tensordot(s_lo, xl, axes=([1], [1]))
-            pl = bl.real ** 2 + bl.imag ** 2
+        xl = xu if (same and not cal_phase) else lower[:, :, lo:hi] * (gl * cvec[lo:hi]).astype(np.complex64)
         # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
         psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)
-        noise = np.median(psum, axis=1) / med
+        half = psum.shape[1] // 2
+        noise = np.partition(psum, half, axis=1)[:, half] / med  # median (upper middle), cheaper
         nk = hi - lo
         kk = np.arange(nk) + lo
         c, tol = win.centre_bin, win.tol_bins
+        if not preselect:
+            bu = np.matmul(s_up, xu)  # (B, n_beams, nk)
+            pu = bu.real ** 2 + bu.imag ** 2
+            bl = bu[:, ::-1] if xl is xu else np.matmul(s_lo, xl)  # real: lower beam u = upper beam -u
+            pl = pu[:, ::-1] if xl is xu else bl.real ** 2 + bl.imag ** 2
         # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`;
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
         cands = []
-        for first, second, region, sgn_first in ((pu, pl, kk >= c - tol, +1), (pl, pu, kk <= c + tol, -1)):
-            fmax = np.maximum.reduce(first, axis=0)  # (B, nk): best beam per bin (contiguous reduction)
-            k1 = np.where(region[None, :], fmax, -1.0).argmax(axis=1)
-            i1 = first[:, rows, k1].argmax(axis=0)  # the beam, only where it is needed
-            p1 = fmax[rows, k1]
-            row2 = second[i1, rows, :]  # (B, nk): the partner shares the direction cosine
+        for x1, x2, s1, s2, region, sgn_first in ((xu, xl, s_up, s_lo, kk >= c - tol, +1),
+                                                   (xl, xu, s_lo, s_up, kk <= c + tol, -1)):
+            if preselect:
+                # beamform only the few bins with the most channel-summed power (a tone well above
+                # the noise in the beamformed spectrum is also the top of the channel sum)
+                ps = psum if x1 is xu else np.sum(x1.real ** 2 + x1.imag ** 2, axis=1)
+                m1 = np.where(region[None, :], ps, -1.0)
+                top = np.argpartition(m1, nk - preselect, axis=1)[:, nk - preselect:]  # (B, K)
+                g1 = x1[rows[:, None], :, top]  # (B, K, n_rx)
+                bb = np.matmul(g1, s1.T)  # (B, K, n_beams)
+                pp = bb.real ** 2 + bb.imag ** 2
+                pp = np.where(region[top][:, :, None], pp, -1.0)
+                flat = pp.reshape(bsz, -1).argmax(axis=1)
+                ki, i1 = np.divmod(flat, n_beams)
+                k1 = top[rows, ki]
+                p1 = pp.reshape(bsz, -1)[rows, flat]
+                b2 = np.einsum("bn,bnk->bk", s2[i1], x2)  # the partner's beam over the whole window
+                row2 = b2.real ** 2 + b2.imag ** 2
+            else:
+                first, second = (pu, pl) if sgn_first > 0 else (pl, pu)
+                fmax = np.maximum.reduce(first, axis=1)  # (B, nk): best beam per bin
+                k1 = np.where(region[None, :], fmax, -1.0).argmax(axis=1)
+                i1 = first[rows, :, k1].argmax(axis=1)
+                p1 = fmax[rows, k1]
+                row2 = second[rows, i1, :]  # (B, nk): the partner shares the direction cosine
             if sgn_first > 0:
                 ok = kk[None, :] <= (k1[:, None] + lo) - guard_bins
             else:
@@ -551,10 +574,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     search_window, window = window, refine_window or window
     x = np.zeros(k0.size)
 
-    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int):
+    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int, grid_start: bool = True):
         for _ in range(passes):  # alternate frequency (beamformed) and direction (frequency-matched)
             zb = np.einsum("pnj,pn->pj", zz, np.exp(1j * kappa * u[:, None]))
-            x = refine_frequency(zb, x, n_samples, window, iterations)
+            x = refine_frequency(zb, x, n_samples, window, iterations, grid_start)
             kern = window_kernel(x[:, None] - j, n_samples, window)
             y = np.einsum("pnj,pj->pn", zz, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
             u = refine_direction(y, u, kappa, iterations + 1)
@@ -577,7 +600,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         kq = window_kernel((k0[q] + x[q])[:, None] - (k0[:, None] + j), n_samples, window)  # (P, 2h+1)
         steer_q = np.exp(-1j * kappa[q] * u[q][:, None])  # (P, n_rx)
         leak = (amp[q][:, None] * steer_q * conv)[:, :, None] * kq[:, None, :]
-        x, u, amp = fit(z - leak, x, u, 1)
+        x, u, amp = fit(z - leak, x, u, 1, grid_start=False)
     k0c = window_kernel(np.zeros(1), n_samples, search_window)[0]  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise, 1e-30))
