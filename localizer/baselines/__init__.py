@@ -1,0 +1,153 @@
+"""Baseline localizer back-ends on multi-chirp frames of a capture file: Millimetro and Hawkeye.
+
+Both are Doppler-space (slow-time) methods that aggregate many chirps per fix; they read the same
+capture files as the DragonFly pipeline and produce fixes with the same columns (NaN where a
+method cannot give a value: elevation for both, azimuth for Hawkeye). See
+``shared/reference/baselines.md`` and ``docs/benchmarks.md``.
+
+References
+----------
+DragonFly paper section 3.1 (why aggregating chirps in Doppler space is fragile), section 7.2 and
+Fig. 19, Table 1.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import LocalizerError
+from . import hawkeye, millimetro
+from ._common import FIX_COLUMNS, BaselineFix, to_cartesian, virtual_channels, write_fixes_csv
+
+METHODS = ("millimetro", "hawkeye")
+"""Baseline back-ends by name."""
+
+DEFAULT_FRAME_CHIRPS = {"millimetro": 80, "hawkeye": None}
+"""Chirps per frame: Millimetro 80 (the paper's Fig. 19, 80 x 256 µs); Hawkeye the whole capture."""
+
+__all__ = ["METHODS", "DEFAULT_FRAME_CHIRPS", "FIX_COLUMNS", "BaselineFix", "track_capture", "tags_from_plan",
+           "to_cartesian", "write_fixes_csv", "millimetro", "hawkeye"]
+
+
+def tags_from_plan(reader, f_mod_hz: Sequence[float] | None = None) -> tuple[list[str], list[float]]:
+    """Tag labels and modulation frequencies of a capture (from its plan, or given).
+
+    Parameters
+    ----------
+    reader : localizer.capture.CaptureReader
+    f_mod_hz : sequence of float, optional
+        Modulation frequencies (Hz) to use instead of the capture's plan.
+
+    Returns
+    -------
+    labels : list of str
+    f_mod_hz : list of float
+
+    Raises
+    ------
+    LocalizerError
+        If neither the capture's plan nor ``f_mod_hz`` gives the tags' frequencies.
+    """
+    if f_mod_hz is not None:
+        fms = [float(f) for f in f_mod_hz]
+        ids = None
+        if reader.plan and len(reader.plan.get("tags", [])) == len(fms):
+            ids = [str(t.get("id")) for t in reader.plan["tags"]]
+        return ids or [f"{f:g}Hz" for f in fms], fms
+    if not reader.plan or not reader.plan.get("tags"):
+        raise LocalizerError(f"{reader.path}: capture has no frequency plan; the baselines need each tag's "
+                             "modulation frequency (give f_mod_hz, e.g. --f-mod-hz 300)")
+    labels = [str(t.get("id")) for t in reader.plan["tags"]]
+    try:
+        fms = [float(t["f_mod_hz"]) for t in reader.plan["tags"]]
+    except (KeyError, TypeError, ValueError):
+        raise LocalizerError(f"{reader.path}: plan tags {reader.plan['tags']!r:.100s} lack a numeric f_mod_hz") from None
+    return labels, fms
+
+
+def _check_fmods(method: str, profile, fms: list[float], path) -> None:
+    if method == "millimetro":
+        t_rep = profile.cycle_s
+        bad = [f for f in fms if not 0 < f < 0.5 / t_rep]
+        if bad:
+            warnings.warn(f"{path}: tag f_mod {bad} Hz is outside Millimetro's slow-time band 0..{0.5 / t_rep:.0f} Hz "
+                          f"(1/(2 x {t_rep * 1e6:.0f} µs)); Millimetro expects a tag toggling between chirps — "
+                          "use a slow-time tag or --method dragonfly", stacklevel=3)
+    elif method == "hawkeye":
+        lo, hi = 0.0, 0.5 * profile.sample_rate_hz
+        bad = [f for f in fms if not lo < f < hi]
+        if bad:
+            warnings.warn(f"{path}: tag f_mod {bad} Hz is outside the IF band 0..{hi:.0f} Hz; Hawkeye expects a "
+                          "fast-time tag near 150 kHz", stacklevel=3)
+
+
+def track_capture(reader, method: str, *, config=None, frame_chirps: int | None = None,
+                  f_mod_hz: Sequence[float] | None = None,
+                  progress: Callable[[int, int, str], None] | None = None) -> list[BaselineFix]:
+    """Run a baseline over a capture: frames of consecutive chirps -> fixes.
+
+    Parameters
+    ----------
+    reader : localizer.capture.CaptureReader
+        Open capture (samples in volts; its per-channel calibration is divided out).
+    method : {"millimetro", "hawkeye"}
+    config : MillimetroConfig or HawkeyeConfig, optional
+        Processing settings; default the published ones.
+    frame_chirps : int, optional
+        Chirps per frame; default :data:`DEFAULT_FRAME_CHIRPS` (Hawkeye: the whole capture).
+    f_mod_hz : sequence of float, optional
+        Tag modulation frequencies (Hz) if the capture's plan lacks them.
+    progress : callable(done, total, what), optional
+
+    Returns
+    -------
+    list of BaselineFix
+        Time-ordered fixes (one per tag per frame; Hawkeye mobile mode: several per frame).
+
+    Raises
+    ------
+    LocalizerError
+        Unknown method, no tag frequencies, or a capture too short for one frame.
+    """
+    if method not in METHODS:
+        raise LocalizerError(f"method {method!r}: allowed {', '.join(METHODS)}")
+    prof = reader.profile
+    labels, fms = tags_from_plan(reader, f_mod_hz)
+    _check_fmods(method, prof, fms, reader.path)
+    n = reader.n_chirps
+    fc = frame_chirps if frame_chirps is not None else DEFAULT_FRAME_CHIRPS[method]
+    fc = n if fc is None else int(fc)
+    if fc < 2 or n < fc:
+        raise LocalizerError(f"{reader.path}: {n} chirps; {method} needs frames of {fc} chirps (frame_chirps >= 2, "
+                             "at most the capture length)")
+    dur = prof.n_samples / prof.sample_rate_hz
+    n_frames = n // fc
+    out: list[BaselineFix] = []
+    if method == "millimetro":
+        cfg = config or millimetro.MillimetroConfig()
+        active = [t for t in prof.tx_schedule if t >= 0]
+        order, _ = virtual_channels(prof, active)
+        vcal = (reader.tx_calibration[active][:, None] * reader.calibration[None, :]).reshape(-1)[order]
+        frames, times, txs = [], [], []
+        for i in range(n_frames):
+            ch = reader.read(i * fc, (i + 1) * fc)
+            frames.append(ch.samples)
+            times.append(0.5 * (ch.t_s[0] + ch.t_s[-1] + dur))
+            txs.append(ch.tx_index)
+        out = millimetro.localize_frames(frames, prof, fms, config=cfg, times_s=times, tx_indices=txs, tags=labels,
+                                         calibration=1.0 / vcal, progress=progress)
+    else:
+        cfg = config or hawkeye.HawkeyeConfig()
+        # one channel, magnitude-only processing: a channel's complex gain cannot move the range
+        for i in range(n_frames):
+            ch = reader.read(i * fc, (i + 1) * fc)
+            x = ch.samples
+            out.extend(hawkeye.localize_frame(x, prof, fms, config=cfg, t0_s=float(ch.t_s[0]), tags=labels))
+            if progress is not None:
+                progress(i + 1, n_frames, "hawkeye frames")
+    return sorted(out, key=lambda f: (f.t_s, f.tag))
+

@@ -466,7 +466,7 @@ def localize_frame(frame: np.ndarray, profile: RadarProfile, f_mod_hz: float | S
 def localize_frames(frames: Sequence[np.ndarray], profile: RadarProfile, f_mod_hz: float | Sequence[float], *,
                     config: MillimetroConfig = MillimetroConfig(), times_s: Sequence[float] | None = None,
                     tx_indices: Sequence[Sequence[int]] | None = None, tags: Sequence[str] | None = None,
-                    progress=None) -> list[BaselineFix]:
+                    calibration: np.ndarray | None = None, progress=None) -> list[BaselineFix]:
     """Millimetro on a sequence of independent frames (one fix per tag per frame).
 
     With ``config.reproduce_last_velocity`` the AoA of every frame is recomputed with the last
@@ -480,10 +480,12 @@ def localize_frames(frames: Sequence[np.ndarray], profile: RadarProfile, f_mod_h
         Tag toggle frequencies (Hz).
     config : MillimetroConfig
     times_s : sequence of float, optional
-        Centre time of each frame (s).
+        Centre time of each frame (s); default the frame index.
     tx_indices : sequence of sequences of int, optional
         Tx of each chirp of each frame.
     tags : sequence of str, optional
+    calibration : ndarray, complex, shape (C,), optional
+        Per-virtual-channel factor multiplied into the range spectrum (sorted channel order).
     progress : callable(done, total, what), optional
 
     Returns
@@ -494,24 +496,23 @@ def localize_frames(frames: Sequence[np.ndarray], profile: RadarProfile, f_mod_h
     labels = list(tags) if tags is not None else [f"{f:g}Hz" for f in fms]
     frames = list(frames)
     out: list[BaselineFix] = []
-    kept = []
+    kept = []  # (rd, detection, f_m, fix) for the published last-velocity AoA
     for i, fr in enumerate(frames):
         t = float(times_s[i]) if times_s is not None else float(i)
         txi = tx_indices[i] if tx_indices is not None else None
-        fixes = localize_frame(fr, profile, fms, config=config, tx_index=txi, t_s=t, tags=labels)
-        out.extend(fixes)
-        if config.reproduce_last_velocity:
-            kept.append((fr, txi))
+        rd = range_doppler(fr, profile, config, txi, calibration=calibration)
+        for fm, lab in zip(fms, labels):
+            det = detect(rd, fm, profile, config)
+            az = azimuth(rd, det.q_index, det.v_index, fm, profile, config)
+            fix = BaselineFix(t, lab, det.range_m, az, math.nan, det.snr_db, det.velocity_mps, METHOD,
+                              sampling_time_s=np.asarray(fr).shape[0] * profile.chirp_period_s)
+            out.append(fix)
+            if config.reproduce_last_velocity:
+                kept.append((rd, det, fm, fix))
         if progress is not None:
             progress(i + 1, len(frames), "millimetro frames")
-    if config.reproduce_last_velocity and out:
-        last = {f.tag: f.extra["v_index"] for f in out[-len(fms):]}
-        redone = []
-        for i, (fr, txi) in enumerate(kept):
-            rd = range_doppler(fr, profile, config, txi)
-            for j, (fm, lab) in enumerate(zip(fms, labels)):
-                f = out[i * len(fms) + j]
-                az = azimuth(rd, f.extra["q_index"], last[lab], fm, profile, config)
-                redone.append(replace(f, azimuth_rad=az))
-        out = redone
+    if config.reproduce_last_velocity and kept:
+        last = {k[3].tag: k[1].v_index for k in kept[-len(fms):]}
+        out = [replace(fix, azimuth_rad=azimuth(rd, det.q_index, last[fix.tag], fm, profile, config))
+               for rd, det, fm, fix in kept]
     return out
