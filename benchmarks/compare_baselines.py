@@ -1,0 +1,568 @@
+"""Compare DragonFly with the Millimetro and Hawkeye baselines under speed and acceleration.
+
+The same scenes (trajectories, clutter, the carrier of the tag) are simulated for each method on
+its own radar and tag (DragonFly: ``dragonfly-24ghz``, cross-polarized, intra-chirp 250 kHz tag;
+Millimetro: TinyRad-like, 80 x 256 µs chirps, co-polarized 300 Hz OOK tag; Hawkeye: TinyRad-like
+front end with 8.192 ms chirps, 150 kHz tag), written to capture files, read back and localized.
+Reported per method and scenario: detection rate, identity rate, range/azimuth/elevation/3D
+errors and the sampling time per fix; plus the tag's measured slow-time frequency shift vs speed
+(2v/λ ≈ 160 Hz per m/s at 24 GHz).
+
+Usage::
+
+    python benchmarks/compare_baselines.py                 # full run, writes docs/benchmarks.md + docs/img/
+    python benchmarks/compare_baselines.py --small --out /tmp/bench   # the test suite's configuration
+
+References
+----------
+DragonFly paper section 7.2, Fig. 19 and Table 1; shared/reference/baselines.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import tempfile
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from firmware_config.radar import C0, RadarProfile, get_profile  # noqa: E402
+from localizer.baselines import hawkeye, millimetro, track_capture  # noqa: E402
+from localizer.baselines.profiles import (MILLIMETRO_FRAME_CHIRPS, MILLIMETRO_TAG_FMOD_HZ,  # noqa: E402
+                                          hawkeye_profile, hawkeye_tag_fmod_hz, millimetro_profile)
+from localizer.capture import CaptureReader  # noqa: E402
+from localizer.scenarios import (ConstantAcceleration, ConstantVelocity, Offset, Reflector, Scenario,  # noqa: E402
+                                 Static, Tag, make_scenario, spherical_to_cartesian)
+from localizer.simulate import simulate_to_capture  # noqa: E402
+
+GATE_RANGE_M = 1.0
+"""A fix counts as a detection of a tag if its range is within this of the tag's (m) ..."""
+GATE_AZIMUTH_DEG = 10.0
+"""... and, where the method gives an azimuth, its azimuth within this (deg)."""
+
+
+# --- scenes -------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Case:
+    """One scene: the test tag's motion, and optionally a second (static) tag."""
+
+    name: str
+    speed_mps: float = 0.0
+    accel_mps2: float = 0.0
+    two_tags: bool = False
+
+
+FULL_CASES = (Case("static"), Case("walk 0.6 m/s", 0.6), Case("1 m/s", 1.0), Case("3 m/s", 3.0),
+              Case("10 m/s", 10.0), Case("accel 0→4 m/s²", accel_mps2=4.0),
+              Case("two tags, static", 0.0, two_tags=True), Case("two tags, 0.6 m/s", 0.6, two_tags=True),
+              Case("two tags, 1 m/s", 1.0, two_tags=True), Case("two tags, 3 m/s", 3.0, two_tags=True),
+              Case("two tags, 10 m/s", 10.0, two_tags=True))
+SMALL_CASES = (Case("static"), Case("walk 0.6 m/s", 0.6), Case("10 m/s", 10.0),
+               Case("accel 0→4 m/s²", accel_mps2=4.0), Case("two tags, 1 m/s", 1.0, two_tags=True))
+
+TAG_START = spherical_to_cartesian(5.0, 10.0, 5.0)
+"""The test tag starts at 5 m, azimuth 10°, elevation 5° and moves radially away (m)."""
+ACCEL_START = spherical_to_cartesian(8.0, 10.0, 5.0)
+"""The accelerating tag starts at rest at 8 m and accelerates radially towards the radar (m)."""
+SECOND_TAG = spherical_to_cartesian(3.5, -25.0, 0.0)
+"""The second tag of the two-tag scenes, static (m)."""
+CARRIER_OFFSET_M = (0.1, 0.25, -0.3)
+"""The person/vehicle carrying a moving tag: a 1 m² co-polarized reflector this far from it (m)."""
+
+
+@dataclass(frozen=True)
+class Method:
+    """A localization method with its own radar, tags and how it turns a capture into fixes."""
+
+    name: str
+    profile: RadarProfile
+    f_mod_hz: tuple[float, float]
+    dc_fraction: float
+    co_polarized: bool
+    run: Callable[[CaptureReader], list[dict]]
+    note: str
+
+
+def _baseline_rows(fixes) -> list[dict]:
+    return [dict(f.row(), sampling_time_s=f.sampling_time_s) for f in fixes]
+
+
+def _run_millimetro(reader: CaptureReader, config=None) -> list[dict]:
+    return _baseline_rows(track_capture(reader, "millimetro", frame_chirps=MILLIMETRO_FRAME_CHIRPS, config=config))
+
+
+def _run_hawkeye(reader: CaptureReader, mode: str = "static") -> list[dict]:
+    return _baseline_rows(track_capture(reader, "hawkeye", config=hawkeye.HawkeyeConfig(mode=mode)))
+
+
+def _run_dragonfly(reader: CaptureReader) -> list[dict]:
+    from localizer.pipeline import track_capture as df_track  # the pipeline engineer's back-end
+
+    res = df_track(reader)
+    fixes = getattr(res, "fixes", res)
+    rows = []
+    chirp_s = reader.profile.n_samples / reader.profile.sample_rate_hz
+    for f in fixes:
+        if dataclasses.is_dataclass(f):
+            d = dataclasses.asdict(f)
+        elif isinstance(f, dict):
+            d = dict(f)
+        else:
+            d = {k: getattr(f, k) for k in ("t_s", "tag", "range_m", "azimuth_deg", "elevation_deg", "x_m", "y_m",
+                                            "z_m", "snr_db") if hasattr(f, k)}
+        d.setdefault("sampling_time_s", chirp_s)
+        rows.append(d)
+    return rows
+
+
+def methods() -> dict[str, Method]:
+    """The compared methods, each on its own radar with its own tags."""
+    hp = hawkeye_profile()
+    return {
+        "dragonfly": Method("dragonfly", get_profile("dragonfly-24ghz"), (250e3, 325e3), 0.0, False, _run_dragonfly,
+                            "single chirp (intra-chirp 250 kHz tag), cross-polarized radar, 2 Tx time-divided"),
+        "millimetro": Method("millimetro", millimetro_profile(), MILLIMETRO_TAG_FMOD_HZ, 1.0, True, _run_millimetro,
+                             "80 x 256 µs chirps per fix (Tx0/Tx1 time-divided), 300 Hz OOK tag, ±7.2 m/s templates"),
+        "millimetro ±1 m/s": Method("millimetro ±1 m/s", millimetro_profile(), MILLIMETRO_TAG_FMOD_HZ, 1.0, True,
+                                    lambda r: _run_millimetro(r, millimetro.MillimetroConfig(v_max_mps=1.0)),
+                                    "the published static variant of the template grid (±1 m/s)"),
+        "hawkeye": Method("hawkeye", hp, hawkeye_tag_fmod_hz(hp), 0.0, True, _run_hawkeye,
+                          "static mode: the whole capture of 8.192 ms chirps per fix, 150 kHz tag, 1 Rx"),
+        "hawkeye mobile": Method("hawkeye mobile", hp, hawkeye_tag_fmod_hz(hp), 0.0, True,
+                                 lambda r: _run_hawkeye(r, "mobile"),
+                                 "mobile mode: comb filter over the capture, a fix every 40 chirps"),
+    }
+
+
+def _clutter(seed: int) -> tuple[Reflector, ...]:
+    """Room clutter of the simulator's ``static`` scene (seeded): the same reflectors for every method."""
+    return make_scenario("static", seed).clutter
+
+
+def build_scenario(method: Method, case: Case, duration_s: float, seed: int) -> Scenario:
+    """The scene of ``case`` on ``method``'s radar with ``method``'s tags (SI)."""
+    u = np.asarray(TAG_START) / np.linalg.norm(TAG_START)
+    if case.accel_mps2:
+        ua = np.asarray(ACCEL_START) / np.linalg.norm(ACCEL_START)
+        traj: Any = ConstantAcceleration(ACCEL_START, (0.0, 0.0, 0.0), tuple(-case.accel_mps2 * ua))
+    elif case.speed_mps:
+        traj = ConstantVelocity(TAG_START, tuple(case.speed_mps * u))
+    else:
+        traj = Static(TAG_START)
+    kw = dict(dc_fraction=method.dc_fraction, co_polarized=method.co_polarized, phase0_rad=0.4)
+    tags = [Tag(id="A", f_mod_hz=method.f_mod_hz[0], trajectory=traj, **kw)]
+    if case.two_tags:
+        tags.append(Tag(id="B", f_mod_hz=method.f_mod_hz[1], trajectory=Static(SECOND_TAG), **kw))
+    clutter = _clutter(seed)
+    if case.speed_mps or case.accel_mps2:
+        clutter = clutter + (Reflector(Offset(traj, CARRIER_OFFSET_M), rcs_m2=1.0),)
+    return Scenario(f"{case.name} ({method.name})", method.profile, tuple(tags), clutter=clutter,
+                    duration_s=duration_s, description=f"benchmark scene {case.name!r} for {method.name}")
+
+
+# --- evaluation ---------------------------------------------------------------------------------
+
+def _truth(reader: CaptureReader) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    ts, pos = [], []
+    for ch in reader.iter_chunks(512):
+        ts.append(ch.t_s + reader.truth_time_offset_s)
+        pos.append(ch.truth_pos_m)
+    return np.concatenate(ts), np.concatenate(pos), [str(i) for i in reader.truth_tag_ids]
+
+
+def _at(t_truth: np.ndarray, pos: np.ndarray, t: float) -> np.ndarray:
+    return np.stack([[np.interp(t, t_truth, pos[:, k, a]) for a in range(3)] for k in range(pos.shape[1])])
+
+
+def _sph(p: np.ndarray) -> tuple[float, float, float]:
+    r = float(np.linalg.norm(p))
+    return r, math.degrees(math.atan2(p[0], p[1])), math.degrees(math.asin(p[2] / r))
+
+
+def evaluate(rows: list[dict], reader: CaptureReader, expected_fixes: int) -> dict:
+    """Detection, identity and error statistics of a method's fixes against the capture's truth.
+
+    A fix of tag k is a detection if some tag lies within :data:`GATE_RANGE_M` in range (and
+    :data:`GATE_AZIMUTH_DEG` in azimuth where the method gives one); it has the right identity if
+    the nearest tag (range and azimuth distances in units of their gates) is k. Errors are medians
+    over detections of the right tag, against that tag's truth at the fix time.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Fixes with t_s, tag, range_m, azimuth_deg, elevation_deg, x_m, y_m, z_m (NaN if absent).
+    reader : CaptureReader
+        The capture (its truth).
+    expected_fixes : int
+        Fixes a perfect method would give (frames x tags).
+
+    Returns
+    -------
+    dict
+        detection_rate, identity_rate, median errors (m, deg), n_fixes.
+    """
+    tt, pos, ids = _truth(reader)
+    det = ok = 0
+    er, ea, ee, e3 = [], [], [], []
+    for f in rows:
+        tag = str(f["tag"])
+        if tag not in ids:
+            continue
+        truths = _at(tt, pos, float(f["t_s"]))
+        sph = [_sph(p) for p in truths]
+        az = float(f.get("azimuth_deg", math.nan))
+        dist = []
+        for r, a, _ in sph:
+            dr = abs(float(f["range_m"]) - r) / GATE_RANGE_M
+            da = abs(az - a) / GATE_AZIMUTH_DEG if math.isfinite(az) else 0.0
+            dist.append(max(dr, da))
+        if not np.isfinite(min(dist)) or min(dist) > 1.0:
+            continue
+        det += 1
+        k = ids.index(tag)
+        if int(np.argmin(dist)) != k:
+            continue
+        ok += 1
+        r, a, e = sph[k]
+        er.append(abs(float(f["range_m"]) - r))
+        if math.isfinite(az):
+            ea.append(abs(az - a))
+        el = float(f.get("elevation_deg", math.nan))
+        if math.isfinite(el):
+            ee.append(abs(el - e))
+            xyz = np.array([float(f.get(c, math.nan)) for c in ("x_m", "y_m", "z_m")])
+            if np.all(np.isfinite(xyz)):
+                e3.append(float(np.linalg.norm(xyz - truths[k])))
+    med = lambda v: float(np.median(v)) if v else math.nan  # noqa: E731
+    samp = [float(f.get("sampling_time_s", math.nan)) for f in rows]
+    return {"n_fixes": len(rows), "expected_fixes": int(expected_fixes),
+            "detection_rate": det / expected_fixes if expected_fixes else math.nan,
+            "identity_rate": ok / det if det else math.nan,
+            "range_err_m": med(er), "range_err_p90_m": float(np.percentile(er, 90)) if er else math.nan,
+            "azimuth_err_deg": med(ea), "elevation_err_deg": med(ee), "err_3d_m": med(e3),
+            "sampling_time_ms": 1e3 * float(np.nanmedian(samp)) if samp and np.any(np.isfinite(samp)) else math.nan}
+
+
+def expected_fixes(method: Method, reader: CaptureReader, rows: list[dict], n_tags: int) -> int:
+    """Fixes a perfect method gives on this capture: frames x tags (DragonFly: its fix instants x tags)."""
+    n = reader.n_chirps
+    if method.name.startswith("millimetro"):
+        return (n // MILLIMETRO_FRAME_CHIRPS) * n_tags
+    if method.name == "hawkeye":
+        return n_tags
+    if method.name == "hawkeye mobile":
+        return len(range(0, n, hawkeye.HawkeyeConfig().mobile_interval)) * n_tags
+    times = {round(float(f["t_s"]), 9) for f in rows}
+    per_tag = max(len(times), _dragonfly_fix_slots(reader))
+    return per_tag * n_tags
+
+
+def _dragonfly_fix_slots(reader: CaptureReader) -> int:
+    """DragonFly localizes from every chirp (paper section 3.1): one fix slot per sampled chirp."""
+    return reader.n_chirps
+
+
+# --- slow-time frequency shift --------------------------------------------------------------------
+
+def doppler_shift_table(speeds: tuple[float, ...], workdir: Path, seed: int, n_chirps: int = 128) -> list[dict]:
+    """Measured slow-time frequency shift of a 300 Hz tag vs radial speed, on ``tinyrad-24ghz`` (Hz).
+
+    A balanced 300 Hz tag (no mean line) has slow-time lines at f_D ± f_m; the midpoint of the two
+    strongest non-clutter lines at the tag's range bin measures f_D, compared with 2v/λ.
+    """
+    prof = get_profile("tinyrad-24ghz")
+    lam = prof.wavelength_m
+    t_rep = prof.chirp_period_s
+    out = []
+    for v in speeds:
+        u = np.asarray(TAG_START) / np.linalg.norm(TAG_START)
+        traj = ConstantVelocity(TAG_START, tuple(v * u)) if v else Static(TAG_START)
+        tag = Tag(id="A", f_mod_hz=300.0, trajectory=traj, dc_fraction=0.0, co_polarized=True, phase0_rad=0.4)
+        sc = Scenario("doppler-shift", prof, (tag,), clutter=_clutter(seed), duration_s=n_chirps * t_rep)
+        path = simulate_to_capture(sc, workdir / f"shift_{v:g}.h5", seed=seed, n_chirps=n_chirps)
+        with CaptureReader(path) as r:
+            ch = r.read()
+        x = ch.samples * np.hanning(prof.n_samples)[None, None, :]
+        rs = np.fft.rfft(x, n=1024, axis=2)
+        r_axis = np.arange(rs.shape[2]) * prof.sample_rate_hz * C0 / (2 * prof.slope_hz_per_s * 1024)
+        r_mid = float(np.linalg.norm(ch.truth_pos_m[n_chirps // 2, 0]))
+        q = int(np.argmin(np.abs(r_axis - r_mid)))
+        z = rs[:, :, q - 2:q + 3]  # a few bins around the tag: the range migrates at 10 m/s
+        nf = 8192
+        spec = np.abs(np.fft.fftshift(np.fft.fft(z * np.hanning(n_chirps)[:, None, None], n=nf, axis=0), axes=0))
+        spec = spec.sum(axis=(1, 2))
+        f = np.fft.fftshift(np.fft.fftfreq(nf, t_rep))
+        spec[np.abs(f) < 60.0] = 0.0  # static clutter at the same range
+        # the two strongest separated lines
+        i1 = int(np.argmax(spec))
+        s2 = spec.copy()
+        s2[np.abs(f - f[i1]) < 150.0] = 0.0
+        i2 = int(np.argmax(s2))
+        fd = 0.5 * (f[i1] + f[i2])
+        half = 0.5 * abs(f[i1] - f[i2])
+        out.append({"speed_mps": v, "expected_hz": 2 * v / lam, "measured_hz": float(fd), "line_half_spacing_hz": half,
+                    "hz_per_mps": float(fd / v) if v else math.nan})
+    return out
+
+
+# --- figures ------------------------------------------------------------------------------------
+
+def figure_range_doppler(workdir: Path, img_dir: Path, seed: int) -> Path:
+    """Millimetro's range-Doppler map, static vs walking at 0.6 m/s (cf. paper Fig. 19a)."""
+    m = methods()["millimetro"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, case in zip(axes, (Case("static"), Case("walk 0.6 m/s", 0.6))):
+        sc = build_scenario(m, case, MILLIMETRO_FRAME_CHIRPS * m.profile.chirp_period_s, seed)
+        p = simulate_to_capture(sc, workdir / "rd.h5", seed=seed, n_chirps=MILLIMETRO_FRAME_CHIRPS)
+        with CaptureReader(p) as r:
+            ch = r.read()
+        rd = millimetro.range_doppler(ch.samples, m.profile, tx_index=ch.tx_index)
+        f = np.fft.fftshift(np.fft.fftfreq(len(rd.doppler_hz), rd.t_rep_s))
+        img = 20 * np.log10(np.fft.fftshift(rd.power, axes=1) + 1e-6)
+        keep = rd.range_m <= 12
+        ax.imshow(img[keep], aspect="auto", origin="lower", cmap="viridis", vmin=img.max() - 60, vmax=img.max(),
+                  extent=[f[0], f[-1], rd.range_m[keep][0], rd.range_m[keep][-1]])
+        fm = m.f_mod_hz[0]
+        for line in (fm, -fm):
+            ax.axvline(line, color="w", lw=0.6, ls=":")
+        ax.set_title(f"{case.name}: tag lines at ±{fm:.0f} Hz + 2v/λ")
+        ax.set_xlabel("slow-time (Doppler) frequency (Hz)")
+    axes[0].set_ylabel("range (m)")
+    fig.suptitle("Millimetro range-Doppler power (80 x 256 µs, 8 channels), dB")
+    fig.tight_layout()
+    out = img_dir / "baselines_range_doppler.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def figure_hawkeye_spectrum(workdir: Path, img_dir: Path, seed: int, n_chirps: int) -> Path:
+    """Hawkeye's long (HD-FMCW) spectrum around the tag, static vs walking (cf. paper Fig. 19b)."""
+    m = methods()["hawkeye"]
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for case, col in ((Case("static"), "C0"), (Case("walk 0.6 m/s", 0.6), "C3")):
+        sc = build_scenario(m, case, n_chirps * m.profile.chirp_period_s, seed)
+        p = simulate_to_capture(sc, workdir / "hk.h5", seed=seed, n_chirps=n_chirps)
+        with CaptureReader(p) as r:
+            ch = r.read()
+        X, _ = hawkeye.hd_fmcw(ch.samples, m.profile)
+        L = len(X)
+        f = np.arange(L) * m.profile.sample_rate_hz / L
+        sel = (f > m.f_mod_hz[0] - 2.5e3) & (f < m.f_mod_hz[0] + 2.5e3)
+        ax.plot((f[sel] - m.f_mod_hz[0]) / 1e3, 20 * np.log10(np.abs(X[sel]) + 1e-12), color=col, lw=0.6,
+                label=case.name)
+    ax.set_xlabel("frequency − f_mod (kHz)")
+    ax.set_ylabel("|X| (dBV)")
+    ax.set_title(f"Hawkeye HD-FMCW spectrum (clutter comb nulled), {n_chirps} x 8.192 ms chirps")
+    ax.legend()
+    fig.tight_layout()
+    out = img_dir / "baselines_hawkeye_spectrum.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def figure_vs_speed(results: dict, img_dir: Path) -> Path:
+    """Detection rate and median range error vs speed, one line per method."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    for mname, per_case in results.items():
+        pts = [(c["speed_mps"], c["detection_rate"], c["range_err_m"]) for c in per_case.values()
+               if not c["two_tags"] and not c["accel_mps2"]]
+        if not pts:
+            continue
+        pts.sort()
+        v, d, e = zip(*pts)
+        a1.plot(v, d, "o-", label=mname)
+        a2.plot(v, e, "o-", label=mname)
+    a1.set_xlabel("radial speed (m/s)")
+    a1.set_ylabel("detection rate")
+    a1.set_ylim(-0.05, 1.05)
+    a2.set_xlabel("radial speed (m/s)")
+    a2.set_ylabel("median range error of detections (m)")
+    a2.set_yscale("log")
+    for a in (a1, a2):
+        a.set_xscale("symlog", linthresh=0.5)
+        a.grid(alpha=0.3)
+    a1.legend(fontsize=8)
+    fig.tight_layout()
+    out = img_dir / "baselines_vs_speed.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def figure_shift(shift: list[dict], img_dir: Path) -> Path:
+    """Measured slow-time frequency shift vs speed and 2v/λ."""
+    fig, ax = plt.subplots(figsize=(5, 4))
+    v = np.array([s["speed_mps"] for s in shift])
+    ax.plot(v, [s["measured_hz"] for s in shift], "o", label="measured (simulated IF)")
+    vv = np.linspace(0, v.max(), 50)
+    ax.plot(vv, 2 * vv / get_profile("tinyrad-24ghz").wavelength_m, "-", label="2v/λ (160 Hz per m/s)")
+    ax.set_xlabel("radial speed (m/s)")
+    ax.set_ylabel("slow-time frequency shift (Hz)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    out = img_dir / "baselines_doppler_shift.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# --- the run ------------------------------------------------------------------------------------
+
+def run(small: bool, workdir: Path, img_dir: Path | None, seed: int = 7, method_names: tuple[str, ...] | None = None,
+        log: Callable[[str], None] = print) -> dict:
+    """Simulate every case for every method, localize and evaluate; returns a JSON-able dict."""
+    cases = SMALL_CASES if small else FULL_CASES
+    duration = 0.25 if small else 1.0
+    hk_chirps = int(duration / hawkeye_profile().chirp_period_s)
+    all_methods = methods()
+    names = method_names or tuple(all_methods)
+    results: dict[str, dict] = {}
+    captures: dict[tuple, Path] = {}
+    skipped = {}
+    for mname in names:
+        m = all_methods[mname]
+        results[mname] = {}
+        for case in cases:
+            key = (m.profile.name, m.f_mod_hz, m.dc_fraction, case)
+            t0 = time.perf_counter()
+            if key not in captures:
+                sc = build_scenario(m, case, duration, seed)
+                p = workdir / f"{m.profile.name}_{len(captures)}.h5"
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    captures[key] = simulate_to_capture(sc, p, seed=seed, duration_s=duration)
+            t_sim = time.perf_counter() - t0
+            with CaptureReader(captures[key]) as r:
+                t1 = time.perf_counter()
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        rows = m.run(r)
+                except ImportError as exc:
+                    skipped[mname] = f"not available: {exc}"
+                    log(f"  {mname}: skipped ({exc})")
+                    break
+                t_loc = time.perf_counter() - t1
+                n_tags = 2 if case.two_tags else 1
+                ev = evaluate(rows, r, expected_fixes(m, r, rows, n_tags))
+            ev.update(speed_mps=case.speed_mps, accel_mps2=case.accel_mps2, two_tags=case.two_tags,
+                      simulate_s=t_sim, localize_s=t_loc)
+            if mname.startswith("millimetro"):
+                ev["velocity_est_mps"] = float(np.nanmedian([f["velocity_mps"] for f in rows if f["tag"] == "A"]))
+            results[mname][case.name] = ev
+            log(f"  {mname:18s} {case.name:20s} det {ev['detection_rate']:.2f} id {ev['identity_rate']:.2f} "
+                f"dR {ev['range_err_m']:.3f} m  daz {ev['azimuth_err_deg']:.2f}°  ({t_sim:.1f}+{t_loc:.1f} s)")
+        if mname in skipped:
+            results.pop(mname)
+    speeds = (0.0, 0.6, 1.0, 3.0, 10.0) if not small else (0.0, 1.0, 10.0)
+    shift = doppler_shift_table(speeds, workdir, seed, n_chirps=128)
+    for s in shift:
+        log(f"  shift at {s['speed_mps']:4.1f} m/s: measured {s['measured_hz']:7.1f} Hz, 2v/λ {s['expected_hz']:7.1f} Hz")
+    figs = {}
+    if img_dir is not None:
+        img_dir.mkdir(parents=True, exist_ok=True)
+        figs["vs_speed"] = figure_vs_speed(results, img_dir)
+        figs["shift"] = figure_shift(shift, img_dir)
+        figs["range_doppler"] = figure_range_doppler(workdir, img_dir, seed)
+        figs["hawkeye_spectrum"] = figure_hawkeye_spectrum(workdir, img_dir, seed, hk_chirps)
+    return {"small": small, "duration_s": duration, "seed": seed, "results": results, "shift": shift,
+            "skipped": skipped, "figures": {k: str(v) for k, v in figs.items()},
+            "notes": {n: all_methods[n].note for n in names}, "hawkeye_chirps": hk_chirps}
+
+
+def _f(v: float, fmt: str) -> str:
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+
+
+def markdown(res: dict, img_rel: str = "img") -> str:
+    """The results as Markdown tables (docs/benchmarks.md body)."""
+    lines = []
+    cases = list(next(iter(res["results"].values())).keys()) if res["results"] else []
+    hdr = ("| method | detection | identity | range err (m) | range p90 (m) | azimuth err (°) | elevation err (°) "
+           "| 3D err (m) | sampling time / fix (ms) |")
+    sep = "|---|---|---|---|---|---|---|---|---|"
+    for c in cases:
+        lines += [f"#### {c}", "", hdr, sep]
+        for m, per in res["results"].items():
+            e = per[c]
+            ident = _f(e["identity_rate"], ".2f") if e["two_tags"] else "— (1 tag)"
+            lines.append(f"| {m} | {_f(e['detection_rate'], '.2f')} | {ident} | {_f(e['range_err_m'], '.3f')} | "
+                         f"{_f(e['range_err_p90_m'], '.3f')} | {_f(e['azimuth_err_deg'], '.2f')} | "
+                         f"{_f(e['elevation_err_deg'], '.2f')} | {_f(e['err_3d_m'], '.3f')} | "
+                         f"{_f(e['sampling_time_ms'], '.1f')} |")
+        lines.append("")
+    lines += ["#### Slow-time frequency shift of a 300 Hz tag (tinyrad-24ghz, 128 x 256 µs)", "",
+              "| radial speed (m/s) | 2v/λ (Hz) | measured shift (Hz) | measured Hz per m/s |", "|---|---|---|---|"]
+    for s in res["shift"]:
+        lines.append(f"| {s['speed_mps']:g} | {s['expected_hz']:.1f} | {s['measured_hz']:.1f} | "
+                     f"{_f(s['hz_per_mps'], '.1f')} |")
+    lines.append("")
+    if any(m.startswith("millimetro") for m in res["results"]):
+        lines += ["#### Millimetro's velocity estimate (median over frames, tag A)", "",
+                  "| case | true speed (m/s) | " + " | ".join(m for m in res["results"] if m.startswith("millimetro"))
+                  + " |", "|---|---|" + "---|" * sum(m.startswith("millimetro") for m in res["results"])]
+        for c in cases:
+            e0 = res["results"]["millimetro"][c] if "millimetro" in res["results"] else None
+            if e0 is None or e0["accel_mps2"]:
+                continue
+            vals = " | ".join(_f(res["results"][m][c].get("velocity_est_mps", math.nan), ".2f")
+                              for m in res["results"] if m.startswith("millimetro"))
+            lines.append(f"| {c} | {e0['speed_mps']:g} | {vals} |")
+        lines.append("")
+    for k, v in res["figures"].items():
+        lines.append(f"![{k}]({img_rel}/{Path(v).name})")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--small", action="store_true", help="small configuration (fewer cases, 0.25 s captures)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output directory for results.json, results.md and img/ (default: docs/ of the repo)")
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--methods", default=None, help="comma-separated subset of: " + ", ".join(methods()))
+    args = ap.parse_args(argv)
+    out = args.out or (ROOT / "docs")
+    img = out / "img"
+    names = tuple(s.strip() for s in args.methods.split(",")) if args.methods else None
+    if names:
+        bad = [n for n in names if n not in methods()]
+        if bad:
+            print(f"error: --methods {bad}: allowed {', '.join(methods())}", file=sys.stderr)
+            return 2
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="compare_baselines_") as tmp:
+        res = run(args.small, Path(tmp), img, args.seed, names)
+    res["runtime_s"] = time.perf_counter() - t0
+    (out / "benchmark_results.json").write_text(json.dumps(res, indent=1, default=float))
+    md = markdown(res)
+    (out / "benchmark_results.md").write_text(md)
+    print(md)
+    print(f"total {res['runtime_s']:.1f} s; wrote {out / 'benchmark_results.md'} and {out / 'benchmark_results.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

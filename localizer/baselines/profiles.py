@@ -1,0 +1,55 @@
+"""Radar profiles and tag frequencies of the baselines' own setups (SI), built from ``tinyrad-24ghz``.
+
+* Millimetro: the paper's Fig. 19 TinyRad (24 GHz, 250 MHz, 256 real samples at 1 Msps, 256 µs
+  chirps) with both Tx time-divided (Tx0, Tx1), so a frame of 80 chirps (20.48 ms) gives 40
+  slow-time samples on 2 x 4 = 8 virtual channels at λ/2 -- the published code's "4 * (number of
+  Tx)" channels. The virtual array is uniform: Tx at -3λ and -λ, Rx at 0..1.5λ.
+* Hawkeye: the same front end with the published code's long chirps, K = 8192 samples at 1 Msps
+  (8.192 ms; its constants scale as 8192/(K+1)), back-to-back, one Rx (Hawkeye uses one).
+
+References
+----------
+DragonFly paper section 7.2 and Fig. 19 (TinyRad, 80 x 256 µs chirps), Table 1 (Hawkeye 8192 x 2048
+samples at 1 MSPS); shared/reference/baselines.md.
+"""
+
+from __future__ import annotations
+
+from firmware_config.radar import RadarProfile, get_profile
+
+from .hawkeye import comb_friendly_fmod_hz
+
+MILLIMETRO_FRAME_CHIRPS = 80
+"""Chirps per Millimetro frame (paper Fig. 19: 80 x 256 µs)."""
+
+MILLIMETRO_TAG_FMOD_HZ = (300.0, 650.0)
+"""Slow-time OOK toggle frequencies of the first and second tag (Hz); 300 Hz as in Fig. 19."""
+
+
+def millimetro_profile() -> RadarProfile:
+    """TinyRad-like 24 GHz radar for Millimetro: Tx0/Tx1 time-divided, 8 virtual channels at λ/2."""
+    base = get_profile("tinyrad-24ghz")
+    return base.with_changes(
+        name="tinyrad-24ghz-2tx", tx_schedule=(0, 1),
+        description=base.description + " Both Tx time-divided (Tx0, Tx1): 8 uniform virtual channels at λ/2 "
+        "for Millimetro's angle FFT; 80 chirps = 40 slow-time samples at 512 µs.")
+
+
+def hawkeye_profile(n_rx: int = 1) -> RadarProfile:
+    """TinyRad-like 24 GHz radar with Hawkeye's 8192-sample (8.192 ms) chirps at 1 Msps, ``n_rx`` Rx."""
+    base = get_profile("tinyrad-24ghz")
+    return base.with_changes(
+        name="hawkeye-24ghz", n_samples=8192, chirp_period_s=8192 / 1.0e6, tx_schedule=(0,),
+        rx_positions_m=base.rx_positions_m[:n_rx],
+        description="TinyRad-like co-polarized 24 GHz front end with Hawkeye's long chirps: 8192 real samples "
+        f"at 1 Msps (8.192 ms, back to back), B = 250 MHz, {n_rx} Rx (Hawkeye processes one).")
+
+
+def hawkeye_tag_fmod_hz(profile: RadarProfile | None = None) -> tuple[float, float]:
+    """Fast-time modulation of the first and second Hawkeye tag near 150 kHz (Hz).
+
+    Chosen so the tags' comb offsets are 0.5 M and 0.3 M bins, clear of the clutter comb
+    (see :func:`localizer.baselines.hawkeye.comb_friendly_fmod_hz`).
+    """
+    p = profile or hawkeye_profile()
+    return (comb_friendly_fmod_hz(150e3, p.chirp_period_s, 0.5), comb_friendly_fmod_hz(150e3, p.chirp_period_s, 0.3))
