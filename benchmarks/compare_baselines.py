@@ -48,7 +48,7 @@ from localizer.baselines import hawkeye, millimetro, track_capture  # noqa: E402
 from localizer.baselines.profiles import (MILLIMETRO_FRAME_CHIRPS, MILLIMETRO_TAG_FMOD_HZ,  # noqa: E402
                                           hawkeye_profile, hawkeye_tag_fmod_hz, millimetro_profile)
 from localizer.capture import CaptureReader  # noqa: E402
-from localizer.scenarios import (ConstantAcceleration, ConstantVelocity, Offset, Reflector, Scenario,  # noqa: E402
+from localizer.scenarios import (ConstantAcceleration, ConstantVelocity, Impairments, Offset, Reflector, Scenario,  # noqa: E402
                                  Static, Tag, make_scenario, spherical_to_cartesian)
 from localizer.simulate import simulate_to_capture  # noqa: E402
 
@@ -80,10 +80,16 @@ SMALL_CASES = (Case("static"), Case("walk 0.6 m/s", 0.6), Case("10 m/s", 10.0),
 
 TAG_START = spherical_to_cartesian(5.0, 10.0, 5.0)
 """The test tag starts at 5 m, azimuth 10°, elevation 5° and moves radially away (m)."""
-ACCEL_START = spherical_to_cartesian(8.0, 10.0, 5.0)
-"""The accelerating tag starts at rest at 8 m and accelerates radially towards the radar (m)."""
+ACCEL_START = TAG_START
+"""The accelerating tag starts at rest at the same place and accelerates radially away (m)."""
 SECOND_TAG = spherical_to_cartesian(3.5, -25.0, 0.0)
 """The second tag of the two-tag scenes, static (m)."""
+CO_POL_IF_GAIN_DB = 50.0
+"""IF gain of the co-polarized TinyRad-like radars (dB): 10 dB below the simulator's default so the
+room clutter (up to ~2.5 V at 60 dB) does not clip the ±1 V ADC; noise stays near 1 LSB."""
+HAWKEYE_MIN_CHIRPS = 64
+"""Fewest chirps per Hawkeye capture (0.52 s): the comb spacing M must leave room for the clutter guard
+(8 bins either side) and two tag combs at M/3 and 2M/3 (the published code uses M = 2048, 16.7 s)."""
 CARRIER_OFFSET_M = (0.1, 0.25, -0.3)
 """The person/vehicle carrying a moving tag: a 1 m² co-polarized reflector this far from it (m)."""
 
@@ -99,6 +105,12 @@ class Method:
     co_polarized: bool
     run: Callable[[CaptureReader], list[dict]]
     note: str
+    if_gain_db: float = 60.0
+    min_chirps: int = 0
+
+    def duration_s(self, duration_s: float) -> float:
+        """Capture length for a scene of ``duration_s``: at least ``min_chirps`` chirps (s)."""
+        return max(duration_s, self.min_chirps * self.profile.chirp_period_s)
 
 
 def _baseline_rows(fixes) -> list[dict]:
@@ -140,15 +152,18 @@ def methods() -> dict[str, Method]:
         "dragonfly": Method("dragonfly", get_profile("dragonfly-24ghz"), (250e3, 325e3), 0.0, False, _run_dragonfly,
                             "single chirp (intra-chirp 250 kHz tag), cross-polarized radar, 2 Tx time-divided"),
         "millimetro": Method("millimetro", millimetro_profile(), MILLIMETRO_TAG_FMOD_HZ, 1.0, True, _run_millimetro,
-                             "80 x 256 µs chirps per fix (Tx0/Tx1 time-divided), 300 Hz OOK tag, ±7.2 m/s templates"),
+                             "80 x 256 µs chirps per fix (1 Tx, 4 Rx), 300 Hz OOK tag, ±7.2 m/s templates",
+                             CO_POL_IF_GAIN_DB),
         "millimetro ±1 m/s": Method("millimetro ±1 m/s", millimetro_profile(), MILLIMETRO_TAG_FMOD_HZ, 1.0, True,
                                     lambda r: _run_millimetro(r, millimetro.MillimetroConfig(v_max_mps=1.0)),
-                                    "the published static variant of the template grid (±1 m/s)"),
+                                    "the published static variant of the template grid (±1 m/s)", CO_POL_IF_GAIN_DB),
         "hawkeye": Method("hawkeye", hp, hawkeye_tag_fmod_hz(hp), 0.0, True, _run_hawkeye,
-                          "static mode: the whole capture of 8.192 ms chirps per fix, 150 kHz tag, 1 Rx"),
+                          "static mode: the whole capture of 8.192 ms chirps per fix, 150 kHz tag, 1 Rx", CO_POL_IF_GAIN_DB,
+                          HAWKEYE_MIN_CHIRPS),
         "hawkeye mobile": Method("hawkeye mobile", hp, hawkeye_tag_fmod_hz(hp), 0.0, True,
                                  lambda r: _run_hawkeye(r, "mobile"),
-                                 "mobile mode: comb filter over the capture, a fix every 40 chirps"),
+                                 "mobile mode: comb filter over the capture, a fix every 40 chirps", CO_POL_IF_GAIN_DB,
+                                 HAWKEYE_MIN_CHIRPS),
     }
 
 
@@ -162,7 +177,7 @@ def build_scenario(method: Method, case: Case, duration_s: float, seed: int) -> 
     u = np.asarray(TAG_START) / np.linalg.norm(TAG_START)
     if case.accel_mps2:
         ua = np.asarray(ACCEL_START) / np.linalg.norm(ACCEL_START)
-        traj: Any = ConstantAcceleration(ACCEL_START, (0.0, 0.0, 0.0), tuple(-case.accel_mps2 * ua))
+        traj: Any = ConstantAcceleration(ACCEL_START, (0.0, 0.0, 0.0), tuple(case.accel_mps2 * ua))
     elif case.speed_mps:
         traj = ConstantVelocity(TAG_START, tuple(case.speed_mps * u))
     else:
@@ -175,7 +190,8 @@ def build_scenario(method: Method, case: Case, duration_s: float, seed: int) -> 
     if case.speed_mps or case.accel_mps2:
         clutter = clutter + (Reflector(Offset(traj, CARRIER_OFFSET_M), rcs_m2=1.0),)
     return Scenario(f"{case.name} ({method.name})", method.profile, tuple(tags), clutter=clutter,
-                    duration_s=duration_s, description=f"benchmark scene {case.name!r} for {method.name}")
+                    impairments=Impairments(if_gain_db=method.if_gain_db), duration_s=duration_s,
+                    description=f"benchmark scene {case.name!r} for {method.name}")
 
 
 # --- evaluation ---------------------------------------------------------------------------------
@@ -296,7 +312,8 @@ def doppler_shift_table(speeds: tuple[float, ...], workdir: Path, seed: int, n_c
         u = np.asarray(TAG_START) / np.linalg.norm(TAG_START)
         traj = ConstantVelocity(TAG_START, tuple(v * u)) if v else Static(TAG_START)
         tag = Tag(id="A", f_mod_hz=300.0, trajectory=traj, dc_fraction=0.0, co_polarized=True, phase0_rad=0.4)
-        sc = Scenario("doppler-shift", prof, (tag,), clutter=_clutter(seed), duration_s=n_chirps * t_rep)
+        sc = Scenario("doppler-shift", prof, (tag,), clutter=_clutter(seed), duration_s=n_chirps * t_rep,
+                      impairments=Impairments(if_gain_db=CO_POL_IF_GAIN_DB))
         path = simulate_to_capture(sc, workdir / f"shift_{v:g}.h5", seed=seed, n_chirps=n_chirps)
         with CaptureReader(path) as r:
             ch = r.read()
@@ -434,7 +451,8 @@ def run(small: bool, workdir: Path, img_dir: Path | None, seed: int = 7, method_
     """Simulate every case for every method, localize and evaluate; returns a JSON-able dict."""
     cases = SMALL_CASES if small else FULL_CASES
     duration = 0.25 if small else 1.0
-    hk_chirps = int(duration / hawkeye_profile().chirp_period_s)
+    hk_chirps = int(round(max(duration, HAWKEYE_MIN_CHIRPS * hawkeye_profile().chirp_period_s)
+                          / hawkeye_profile().chirp_period_s))
     all_methods = methods()
     names = method_names or tuple(all_methods)
     results: dict[str, dict] = {}
@@ -447,11 +465,12 @@ def run(small: bool, workdir: Path, img_dir: Path | None, seed: int = 7, method_
             key = (m.profile.name, m.f_mod_hz, m.dc_fraction, case)
             t0 = time.perf_counter()
             if key not in captures:
-                sc = build_scenario(m, case, duration, seed)
+                dur = m.duration_s(duration)
+                sc = build_scenario(m, case, dur, seed)
                 p = workdir / f"{m.profile.name}_{len(captures)}.h5"
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    captures[key] = simulate_to_capture(sc, p, seed=seed, duration_s=duration)
+                    captures[key] = simulate_to_capture(sc, p, seed=seed, duration_s=dur)
             t_sim = time.perf_counter() - t0
             with CaptureReader(captures[key]) as r:
                 t1 = time.perf_counter()

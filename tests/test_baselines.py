@@ -17,7 +17,8 @@ from localizer.baselines import FIX_COLUMNS, hawkeye as hk, millimetro as mm, to
 from localizer.capture import CaptureReader, CaptureWriter
 from localizer.errors import LocalizerError
 
-MM_PROFILE = get_profile("tinyrad-24ghz").with_changes(name="tinyrad-24ghz-2tx", tx_schedule=(0, 1))
+MM_PROFILE = get_profile("tinyrad-24ghz")  # the paper's Fig. 19 TinyRad: 1 Tx, 4 Rx, 256 µs chirps
+MM_2TX = MM_PROFILE.with_changes(name="tinyrad-24ghz-2tx", tx_schedule=(0, 1))
 HK_PROFILE = get_profile("tinyrad-24ghz").with_changes(name="hawkeye-24ghz", n_samples=8192, chirp_period_s=8.192e-3)
 CLUTTER = [(polar(3.0, -30), 30.0), (polar(7.0, 20), 50.0), (polar(12.0, 5), 20.0), (polar(20.0, -50), 40.0)]
 HK_FMOD = hk.comb_friendly_fmod_hz(150e3, HK_PROFILE.chirp_period_s, 0.5)
@@ -37,27 +38,39 @@ def test_millimetro_static_tag(r, az):
     fr, txi = synth(MM_PROFILE, 80, [_mm_tag(r, az)], CLUTTER, noise=0.05, seed=1)
     (fix,) = mm.localize_frame(fr, MM_PROFILE, 300.0, tx_index=txi)
     assert abs(fix.range_m - r) <= MM_PROFILE.range_resolution_m  # within one range cell (0.6 m)
-    assert abs(math.degrees(fix.azimuth_rad) - az) <= math.degrees(_rayleigh_rad(8)) / 2
-    assert abs(fix.velocity_mps) <= 0.05 + 1e-9
+    assert abs(math.degrees(fix.azimuth_rad) - az) <= math.degrees(_rayleigh_rad(4)) / 2
+    v_res = MM_PROFILE.wavelength_m / (2 * 80 * MM_PROFILE.chirp_period_s)  # Doppler resolution, 0.31 m/s
+    assert abs(fix.velocity_mps) <= v_res / 2
     assert math.isnan(fix.elevation_rad) and fix.snr_db > 10
 
 
 def test_millimetro_two_tags_by_fmod():
     """Static tags apart in f_m are told apart with the published static grid (±1 m/s) ...
 
-    ... and confused with the shipped mobility grid (±7.2 m/s): the 700 Hz family, shifted by
-    6 m/s (960 Hz), lands on the 300 Hz tag's lines, and a template whose lines were pushed past the
-    band edge weighs its remaining lines more (T' = 3T/ΣT).
+    ... and confused with the shipped mobility grid (±7.2 m/s): the 300 Hz family shifted by
+    2.15 m/s (+344 Hz) lands on the stronger 650 Hz tag's line -- a Doppler shift of 2v/λ is
+    indistinguishable from another tag's frequency (paper section 7.2).
     """
-    tags = [_mm_tag(6.0, -15.0, f=300.0), _mm_tag(15.0, 25.0, f=700.0)]
+    tags = [_mm_tag(5.0, 10.0, f=300.0), _mm_tag(3.5, -25.0, f=650.0, amp=2.0)]
     fr, txi = synth(MM_PROFILE, 80, tags, CLUTTER, noise=0.05, seed=2)
     static = mm.MillimetroConfig(v_max_mps=1.0)
-    fa, fb = mm.localize_frame(fr, MM_PROFILE, [300.0, 700.0], tx_index=txi, tags=["a", "b"], config=static)
+    fa, fb = mm.localize_frame(fr, MM_PROFILE, [300.0, 650.0], tx_index=txi, tags=["a", "b"], config=static)
     assert (fa.tag, fb.tag) == ("a", "b")
-    assert abs(fa.range_m - 6.0) < 0.6 and abs(fb.range_m - 15.0) < 0.6
-    assert abs(math.degrees(fa.azimuth_rad) + 15) < 7 and abs(math.degrees(fb.azimuth_rad) - 25) < 7
-    _, fb = mm.localize_frame(fr, MM_PROFILE, [300.0, 700.0], tx_index=txi, tags=["a", "b"])
-    assert abs(fb.range_m - 6.0) < 0.6 and abs(fb.velocity_mps) > 5  # tag b reported at tag a's place
+    assert abs(fa.range_m - 5.0) < 0.6 and abs(fb.range_m - 3.5) < 0.6
+    assert abs(math.degrees(fa.azimuth_rad) - 10) < 15 and abs(math.degrees(fb.azimuth_rad) + 25) < 15
+    fa, _ = mm.localize_frame(fr, MM_PROFILE, [300.0, 650.0], tx_index=txi, tags=["a", "b"])
+    assert abs(fa.range_m - 3.5) < 0.6 and abs(fa.velocity_mps * 2 / MM_PROFILE.wavelength_m - 350) < 50
+
+
+def test_millimetro_two_tx_virtual_array():
+    """With Tx0/Tx1 time-divided the frame has 2 x 4 = 8 uniform virtual channels at λ/2."""
+    fr, txi = synth(MM_2TX, 80, [_mm_tag(9.0, -20.0)], CLUTTER, noise=0.05, seed=12)
+    cube, t_rep, x = mm.arrange_frame(fr, MM_2TX, txi)
+    assert cube.shape == (40, 8, 256) and t_rep == pytest.approx(512e-6)
+    assert np.diff(x) == pytest.approx(np.full(7, 0.5 * MM_2TX.wavelength_m))
+    (fix,) = mm.localize_frame(fr, MM_2TX, 300.0, tx_index=txi)
+    assert abs(fix.range_m - 9.0) <= MM_2TX.range_resolution_m
+    assert abs(math.degrees(fix.azimuth_rad) + 20) <= math.degrees(_rayleigh_rad(8)) / 2
 
 
 def test_template_shift_is_2v_over_lambda():
@@ -66,14 +79,14 @@ def test_template_shift_is_2v_over_lambda():
     assert 2.0 / lam == pytest.approx(160.1, abs=0.1)
     cfg = mm.MillimetroConfig()
     t_rep = MM_PROFILE.cycle_s
-    tpl = mm.templates(300.0, 40, t_rep, lam, cfg)
+    tpl = mm.templates(300.0, 80, t_rep, lam, cfg)
     vel = cfg.velocities_mps
     j0 = int(np.argmax(tpl[np.argmin(np.abs(vel))][:128]))
-    assert j0 == round(300.0 * 256 * t_rep)
+    assert abs(j0 - 300.0 * 256 * t_rep) <= 1.0
     for v in (0.6, 1.0, 2.0):
         jv = int(np.argmax(tpl[np.argmin(np.abs(vel - v))][:128]))
         f_shift = (jv - j0) / (256 * t_rep)
-        assert abs(f_shift - 2 * v / lam) <= 1.0 / (256 * t_rep)  # one Doppler bin (7.6 Hz)
+        assert abs(f_shift - 2 * v / lam) <= 1.0 / (256 * t_rep)  # one Doppler bin (15 Hz)
 
 
 def test_clutter_weight_kills_clutter_columns():
@@ -99,7 +112,7 @@ def test_millimetro_index_quirk_reproduced():
 def test_millimetro_velocity_and_its_limits():
     fr, txi = synth(MM_PROFILE, 80, [_mm_tag(10.0, 0.0, v=0.6)], CLUTTER, noise=0.05, seed=5)
     fix = mm.localize_frame(fr, MM_PROFILE, 300.0, tx_index=txi)[0]
-    assert abs(fix.velocity_mps - 0.6) <= 0.1
+    assert abs(fix.velocity_mps - 0.6) <= 0.15
     # 10 m/s lies outside the ±7.2 m/s template grid (and past the slow-time Nyquist of 1/(2 T_rep))
     fr, txi = synth(MM_PROFILE, 80, [_mm_tag(10.0, 0.0, v=10.0)], CLUTTER, noise=0.05, seed=5)
     fix = mm.localize_frame(fr, MM_PROFILE, 300.0, tx_index=txi)[0]
@@ -110,7 +123,7 @@ def test_millimetro_bad_frame():
     with pytest.raises(LocalizerError, match="expected"):
         mm.localize_frame(np.zeros((80, 3, 256)), MM_PROFILE, 300.0)
     with pytest.raises(LocalizerError, match="schedule"):
-        mm.localize_frame(np.zeros((80, 4, 256)), MM_PROFILE, 300.0, tx_index=[0] * 80)
+        mm.localize_frame(np.zeros((80, 4, 256)), MM_2TX, 300.0, tx_index=[0] * 80)
 
 
 def _hk_tag(r, v=0.0, f=HK_FMOD, amp=1.0):

@@ -1,9 +1,8 @@
 """Radar profiles and tag frequencies of the baselines' own setups (SI), built from ``tinyrad-24ghz``.
 
 * Millimetro: the paper's Fig. 19 TinyRad (24 GHz, 250 MHz, 256 real samples at 1 Msps, 256 µs
-  chirps) with both Tx time-divided (Tx0, Tx1), so a frame of 80 chirps (20.48 ms) gives 40
-  slow-time samples on 2 x 4 = 8 virtual channels at λ/2 -- the published code's "4 * (number of
-  Tx)" channels. The virtual array is uniform: Tx at -3λ and -λ, Rx at 0..1.5λ.
+  chirps, one Tx, 4 Rx at λ/2): a frame of 80 chirps (20.48 ms) is 80 slow-time samples on 4
+  channels (the published code's "4 * (number of Tx)" channels).
 * Hawkeye: the same front end with the published code's long chirps, K = 8192 samples at 1 Msps
   (8.192 ms; its constants scale as 8192/(K+1)), back-to-back, one Rx (Hawkeye uses one).
 
@@ -27,12 +26,13 @@ MILLIMETRO_TAG_FMOD_HZ = (300.0, 650.0)
 
 
 def millimetro_profile() -> RadarProfile:
-    """TinyRad-like 24 GHz radar for Millimetro: Tx0/Tx1 time-divided, 8 virtual channels at λ/2."""
-    base = get_profile("tinyrad-24ghz")
-    return base.with_changes(
-        name="tinyrad-24ghz-2tx", tx_schedule=(0, 1),
-        description=base.description + " Both Tx time-divided (Tx0, Tx1): 8 uniform virtual channels at λ/2 "
-        "for Millimetro's angle FFT; 80 chirps = 40 slow-time samples at 512 µs.")
+    """The paper's Fig. 19 TinyRad: ``tinyrad-24ghz`` as is (Tx0 only, 4 Rx at λ/2, 256 µs chirps).
+
+    80 chirps are 80 slow-time samples at 256 µs (slow-time band ±1953 Hz) on 4 channels. A
+    2-Tx time-divided variant (8 virtual channels, 40 slow-time samples at 512 µs) is
+    ``get_profile("tinyrad-24ghz").with_changes(tx_schedule=(0, 1))``; the back-end handles both.
+    """
+    return get_profile("tinyrad-24ghz")
 
 
 def hawkeye_profile(n_rx: int = 1) -> RadarProfile:
@@ -48,8 +48,8 @@ def hawkeye_profile(n_rx: int = 1) -> RadarProfile:
 def hawkeye_tag_fmod_hz(profile: RadarProfile | None = None) -> tuple[float, float]:
     """Fast-time modulation of the first and second Hawkeye tag near 150 kHz (Hz).
 
-    Chosen so the tags' comb offsets are 0.5 M and 0.3 M bins, clear of the clutter comb
-    (see :func:`localizer.baselines.hawkeye.comb_friendly_fmod_hz`).
+    Chosen so the tags' comb offsets are M/3 and 2M/3 bins: as far from the clutter comb and from
+    each other as two tags can be (see :func:`localizer.baselines.hawkeye.comb_friendly_fmod_hz`).
     """
     p = profile or hawkeye_profile()
-    return (comb_friendly_fmod_hz(150e3, p.chirp_period_s, 0.5), comb_friendly_fmod_hz(150e3, p.chirp_period_s, 0.3))
+    return (comb_friendly_fmod_hz(150e3, p.chirp_period_s, 1 / 3), comb_friendly_fmod_hz(150e3, p.chirp_period_s, 2 / 3))
