@@ -126,23 +126,12 @@ def _run_hawkeye(reader: CaptureReader, mode: str = "static") -> list[dict]:
 
 
 def _run_dragonfly(reader: CaptureReader) -> list[dict]:
-    from localizer.pipeline import track_capture as df_track  # the pipeline engineer's back-end
+    from localizer.pipeline import track_capture as df_track  # the DragonFly pipeline
 
-    res = df_track(reader)
-    fixes = getattr(res, "fixes", res)
-    rows = []
     chirp_s = reader.profile.n_samples / reader.profile.sample_rate_hz
-    for f in fixes:
-        if dataclasses.is_dataclass(f):
-            d = dataclasses.asdict(f)
-        elif isinstance(f, dict):
-            d = dict(f)
-        else:
-            d = {k: getattr(f, k) for k in ("t_s", "tag", "range_m", "azimuth_deg", "elevation_deg", "x_m", "y_m",
-                                            "z_m", "snr_db") if hasattr(f, k)}
-        d.setdefault("sampling_time_s", chirp_s)
-        rows.append(d)
-    return rows
+    # a DragonFly fix's t_s is its chirp's first sample; the position refers to the chirp's middle
+    return [dict(dataclasses.asdict(f), t_ref_s=f.t_s + 0.5 * chirp_s, sampling_time_s=chirp_s)
+            for f in df_track(reader)]
 
 
 def methods() -> dict[str, Method]:
@@ -242,7 +231,7 @@ def evaluate(rows: list[dict], reader: CaptureReader, expected_fixes: int) -> di
         tag = str(f["tag"])
         if tag not in ids:
             continue
-        truths = _at(tt, pos, float(f["t_s"]))
+        truths = _at(tt, pos, float(f.get("t_ref_s", f["t_s"])))
         sph = [_sph(p) for p in truths]
         az = float(f.get("azimuth_deg", math.nan))
         dist = []
@@ -286,14 +275,7 @@ def expected_fixes(method: Method, reader: CaptureReader, rows: list[dict], n_ta
         return n_tags
     if method.name == "hawkeye mobile":
         return len(range(0, n, hawkeye.HawkeyeConfig().mobile_interval)) * n_tags
-    times = {round(float(f["t_s"]), 9) for f in rows}
-    per_tag = max(len(times), _dragonfly_fix_slots(reader))
-    return per_tag * n_tags
-
-
-def _dragonfly_fix_slots(reader: CaptureReader) -> int:
-    """DragonFly localizes from every chirp (paper section 3.1): one fix slot per sampled chirp."""
-    return reader.n_chirps
+    return n * n_tags  # DragonFly localizes from every chirp (paper section 3.1)
 
 
 # --- slow-time frequency shift --------------------------------------------------------------------

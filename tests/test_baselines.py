@@ -215,3 +215,20 @@ def test_track_capture_reads_files(tmp_path):
             track_capture(r, "music")
         with pytest.raises(LocalizerError, match="frames of"):
             track_capture(r, "millimetro", frame_chirps=1000)
+
+
+def test_same_track_csv_as_the_pipeline(tmp_path):
+    from localizer.pipeline import CSV_COLUMNS, read_track_csv, write_track_csv
+    from localizer.baselines import as_track_fixes
+
+    fr, txi = synth(MM_PROFILE, 160, [_mm_tag(9.0, -10.0)], CLUTTER, noise=0.05, seed=13)
+    p = _write_capture(tmp_path / "mm.h5", MM_PROFILE, fr, txi, [300.0])
+    with CaptureReader(p) as r:
+        rows = as_track_fixes(track_capture(r, "millimetro"), r)
+    assert len(rows) == 2 and rows[1].chirp_index == 80
+    n = write_track_csv(tmp_path / "t.csv", rows)
+    back = read_track_csv(tmp_path / "t.csv")
+    assert n == 2 and list(back) == CSV_COLUMNS
+    assert np.all(np.isnan(back["elevation_deg"])) and np.all(np.isnan(back["z_m"]))
+    assert back["range_m"] == pytest.approx([9.0, 9.0], abs=0.6)
+    assert back["f_mod_hz"] == pytest.approx([300.0, 300.0])

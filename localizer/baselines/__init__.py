@@ -29,8 +29,8 @@ METHODS = ("millimetro", "hawkeye")
 DEFAULT_FRAME_CHIRPS = {"millimetro": 80, "hawkeye": None}
 """Chirps per frame: Millimetro 80 (the paper's Fig. 19, 80 x 256 µs); Hawkeye the whole capture."""
 
-__all__ = ["METHODS", "DEFAULT_FRAME_CHIRPS", "FIX_COLUMNS", "BaselineFix", "track_capture", "tags_from_plan",
-           "to_cartesian", "write_fixes_csv", "millimetro", "hawkeye"]
+__all__ = ["METHODS", "DEFAULT_FRAME_CHIRPS", "FIX_COLUMNS", "BaselineFix", "track_capture", "as_track_fixes",
+           "tags_from_plan", "to_cartesian", "write_fixes_csv", "millimetro", "hawkeye"]
 
 
 def tags_from_plan(reader, f_mod_hz: Sequence[float] | None = None) -> tuple[list[str], list[float]]:
@@ -151,3 +151,57 @@ def track_capture(reader, method: str, *, config=None, frame_chirps: int | None 
                 progress(i + 1, n_frames, "hawkeye frames")
     return sorted(out, key=lambda f: (f.t_s, f.tag))
 
+
+
+def as_track_fixes(fixes: Sequence[BaselineFix], reader=None, f_mod_hz: Sequence[float] | None = None) -> list:
+    """Baseline fixes as the DragonFly pipeline's :class:`localizer.pipeline.Fix` rows (same track CSV).
+
+    Columns a method cannot give are NaN (elevation and z for both baselines, azimuth, x and y for
+    Hawkeye); ``radial_velocity_mps`` is Millimetro's template velocity; ``t_s`` is the centre of
+    the frame the fix was computed from (a frame has no single chirp); ``chirp_index`` is the
+    frame's first chirp; ground truth, when the capture has it, is interpolated to ``t_s``.
+
+    Parameters
+    ----------
+    fixes : sequence of BaselineFix
+    reader : localizer.capture.CaptureReader, optional
+        The capture the fixes came from (for ground truth and the tags' frequencies).
+    f_mod_hz : sequence of float, optional
+        Tag frequencies if the capture's plan lacks them.
+
+    Returns
+    -------
+    list of localizer.pipeline.Fix
+        Write them with :func:`localizer.pipeline.write_track_csv`.
+    """
+    from ..pipeline import Fix
+
+    fmod: dict[str, float] = {}
+    truth = None
+    if reader is not None:
+        try:
+            labels, fms = tags_from_plan(reader, f_mod_hz)
+            fmod = dict(zip(labels, fms))
+        except LocalizerError:
+            pass
+        if reader.truth_tag_ids is not None and reader.n_chirps:
+            ts, pos = [], []
+            for ch in reader.iter_chunks(1024):
+                ts.append(ch.t_s + reader.truth_time_offset_s)
+                pos.append(ch.truth_pos_m)
+            truth = (np.concatenate(ts), np.concatenate(pos), [str(i) for i in reader.truth_tag_ids])
+    dur = reader.profile.chirp_period_s if reader is not None else math.nan
+    out = []
+    for f in fixes:
+        x, y, z = f.position_m
+        tx = ty = tz = math.nan
+        if truth is not None and f.tag in truth[2]:
+            k = truth[2].index(f.tag)
+            tx, ty, tz = (float(np.interp(f.t_s, truth[0], truth[1][:, k, a])) for a in range(3))
+        first = int(round((f.t_s - 0.5 * f.sampling_time_s) / dur)) if math.isfinite(dur) and \
+            math.isfinite(f.sampling_time_s) else 0
+        out.append(Fix(t_s=f.t_s, tag=f.tag, range_m=f.range_m, azimuth_deg=math.degrees(f.azimuth_rad),
+                       elevation_deg=math.degrees(f.elevation_rad), x_m=float(x), y_m=float(y), z_m=float(z),
+                       snr_db=f.snr_db, radial_velocity_mps=f.velocity_mps, tx_index=-1, chirp_index=max(first, 0),
+                       exception=False, f_mod_hz=fmod.get(f.tag, math.nan), truth_x_m=tx, truth_y_m=ty, truth_z_m=tz))
+    return out
