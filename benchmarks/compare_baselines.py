@@ -299,25 +299,24 @@ def doppler_shift_table(speeds: tuple[float, ...], workdir: Path, seed: int, n_c
         path = simulate_to_capture(sc, workdir / f"shift_{v:g}.h5", seed=seed, n_chirps=n_chirps)
         with CaptureReader(path) as r:
             ch = r.read()
-        x = ch.samples * np.hanning(prof.n_samples)[None, None, :]
+        x = ch.samples - ch.samples.mean(axis=0, keepdims=True)  # static clutter repeats every chirp: remove it
+        x = x * np.hanning(prof.n_samples)[None, None, :]
         rs = np.fft.rfft(x, n=1024, axis=2)
         r_axis = np.arange(rs.shape[2]) * prof.sample_rate_hz * C0 / (2 * prof.slope_hz_per_s * 1024)
         r_mid = float(np.linalg.norm(ch.truth_pos_m[n_chirps // 2, 0]))
         q = int(np.argmin(np.abs(r_axis - r_mid)))
         z = rs[:, :, q - 2:q + 3]  # a few bins around the tag: the range migrates at 10 m/s
         nf = 8192
-        spec = np.abs(np.fft.fftshift(np.fft.fft(z * np.hanning(n_chirps)[:, None, None], n=nf, axis=0), axes=0))
-        spec = spec.sum(axis=(1, 2))
-        f = np.fft.fftshift(np.fft.fftfreq(nf, t_rep))
-        spec[np.abs(f) < 60.0] = 0.0  # static clutter at the same range
-        # the two strongest separated lines
-        i1 = int(np.argmax(spec))
-        s2 = spec.copy()
-        s2[np.abs(f - f[i1]) < 150.0] = 0.0
-        i2 = int(np.argmax(s2))
-        fd = 0.5 * (f[i1] + f[i2])
-        half = 0.5 * abs(f[i1] - f[i2])
-        out.append({"speed_mps": v, "expected_hz": 2 * v / lam, "measured_hz": float(fd), "line_half_spacing_hz": half,
+        spec = np.abs(np.fft.fft(z * np.hanning(n_chirps)[:, None, None], n=nf, axis=0)).sum(axis=(1, 2))
+        df = 1.0 / (nf * t_rep)
+        # the tag's fundamental pair f_D ± f_m: the shift maximizing their summed magnitude (aliasing wraps)
+        k_m = 300.0 / df
+        j = np.arange(nf)
+        pair = np.interp((j + k_m) % nf, j, spec, period=nf) + np.interp((j - k_m) % nf, j, spec, period=nf)
+        jd = int(np.argmax(pair))
+        fd = (jd if jd < nf // 2 else jd - nf) * df
+        out.append({"speed_mps": v, "expected_hz": 2 * v / lam, "expected_centre_hz": 2 * v * prof.center_frequency_hz / C0,
+                    "measured_hz": float(fd),
                     "hz_per_mps": float(fd / v) if v else math.nan})
     return out
 
