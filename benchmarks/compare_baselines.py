@@ -344,7 +344,9 @@ def figure_range_doppler(workdir: Path, img_dir: Path, seed: int) -> Path:
         ax.set_title(f"{case.name}: tag lines at ±{fm:.0f} Hz + 2v/λ")
         ax.set_xlabel("slow-time (Doppler) frequency (Hz)")
     axes[0].set_ylabel("range (m)")
-    fig.suptitle("Millimetro range-Doppler power (80 x 256 µs, 8 channels), dB")
+    fig.suptitle(f"Millimetro range-Doppler power ({MILLIMETRO_FRAME_CHIRPS} x {m.profile.chirp_period_s * 1e6:.0f} µs, "
+                 f"{m.profile.n_rx * len(set(t for t in m.profile.tx_schedule if t >= 0))} channels, "
+                 "min-max normalised), dB")
     fig.tight_layout()
     out = img_dir / "baselines_range_doppler.png"
     fig.savefig(out, dpi=110)
@@ -365,11 +367,12 @@ def figure_hawkeye_spectrum(workdir: Path, img_dir: Path, seed: int, n_chirps: i
         L = len(X)
         f = np.arange(L) * m.profile.sample_rate_hz / L
         sel = (f > m.f_mod_hz[0] - 2.5e3) & (f < m.f_mod_hz[0] + 2.5e3)
-        ax.plot((f[sel] - m.f_mod_hz[0]) / 1e3, 20 * np.log10(np.abs(X[sel]) + 1e-12), color=col, lw=0.6,
-                label=case.name)
+        a = np.abs(X[sel])
+        db = np.where(a > 0, 20 * np.log10(np.where(a > 0, a, 1.0)), np.nan)  # nulled clutter comb: gaps
+        ax.plot((f[sel] - m.f_mod_hz[0]) / 1e3, db, color=col, lw=0.6, label=case.name)
     ax.set_xlabel("frequency − f_mod (kHz)")
     ax.set_ylabel("|X| (dBV)")
-    ax.set_title(f"Hawkeye HD-FMCW spectrum (clutter comb nulled), {n_chirps} x 8.192 ms chirps")
+    ax.set_title(f"Hawkeye HD-FMCW spectrum around the tag (clutter comb nulled: gaps), {n_chirps} x 8.192 ms chirps")
     ax.legend()
     fig.tight_layout()
     out = img_dir / "baselines_hawkeye_spectrum.png"
