@@ -87,6 +87,9 @@ SECOND_TAG = spherical_to_cartesian(3.5, -25.0, 0.0)
 CO_POL_IF_GAIN_DB = 50.0
 """IF gain of the co-polarized TinyRad-like radars (dB): 10 dB below the simulator's default so the
 room clutter (up to ~2.5 V at 60 dB) does not clip the ±1 V ADC; noise stays near 1 LSB."""
+DRAGONFLY_MIN_CHIRPS = 48
+"""Fewest chirps per DragonFly capture (0.33 s): its elevation tracker initialises on the first 40
+chirps before it releases their fixes (localizer.elevation.ElevationConfig.init_chirps)."""
 HAWKEYE_MIN_CHIRPS = 64
 """Fewest chirps per Hawkeye capture (0.52 s): the comb spacing M must leave room for the clutter guard
 (8 bins either side) and two tag combs at M/3 and 2M/3 (the published code uses M = 2048, 16.7 s)."""
@@ -109,8 +112,10 @@ class Method:
     min_chirps: int = 0
 
     def duration_s(self, duration_s: float) -> float:
-        """Capture length for a scene of ``duration_s``: at least ``min_chirps`` chirps (s)."""
-        return max(duration_s, self.min_chirps * self.profile.chirp_period_s)
+        """Capture length for a scene of ``duration_s``: at least ``min_chirps`` sampled chirps (s)."""
+        active = sum(1 for t in self.profile.tx_schedule if t >= 0)
+        per_chirp = self.profile.cycle_s / active  # idle slots take time too
+        return max(duration_s, (self.min_chirps + 0.5) * per_chirp)
 
 
 def _baseline_rows(fixes) -> list[dict]:
@@ -139,7 +144,8 @@ def methods() -> dict[str, Method]:
     hp = hawkeye_profile()
     return {
         "dragonfly": Method("dragonfly", get_profile("dragonfly-24ghz"), (250e3, 325e3), 0.0, False, _run_dragonfly,
-                            "single chirp (intra-chirp 250 kHz tag), cross-polarized radar, 2 Tx time-divided"),
+                            "single chirp (intra-chirp 250 kHz tag), cross-polarized radar, 2 Tx time-divided",
+                            min_chirps=DRAGONFLY_MIN_CHIRPS),
         "millimetro": Method("millimetro", millimetro_profile(), MILLIMETRO_TAG_FMOD_HZ, 1.0, True, _run_millimetro,
                              "80 x 256 µs chirps per fix (1 Tx, 4 Rx), 300 Hz OOK tag, ±7.2 m/s templates",
                              CO_POL_IF_GAIN_DB),

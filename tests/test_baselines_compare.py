@@ -68,7 +68,6 @@ def test_baselines_static_then_lost_or_confused(small):
     assert hk["two tags, 1 m/s"]["identity_rate"] <= 0.6
 
 
-@pytest.mark.xfail(reason="interim: the DragonFly pipeline (feat/pipeline) gives no fixes yet", strict=False)
 def test_dragonfly_keeps_the_tags(small):
     _, res, _ = small
     if "dragonfly" not in res["results"]:
