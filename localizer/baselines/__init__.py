@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -124,7 +125,6 @@ def track_capture(reader, method: str, *, config=None, frame_chirps: int | None 
     if fc < 2 or n < fc:
         raise LocalizerError(f"{reader.path}: {n} chirps; {method} needs frames of {fc} chirps (frame_chirps >= 2, "
                              "at most the capture length)")
-    dur = prof.n_samples / prof.sample_rate_hz
     n_frames = n // fc
     out: list[BaselineFix] = []
     if method == "millimetro":
@@ -132,21 +132,17 @@ def track_capture(reader, method: str, *, config=None, frame_chirps: int | None 
         active = [t for t in prof.tx_schedule if t >= 0]
         order, _ = virtual_channels(prof, active)
         vcal = (reader.tx_calibration[active][:, None] * reader.calibration[None, :]).reshape(-1)[order]
-        frames, times, txs = [], [], []
-        for i in range(n_frames):
-            ch = reader.read(i * fc, (i + 1) * fc)
-            frames.append(ch.samples)
-            times.append(0.5 * (ch.t_s[0] + ch.t_s[-1] + dur))
-            txs.append(ch.tx_index)
-        out = millimetro.localize_frames(frames, prof, fms, config=cfg, times_s=times, tx_indices=txs, tags=labels,
-                                         calibration=1.0 / vcal, progress=progress)
+        frames = (reader.read(i * fc, (i + 1) * fc) for i in range(n_frames))  # streamed
+        out = millimetro.localize_frames(frames, prof, fms, config=cfg, tags=labels, calibration=1.0 / vcal,
+                                         n_frames=n_frames, progress=progress)
     else:
         cfg = config or hawkeye.HawkeyeConfig()
         # one channel, magnitude-only processing: a channel's complex gain cannot move the range
         for i in range(n_frames):
             ch = reader.read(i * fc, (i + 1) * fc)
-            x = ch.samples
-            out.extend(hawkeye.localize_frame(x, prof, fms, config=cfg, t0_s=float(ch.t_s[0]), tags=labels))
+            out.extend(replace(f, chirp_index=f.chirp_index + ch.start)
+                       for f in hawkeye.localize_frame(ch.samples, prof, fms, config=cfg, t0_s=float(ch.t_s[0]),
+                                                       tags=labels))
             if progress is not None:
                 progress(i + 1, n_frames, "hawkeye frames")
     return sorted(out, key=lambda f: (f.t_s, f.tag))
@@ -190,7 +186,6 @@ def as_track_fixes(fixes: Sequence[BaselineFix], reader=None, f_mod_hz: Sequence
                 ts.append(ch.t_s + reader.truth_time_offset_s)
                 pos.append(ch.truth_pos_m)
             truth = (np.concatenate(ts), np.concatenate(pos), [str(i) for i in reader.truth_tag_ids])
-    dur = reader.profile.chirp_period_s if reader is not None else math.nan
     out = []
     for f in fixes:
         x, y, z = f.position_m
@@ -198,10 +193,8 @@ def as_track_fixes(fixes: Sequence[BaselineFix], reader=None, f_mod_hz: Sequence
         if truth is not None and f.tag in truth[2]:
             k = truth[2].index(f.tag)
             tx, ty, tz = (float(np.interp(f.t_s, truth[0], truth[1][:, k, a])) for a in range(3))
-        first = int(round((f.t_s - 0.5 * f.sampling_time_s) / dur)) if math.isfinite(dur) and \
-            math.isfinite(f.sampling_time_s) else 0
         out.append(Fix(t_s=f.t_s, tag=f.tag, range_m=f.range_m, azimuth_deg=math.degrees(f.azimuth_rad),
                        elevation_deg=math.degrees(f.elevation_rad), x_m=float(x), y_m=float(y), z_m=float(z),
-                       snr_db=f.snr_db, radial_velocity_mps=f.velocity_mps, tx_index=-1, chirp_index=max(first, 0),
+                       snr_db=f.snr_db, radial_velocity_mps=f.velocity_mps, tx_index=-1, chirp_index=f.chirp_index,
                        exception=False, f_mod_hz=fmod.get(f.tag, math.nan), truth_x_m=tx, truth_y_m=ty, truth_z_m=tz))
     return out

@@ -48,6 +48,8 @@ class BaselineFix:
         ``millimetro`` or ``hawkeye``.
     sampling_time_s : float
         Duration of radar data this one fix needs (s).
+    chirp_index : int
+        Index of the first chirp of the frame the fix comes from (in its capture or frame list).
     """
 
     t_s: float
@@ -59,6 +61,7 @@ class BaselineFix:
     velocity_mps: float
     method: str
     sampling_time_s: float = math.nan
+    chirp_index: int = 0
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     @property

@@ -355,5 +355,5 @@ def localize_frame(frame: np.ndarray, profile: RadarProfile, f_mod_hz: float | S
                 r, _, _ = sideband_range_m(yt[n], profile, config)
                 out.append(BaselineFix(t0_s + n * t_rep + 0.5 * k / profile.sample_rate_hz, labels[who], r,
                                        math.nan, math.nan, c.snr_db, math.nan, METHOD, sampling_time_s=span,
-                                       extra={"comb_offset": c.offset}))
+                                       chirp_index=n, extra={"comb_offset": c.offset}))
     return out

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 import scipy.fft
@@ -463,29 +463,31 @@ def localize_frame(frame: np.ndarray, profile: RadarProfile, f_mod_hz: float | S
     return out
 
 
-def localize_frames(frames: Sequence[np.ndarray], profile: RadarProfile, f_mod_hz: float | Sequence[float], *,
-                    config: MillimetroConfig = MillimetroConfig(), times_s: Sequence[float] | None = None,
-                    tx_indices: Sequence[Sequence[int]] | None = None, tags: Sequence[str] | None = None,
-                    calibration: np.ndarray | None = None, progress=None) -> list[BaselineFix]:
+def localize_frames(frames: Iterable, profile: RadarProfile, f_mod_hz: float | Sequence[float], *,
+                    config: MillimetroConfig = MillimetroConfig(), tags: Sequence[str] | None = None,
+                    calibration: np.ndarray | None = None, n_frames: int | None = None,
+                    progress=None) -> list[BaselineFix]:
     """Millimetro on a sequence of independent frames (one fix per tag per frame).
 
-    With ``config.reproduce_last_velocity`` the AoA of every frame is recomputed with the last
-    frame's velocity template, as the published code does.
+    Frames are consumed one at a time (an iterator keeps memory flat), except with
+    ``config.reproduce_last_velocity``: then the AoA of every frame is recomputed with the last
+    frame's velocity template, as the published code does, which keeps every frame's cube.
 
     Parameters
     ----------
-    frames : sequence of ndarray, each (n_chirps, n_rx, n_samples)
+    frames : iterable
+        Each an ndarray (n_chirps, n_rx, n_samples) -- its fixes get the frame index as time -- or
+        a :class:`localizer.capture.Chunk` (``samples``, ``t_s``, ``tx_index``, ``start``): its
+        fixes get the centre of its sampling window as time and its first chirp's index.
     profile : RadarProfile
     f_mod_hz : float or sequence of float
         Tag toggle frequencies (Hz).
     config : MillimetroConfig
-    times_s : sequence of float, optional
-        Centre time of each frame (s); default the frame index.
-    tx_indices : sequence of sequences of int, optional
-        Tx of each chirp of each frame.
     tags : sequence of str, optional
     calibration : ndarray, complex, shape (C,), optional
         Per-virtual-channel factor multiplied into the range spectrum (sorted channel order).
+    n_frames : int, optional
+        Number of frames, for progress reports.
     progress : callable(done, total, what), optional
 
     Returns
@@ -494,23 +496,28 @@ def localize_frames(frames: Sequence[np.ndarray], profile: RadarProfile, f_mod_h
     """
     fms = [float(f_mod_hz)] if np.isscalar(f_mod_hz) else [float(f) for f in f_mod_hz]
     labels = list(tags) if tags is not None else [f"{f:g}Hz" for f in fms]
-    frames = list(frames)
+    if n_frames is None and hasattr(frames, "__len__"):
+        n_frames = len(frames)
+    dur = profile.n_samples / profile.sample_rate_hz
     out: list[BaselineFix] = []
     kept = []  # (rd, detection, f_m, fix) for the published last-velocity AoA
     for i, fr in enumerate(frames):
-        t = float(times_s[i]) if times_s is not None else float(i)
-        txi = tx_indices[i] if tx_indices is not None else None
-        rd = range_doppler(fr, profile, config, txi, calibration=calibration)
+        if hasattr(fr, "samples"):
+            x, txi, first = fr.samples, fr.tx_index, int(fr.start)
+            t = 0.5 * (float(fr.t_s[0]) + float(fr.t_s[-1]) + dur)
+        else:
+            x, txi, first, t = fr, None, 0, float(i)
+        rd = range_doppler(x, profile, config, txi, calibration=calibration)
         for fm, lab in zip(fms, labels):
             det = detect(rd, fm, profile, config)
             az = azimuth(rd, det.q_index, det.v_index, fm, profile, config)
             fix = BaselineFix(t, lab, det.range_m, az, math.nan, det.snr_db, det.velocity_mps, METHOD,
-                              sampling_time_s=np.asarray(fr).shape[0] * profile.chirp_period_s)
+                              sampling_time_s=np.asarray(x).shape[0] * profile.chirp_period_s, chirp_index=first)
             out.append(fix)
             if config.reproduce_last_velocity:
                 kept.append((rd, det, fm, fix))
         if progress is not None:
-            progress(i + 1, len(frames), "millimetro frames")
+            progress(i + 1, n_frames if n_frames is not None else i + 1, "millimetro frames")
     if config.reproduce_last_velocity and kept:
         last = {k[3].tag: k[1].v_index for k in kept[-len(fms):]}
         out = [replace(fix, azimuth_rad=azimuth(rd, det.q_index, last[fix.tag], fm, profile, config))
