@@ -194,6 +194,8 @@ def pick_combs(X: np.ndarray, n_chirps: int, guard: int, n_tags: int, profile: R
                config: HawkeyeConfig = HawkeyeConfig()) -> list[Comb]:
     """Steps 3-4: noise level, then the strongest comb in the tag band, ``n_tags`` times.
 
+    Each pick's lines (±half-width around every M-th bin) are zeroed before the next pick.
+
     Parameters
     ----------
     X : ndarray, complex, shape (L,)
@@ -226,9 +228,12 @@ def pick_combs(X: np.ndarray, n_chirps: int, guard: int, n_tags: int, profile: R
         p = int(band[np.argmax(A[band])])
         peak = float(A[p])
         h = guard
+        # grow the line's half-width from g until the next bin falls below half the peak plus half the
+        # noise level (our reading of "below half the peak and half the noise": a -6 dB width above
+        # the floor; the other reading, below both, lets a strong line's skirt swallow the spectrum)
         while h < m // 2 - 1:
             nxt = max(A[(p + h + 1) % L], A[(p - h - 1) % L])
-            if nxt < 0.5 * peak and nxt < 0.5 * noise:
+            if nxt < 0.5 * (peak + noise):
                 break
             h += 1
         out.append(Comb(p % m, p, h, peak, noise))
