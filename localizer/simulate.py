@@ -14,9 +14,11 @@ and every sample instant t the simulator computes
   2π (f_mod + offset) t + ψ0 running on continuously from chirp to chirp (also through idle slots),
   expanded in harmonics k of coefficients c_k = (1 - e^{-i 2π k D}) / (iπk) (duty D);
 * the complex baseband g_n g_k A a(t) e^{iθ} of Rx n and Tx k (complex channel gains g, the capture's
-  true calibration), amplitude A = sqrt(2 P_r G R) from the radar equation
-  P_r = Pt Gt Gr λ² σ / ((4π)³ d_tx² d_rx²) (or from an explicit SNR);
-  the I channel is its real part (real sampling, the paper's radar), I + jQ for complex sampling;
+  true calibration); the I channel is its real part (real sampling, the paper's radar), I + jQ for
+  complex sampling. The tag's RCS σ is the modulated RCS of ONE fundamental sideband (the
+  convention of tagdesign.link): the radar equation P_r = Pt Gt Gr λ² σ / ((4π)³ d_tx² d_rx²)
+  gives the power of the tone at f_mod + f_b, and A = sqrt(2 P_r G R) / |c_1| (real sampling;
+  sqrt(P_r G R) / |c_1| per I/Q path) — or A from an explicit SNR;
 * the IF anti-alias filter: either band-limiting (harmonic components at or above f_S/2 are dropped:
   an ideal brick-wall filter) or an analog Butterworth response applied to every component's
   frequency k f_mod ± f_b (magnitude and phase), with whatever it passes above f_S/2 aliasing as
@@ -24,13 +26,15 @@ and every sample instant t the simulator computes
 * clutter from static and moving point reflectors (same physics, unmodulated, 1/R⁴ power,
   co-polarized reflectors attenuated by a cross-polarized profile's rejection), multipath copies of
   each tag by the image method (out and back via a floor or wall: 3 extra paths per plane),
-* receiver noise of power k T0 NF (f_S / 2) per real channel at the ADC (the IF gain G and load R
-  included), and ADC quantization to the profile's adc_bits over ±full scale (int16 codes).
+* receiver noise k T0 NF B at the ADC (IF gain G and load R included), B = f_S for real sampling
+  (the image band folds in) and f_S/2 per I and Q for complex sampling; ADC quantization to the
+  profile's adc_bits over ±full scale (int16 codes).
 
 Power/SNR conventions: an IF tone of amplitude V has power V² / (2R); per-chirp "SNR" means the
 post-fast-time-FFT SNR (rectangular window, one Rx channel, one chirp) of the tag's upper
 fundamental peak at f_mod + f_b: SNR = a² N / (4 σ²) for a real tone of amplitude a in real noise
-of variance σ², SNR = a² N / (2 σ²) for complex sampling (σ² per I and Q).
+of variance σ², SNR = a² N / (2 σ²) for complex sampling (σ² per I and Q). From the link budget
+this is SNR = P_r T / (k T0 NF) for complex and half that for real sampling.
 
 References
 ----------
@@ -123,7 +127,12 @@ def channel_errors(scenario: Scenario, seed: int) -> ChannelErrors:
 
 
 def noise_sigma_v(profile: RadarProfile, imp: Impairments) -> float:
-    """RMS thermal noise voltage per real ADC channel (V): sqrt(k T0 NF (f_S/2) G R).
+    """RMS thermal noise voltage per real ADC channel (V): sqrt(k T0 NF B G R).
+
+    Real (I-only) sampling: B = f_S, the IF band [0, f_S/2] plus the image band the real mixer
+    folds onto it. Complex sampling: B = f_S/2 per I and per Q (an I/Q mixer splits the received
+    power between its two paths and sees no image noise), so the complex receiver is 3 dB better
+    and reaches the matched-filter SNR E/N0 = P T / (k T0 NF).
 
     Parameters
     ----------
@@ -137,7 +146,8 @@ def noise_sigma_v(profile: RadarProfile, imp: Impairments) -> float:
     float
         σ (V) of each real sample (of I and of Q for complex sampling).
     """
-    p_n = K_BOLTZMANN * imp.temperature_k * _db(profile.noise_figure_db) * 0.5 * profile.sample_rate_hz
+    b = 0.5 * profile.sample_rate_hz if profile.complex_sampling else profile.sample_rate_hz
+    p_n = K_BOLTZMANN * imp.temperature_k * _db(profile.noise_figure_db) * b
     return math.sqrt(p_n * _db(imp.if_gain_db) * imp.load_ohm)
 
 
@@ -232,7 +242,9 @@ class _Synth:
         self.cal = channel_errors(sc, seed)
         self.sigma = noise_sigma_v(p, imp) if imp.noise else 0.0
         self.sigma_ref = noise_sigma_v(p, imp)        # for SNR overrides even without noise
-        self.amp_scale = math.sqrt(2.0 * _db(imp.if_gain_db) * imp.load_ohm)
+        # a received tone of power P gives an ADC tone of power P G (V^2 / 2R) on a real channel, P G / 2 on
+        # each of I and Q of an I/Q mixer (a complex tone of amplitude sqrt(P G R))
+        self.amp_scale = math.sqrt((1.0 if p.complex_sampling else 2.0) * _db(imp.if_gain_db) * imp.load_ohm)
         self.xpol = 10 ** (-p.cross_pol_rejection_db / 20) if p.cross_polarized else 1.0
         rng_phase = np.random.default_rng([int(seed), 202])
         self.psi0 = np.array([t.phase0_rad if t.phase0_rad is not None else rng_phase.uniform(0, 2 * np.pi)
@@ -241,6 +253,8 @@ class _Synth:
         self.noise_shape = self.filter.noise_shape(self.ns, p.complex_sampling)
         self.static_cache: dict[int, np.ndarray] = {}
         self._harm_cache: dict[int, np.ndarray | None] = {}
+        self._memo: dict[Any, Any] = {}
+        self._mirror_cache: dict[Any, np.ndarray] = {}
         self.static_clutter = [c for c in sc.clutter if _is_static(c.trajectory)]
         self.moving_clutter = [c for c in sc.clutter if not _is_static(c.trajectory)]
         self.lsb = imp.adc_full_scale_v / 2 ** (p.adc_bits - 1)
@@ -260,20 +274,34 @@ class _Synth:
         d_rx = |p - rx| - v·(p - rx) / c and d_tx = |p - tx| - v·(p - tx) / |p - tx| δ.
         Antennas are mirrored in ``plane`` for the bounced legs (image method).
         """
-        tx = self.tx[k]
-        rx = self.rx
-        if plane is not None and img_tx:
-            tx = plane.mirror(tx)
-        if plane is not None and img_rx:
-            rx = plane.mirror(rx)
-        pp = np.einsum("ij,ij->i", pos, pos)
-        d0 = np.sqrt(np.maximum(pp[None, :] - 2.0 * (rx @ pos.T) + np.einsum("ij,ij->i", rx, rx)[:, None], 0.0))
-        vp = np.einsum("ij,ij->i", vel, pos)
-        d_rx = d0 - (vp[None, :] - rx @ vel.T) / C0
-        rel_tx = pos - tx
-        dt0 = np.sqrt(np.einsum("ij,ij->i", rel_tx, rel_tx))
-        d_tx = dt0[None, :] - (np.einsum("ij,ij->i", vel, rel_tx) / dt0)[None, :] * (d0 / C0)
+        # the Rx legs (direct or mirrored) and Tx legs are shared between the image paths: memoised per chirp
+        rkey = ("rx", id(pos), id(plane) if img_rx else None)
+        if rkey not in self._memo:
+            rx = self._mirrored(plane, "rx") if (plane is not None and img_rx) else self.rx
+            pp = np.einsum("ij,ij->i", pos, pos)
+            # explicit 3-term sums, not BLAS: tiny products where BLAS threads only contend for the cores
+            rp = rx[:, 0, None] * pos[None, :, 0] + rx[:, 1, None] * pos[None, :, 1] + rx[:, 2, None] * pos[None, :, 2]
+            d0 = np.sqrt(np.maximum(pp[None, :] - 2.0 * rp + np.einsum("ij,ij->i", rx, rx)[:, None], 0.0))
+            vp = np.einsum("ij,ij->i", vel, pos)
+            rv = rx[:, 0, None] * vel[None, :, 0] + rx[:, 1, None] * vel[None, :, 1] + rx[:, 2, None] * vel[None, :, 2]
+            self._memo[rkey] = (d0, d0 - (vp[None, :] - rv) / C0)
+        d0, d_rx = self._memo[rkey]
+        tkey = ("tx", id(pos), k, id(plane) if img_tx else None)
+        if tkey not in self._memo:
+            tx = self._mirrored(plane, "tx")[k] if (plane is not None and img_tx) else self.tx[k]
+            rel_tx = pos - tx
+            dt0 = np.sqrt(np.einsum("ij,ij->i", rel_tx, rel_tx))
+            self._memo[tkey] = (dt0, np.einsum("ij,ij->i", vel, rel_tx) / dt0)
+        dt0, v_tx = self._memo[tkey]
+        d_tx = dt0[None, :] - v_tx[None, :] * (d0 / C0)
         return d_tx, d_rx
+
+    def _mirrored(self, plane: Plane, which: str) -> np.ndarray:
+        """The Tx or Rx positions mirrored in ``plane`` (cached)."""
+        key = (id(plane), which)
+        if key not in self._mirror_cache:
+            self._mirror_cache[key] = plane.mirror(self.tx if which == "tx" else self.rx)
+        return self._mirror_cache[key]
 
     def _beat(self, d_tx: np.ndarray, d_rx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """exp(iθ) of the dechirped signal and the delay τ (s), (n_rx, n_s).
@@ -301,9 +329,16 @@ class _Synth:
                     (pl, True, True, g * g)]
         return out
 
-    def tag_amplitude(self, tag: Tag, d_tx_mid: np.ndarray, d_rx_mid: np.ndarray, f_b_hz: float) -> np.ndarray:
-        """Direct-path baseband amplitude A per Rx (V) at the ADC (before channel gains)."""
+    def tag_amplitude(self, tag: Tag, d_tx_mid: np.ndarray, d_rx_mid: np.ndarray, f_b_hz: float,
+                      t_mid_s: float = 0.0) -> np.ndarray:
+        """Direct-path baseband amplitude A per Rx (V) at the ADC (before channel gains).
+
+        An SNR override may be a number (dB) or a callable ``snr_db(t_mid_s) -> dB`` of the
+        chirp's mid time (s), for a per-chirp SNR profile (fading, a tag turning away).
+        """
         snr_db = tag.snr_db if tag.snr_db is not None else self.sc.snr_db
+        if callable(snr_db):
+            snr_db = float(snr_db(t_mid_s))
         if snr_db is not None:
             c1 = abs(square_wave_coefficients(np.array([1]), tag.duty)[0])
             h = abs(self.filter.response(np.array([tag.f_mod_hz + tag.osc_offset_hz + f_b_hz]))[0])
@@ -314,8 +349,10 @@ class _Synth:
             denom = 4.0 if not self.p.complex_sampling else 2.0
             a_tone = math.sqrt(denom * self.sigma_ref ** 2 * snr / self.ns)
             return np.full(self.p.n_rx, a_tone / (c1 * h))
+        # rcs_m2 is the RCS of one fundamental sideband: the square wave's amplitude is 1/|c_1| larger
+        c1 = abs(square_wave_coefficients(np.array([1]), tag.duty)[0])
         pr = received_power_w(self.p, tag.rcs_m2, d_tx_mid, d_rx_mid)
-        a = self.amp_scale * np.sqrt(pr)
+        a = self.amp_scale * np.sqrt(pr) / c1
         return a * (self.xpol if tag.co_polarized else 1.0)
 
     def tag_signal(self, i: int, tag: Tag, t: np.ndarray, k: int) -> np.ndarray:
@@ -326,11 +363,17 @@ class _Synth:
         2π f_mod v T / c < 1e-4 rad).
         """
         out = np.zeros((self.p.n_rx, self.ns), dtype=np.complex128)
-        fm = tag.f_mod_hz + tag.osc_offset_hz
         mid = self.ns // 2
-        pos, vel = tag.trajectory.state(t)
-        # oscillator phase (cycles) at the sample instants, reduced early to keep precision
-        cyc_t = (fm * t[0]) % 1.0 + fm * (t - t[0]) + self.psi0[i] / (2 * np.pi)
+        drift = tag.osc_drift_hz_per_s
+        t0 = t[0]
+        fm = tag.f_mod_hz + tag.osc_offset_hz + drift * t[mid]      # this chirp's oscillator frequency
+        pos, vel = self._state(tag.trajectory, t)
+        # oscillator phase (cycles) 2π ∫ f dt = f_0 t + drift t²/2 at the sample instants, large terms reduced
+        # modulo one cycle first to keep precision over long captures
+        f_start = tag.f_mod_hz + tag.osc_offset_hz
+        u = t - t0
+        cyc_t = (((f_start * t0) % 1.0 + (0.5 * drift * t0 * t0) % 1.0) + (f_start + drift * t0) * u
+                 + 0.5 * drift * u * u + self.psi0[i] / (2 * np.pi))
         a_direct = ref_d = None
         for plane, itx, irx, g in self.tag_paths(tag):
             if g == 0:
@@ -339,7 +382,7 @@ class _Synth:
             e_th, tau = self._beat(d_tx, d_rx)
             f_b = float(self.S * tau[:, mid].mean())
             if a_direct is None:
-                a_direct = self.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b)
+                a_direct = self.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b, float(t[mid]))
                 ref_d = d_tx[:, mid] * d_rx[:, mid]
                 amp = a_direct
             else:   # spreading loss of the longer path relative to the direct one, times the bounce
@@ -358,7 +401,11 @@ class _Synth:
             coef = (ck * hk)[None, :] * np.exp(-2j * np.pi * np.outer(delay_cyc, ks))
             frac_t = cyc_t - np.floor(cyc_t)
             basis = np.exp(2j * np.pi * np.outer(ks, frac_t).astype(np.float32))
-            out += (amp[:, None] * (coef.astype(np.complex64) @ basis)) * e_th
+            coef = (amp[:, None] * coef).astype(np.complex64)
+            acc = coef[:, :1] * basis[0]
+            for j in range(1, len(ks)):
+                acc += coef[:, j:j + 1] * basis[j]
+            out += acc * e_th
         return out
 
     def _harmonics(self, tag: Tag, fm: float, f_b: float) -> np.ndarray | None:
@@ -389,7 +436,7 @@ class _Synth:
 
     def clutter_signal(self, refl: Any, t: np.ndarray, k: int) -> np.ndarray:
         """Complex baseband of one unmodulated reflector for one chirp (n_rx, n_s)."""
-        pos, vel = refl.trajectory.state(t)
+        pos, vel = self._state(refl.trajectory, t)
         d_tx, d_rx = self._paths(pos, vel, k, None, False, False)
         e_th, tau = self._beat(d_tx, d_rx)
         mid = self.ns // 2
@@ -399,9 +446,22 @@ class _Synth:
         h = self.filter.response(np.array([self.S * tau[:, mid].mean()]))[0]
         return (a * h)[:, None] * e_th
 
+    def _state(self, traj: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Trajectory state at this chirp's sample times, memoised per chirp (a drone body shares its tag's path)."""
+        key = id(traj)
+        if key not in self._memo:
+            from .scenarios import Offset
+            if isinstance(traj, Offset):
+                p, v = self._state(traj.base, t)
+                self._memo[key] = (p + np.asarray(traj.offset_m, float), v)
+            else:
+                self._memo[key] = traj.state(t)
+        return self._memo[key]
+
     def chirp(self, t_start: float, k: int) -> np.ndarray:
         """IF samples of one chirp from Tx ``k`` starting at ``t_start`` (s): volts, (n_rx, n_s)."""
         t = t_start + self.u
+        self._memo = {}
         z = np.zeros((self.p.n_rx, self.ns), dtype=np.complex128)
         for i, tag in enumerate(self.sc.tags):
             z += self.tag_signal(i, tag, t, k)
@@ -579,7 +639,6 @@ def simulate_to_capture(scenario: Scenario, path: str | Path, seed: int = 0, dur
     vpl = adc_volts_per_lsb(scenario) if imp.adc_quantize else None
     buf: list = []
     done = 0
-    progress(0, total, f"simulate {scenario.name}")
     with CaptureWriter(path, p, plan=scenario.plan(), sample_format=fmt, volts_per_lsb=vpl,
                        calibration=cal.rx_stored, tx_calibration=cal.tx_stored, meta=meta,
                        truth_tag_ids=[t.id for t in scenario.tags]) as w:
@@ -616,7 +675,7 @@ def expected_snr_db(scenario: Scenario, tag_index: int = 0, t_s: float = 0.0, tx
     d_tx, d_rx = syn._paths(pos, vel, tx_index, None, False, False)
     mid = syn.ns // 2
     f_b = float(syn.S * (d_tx[0, mid] + d_rx[0, mid]) / C0)
-    a = syn.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b)[0]
+    a = syn.tag_amplitude(tag, d_tx[:, mid], d_rx[:, mid], f_b, float(t[mid]))[0]
     c1 = abs(square_wave_coefficients(np.array([1]), tag.duty)[0])
     h = abs(syn.filter.response(np.array([tag.f_mod_hz + tag.osc_offset_hz + f_b]))[0])
     a_tone = a * c1 * h
@@ -632,13 +691,14 @@ def simulation_meta(scenario: Scenario, seed: int) -> dict[str, Any]:
         "scenario": scenario.name,
         "scenario_description": scenario.description,
         "seed": int(seed),
-        "snr_db_override": scenario.snr_db,
+        "snr_db_override": scenario.snr_db if not callable(scenario.snr_db) else "per-chirp function",
         "expected_snr_db_at_start": [expected_snr_db(scenario, i) for i in range(len(scenario.tags))],
         "noise_sigma_v": noise_sigma_v(scenario.profile, imp) if imp.noise else 0.0,
         "if_gain_db": imp.if_gain_db,
         "if_filter": imp.if_filter,
         "adc_full_scale_v": imp.adc_full_scale_v,
-        "tags": [{"id": t.id, "f_mod_hz": t.f_mod_hz, "osc_offset_hz": t.osc_offset_hz, "rcs_m2": t.rcs_m2,
+        "tags": [{"id": t.id, "f_mod_hz": t.f_mod_hz, "osc_offset_hz": t.osc_offset_hz,
+                  "osc_drift_hz_per_s": t.osc_drift_hz_per_s, "rcs_m2": t.rcs_m2,
                   "duty": t.duty, "dc_fraction": t.dc_fraction} for t in scenario.tags],
         "n_clutter": len(scenario.clutter),
         "multipath_planes": len(scenario.multipath),
