@@ -232,3 +232,13 @@ def test_same_track_csv_as_the_pipeline(tmp_path):
     assert np.all(np.isnan(back["elevation_deg"])) and np.all(np.isnan(back["z_m"]))
     assert back["range_m"] == pytest.approx([9.0, 9.0], abs=0.6)
     assert back["f_mod_hz"] == pytest.approx([300.0, 300.0])
+
+
+def test_hawkeye_rejects_too_few_chirps_and_warns_off_band(tmp_path):
+    fr = synth(HK_PROFILE, 16, [_hk_tag(8.0)], CLUTTER, noise=0.5, seed=14)[0]
+    with pytest.raises(LocalizerError, match="more chirps"):
+        hk.localize_frame(fr, HK_PROFILE, HK_FMOD)
+    fr = synth(HK_PROFILE, 40, [_hk_tag(8.0)], (), noise=0.5, seed=15)[0]
+    p = _write_capture(tmp_path / "hk.h5", HK_PROFILE, fr, np.zeros(40, int), [250e3])
+    with CaptureReader(p) as r, pytest.warns(UserWarning, match="search band"):
+        track_capture(r, "hawkeye")

@@ -79,11 +79,13 @@ def _check_fmods(method: str, profile, fms: list[float], path) -> None:
                           f"(1/(2 x {t_rep * 1e6:.0f} µs)); Millimetro expects a tag toggling between chirps — "
                           "use a slow-time tag or --method dragonfly", stacklevel=3)
     elif method == "hawkeye":
-        lo, hi = 0.0, 0.5 * profile.sample_rate_hz
+        cfg = hawkeye.HawkeyeConfig()
+        fr = hawkeye.f_range_hz(profile, cfg)
+        lo, hi = cfg.f_center_hz - 9e3 - fr, cfg.f_center_hz + 9e3 + fr
         bad = [f for f in fms if not lo < f < hi]
         if bad:
-            warnings.warn(f"{path}: tag f_mod {bad} Hz is outside the IF band 0..{hi:.0f} Hz; Hawkeye expects a "
-                          "fast-time tag near 150 kHz", stacklevel=3)
+            warnings.warn(f"{path}: tag f_mod {bad} Hz is outside Hawkeye's search band {lo / 1e3:.0f}..{hi / 1e3:.0f} "
+                          "kHz; Hawkeye expects a fast-time tag near 150 kHz (HawkeyeConfig.f_center_hz)", stacklevel=3)
 
 
 def track_capture(reader, method: str, *, config=None, frame_chirps: int | None = None,

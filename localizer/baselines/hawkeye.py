@@ -337,6 +337,11 @@ def localize_frame(frame: np.ndarray, profile: RadarProfile, f_mod_hz: float | S
         raise LocalizerError(f"frame of {m} chirps: Hawkeye needs several chirps (the published code uses 2048)")
     t_rep = profile.chirp_period_s
     X, g = hd_fmcw(frame, profile, config)
+    if m <= 2 * g + 2:
+        raise LocalizerError(
+            f"frame of {m} chirps of {k} samples: Hawkeye nulls ±{g} bins around every M-th bin of its long FFT "
+            f"(guard 8 x 8192/(K+1)), which leaves nothing for M <= {2 * g + 2}; give more chirps per frame "
+            "(the published code uses 2048 chirps of 8192 samples)")
     combs = pick_combs(X, m, g, len(fms), profile, config)
     owner = _assign(combs, fms, t_rep, m)
     L = m * k
