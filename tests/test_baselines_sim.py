@@ -109,3 +109,32 @@ def test_hawkeye_static_mode_loses_a_walking_tag(tmp_path):
     assert not abs(st.range_m - mid) < 0.5
     bias = 0.6 * prof.f0_hz * prof.chirp_duration_s / prof.bandwidth_hz  # range-Doppler coupling, ≈0.47 m
     assert abs(mob[0].range_m - (6.0 + 0.6 * mob[0].t_s) - bias) < 0.3
+
+
+def test_track_command_methods(tmp_path, cli):
+    """``tagdesign track FILE.h5 --method millimetro|hawkeye`` writes the pipeline's track CSV."""
+    from localizer.pipeline import CSV_COLUMNS, read_track_csv
+
+    sc = make_scenario("baseline-static", 1)
+    mm = _simulate(tmp_path, sc, "mm.h5", n_chirps=160)
+    rc, out, err = cli("track", mm, "--method", "millimetro", "--out", tmp_path / "mm.csv")
+    assert rc == 0, err
+    t = read_track_csv(tmp_path / "mm.csv")
+    assert list(t) == CSV_COLUMNS and len(t["t_s"]) == 2
+    assert np.all(np.abs(t["range_m"] - 4.0) < 1.2) and np.all(np.isnan(t["elevation_deg"]))
+    assert (tmp_path / "mm.stats.json").exists()  # the capture has ground truth
+
+    prof = hawkeye_profile()
+    fm = hawkeye_tag_fmod_hz(prof)[0]
+    hk_sc = Scenario("hk", prof, (Tag(id="h", f_mod_hz=fm, trajectory=Static(spherical_to_cartesian(6.0, 0.0, 0.0)),
+                                      co_polarized=True),), clutter=make_scenario("static", 2).clutter)
+    hkp = _simulate(tmp_path, hk_sc, "hk.h5", n_chirps=64)
+    rc, out, err = cli("track", hkp, "--method", "hawkeye", "--out", tmp_path / "hk.csv")
+    assert rc == 0, err
+    t = read_track_csv(tmp_path / "hk.csv")
+    assert len(t["t_s"]) == 1 and abs(t["range_m"][0] - 6.0) < 0.6 and np.isnan(t["azimuth_deg"][0])
+
+    rc, out, err = cli("track", mm, "--method", "millimetro", "--tags", "x=150kHz", "--out", tmp_path / "bad.csv")
+    assert rc == 0 and "slow-time band" in err  # usable but suspicious: warned
+    rc, out, err = cli("track", hkp, "--method", "millimetro", "--out", tmp_path / "bad.csv")
+    assert rc == 2 and "frames of 80 chirps" in err and "Traceback" not in err  # 64 chirps: not one frame

@@ -34,14 +34,18 @@ __all__ = ["METHODS", "DEFAULT_FRAME_CHIRPS", "FIX_COLUMNS", "BaselineFix", "tra
            "tags_from_plan", "to_cartesian", "write_fixes_csv", "millimetro", "hawkeye"]
 
 
-def tags_from_plan(reader, f_mod_hz: Sequence[float] | None = None) -> tuple[list[str], list[float]]:
-    """Tag labels and modulation frequencies of a capture (from its plan, or given).
+def tags_from_plan(reader, f_mod_hz: Sequence[float] | None = None, plan: dict | None = None
+                   ) -> tuple[list[str], list[float]]:
+    """Tag labels and modulation frequencies of a capture (from a plan, its own plan, or given).
 
     Parameters
     ----------
     reader : localizer.capture.CaptureReader
     f_mod_hz : sequence of float, optional
         Modulation frequencies (Hz) to use instead of the capture's plan.
+    plan : dict, optional
+        A frequency plan ``{"tags": [{"id": ..., "f_mod_hz": ...}, ...]}`` to use instead of the
+        capture's.
 
     Returns
     -------
@@ -59,14 +63,15 @@ def tags_from_plan(reader, f_mod_hz: Sequence[float] | None = None) -> tuple[lis
         if reader.plan and len(reader.plan.get("tags", [])) == len(fms):
             ids = [str(t.get("id")) for t in reader.plan["tags"]]
         return ids or [f"{f:g}Hz" for f in fms], fms
-    if not reader.plan or not reader.plan.get("tags"):
+    plan = plan if plan is not None else reader.plan
+    if not plan or not plan.get("tags"):
         raise LocalizerError(f"{reader.path}: capture has no frequency plan; the baselines need each tag's "
-                             "modulation frequency (give f_mod_hz, e.g. --f-mod-hz 300)")
-    labels = [str(t.get("id")) for t in reader.plan["tags"]]
+                             "modulation frequency (give the tags, e.g. --tags a=300)")
+    labels = [str(t.get("id")) for t in plan["tags"]]
     try:
-        fms = [float(t["f_mod_hz"]) for t in reader.plan["tags"]]
+        fms = [float(t["f_mod_hz"]) for t in plan["tags"]]
     except (KeyError, TypeError, ValueError):
-        raise LocalizerError(f"{reader.path}: plan tags {reader.plan['tags']!r:.100s} lack a numeric f_mod_hz") from None
+        raise LocalizerError(f"{reader.path}: plan tags {plan['tags']!r:.100s} lack a numeric f_mod_hz") from None
     return labels, fms
 
 
@@ -89,7 +94,7 @@ def _check_fmods(method: str, profile, fms: list[float], path) -> None:
 
 
 def track_capture(reader, method: str, *, config=None, frame_chirps: int | None = None,
-                  f_mod_hz: Sequence[float] | None = None,
+                  f_mod_hz: Sequence[float] | None = None, plan: dict | None = None,
                   progress: Callable[[int, int, str], None] | None = None) -> list[BaselineFix]:
     """Run a baseline over a capture: frames of consecutive chirps -> fixes.
 
@@ -104,6 +109,8 @@ def track_capture(reader, method: str, *, config=None, frame_chirps: int | None 
         Chirps per frame; default :data:`DEFAULT_FRAME_CHIRPS` (Hawkeye: the whole capture).
     f_mod_hz : sequence of float, optional
         Tag modulation frequencies (Hz) if the capture's plan lacks them.
+    plan : dict, optional
+        Frequency plan of the tags to track, instead of the capture's.
     progress : callable(done, total, what), optional
 
     Returns
@@ -119,7 +126,7 @@ def track_capture(reader, method: str, *, config=None, frame_chirps: int | None 
     if method not in METHODS:
         raise LocalizerError(f"method {method!r}: allowed {', '.join(METHODS)}")
     prof = reader.profile
-    labels, fms = tags_from_plan(reader, f_mod_hz)
+    labels, fms = tags_from_plan(reader, f_mod_hz, plan)
     _check_fmods(method, prof, fms, reader.path)
     n = reader.n_chirps
     fc = frame_chirps if frame_chirps is not None else DEFAULT_FRAME_CHIRPS[method]
@@ -151,7 +158,8 @@ def track_capture(reader, method: str, *, config=None, frame_chirps: int | None 
 
 
 
-def as_track_fixes(fixes: Sequence[BaselineFix], reader=None, f_mod_hz: Sequence[float] | None = None) -> list:
+def as_track_fixes(fixes: Sequence[BaselineFix], reader=None, f_mod_hz: Sequence[float] | None = None,
+                   plan: dict | None = None) -> list:
     """Baseline fixes as the DragonFly pipeline's :class:`localizer.pipeline.Fix` rows (same track CSV).
 
     Columns a method cannot give are NaN (elevation and z for both baselines, azimuth, x and y for
@@ -166,6 +174,8 @@ def as_track_fixes(fixes: Sequence[BaselineFix], reader=None, f_mod_hz: Sequence
         The capture the fixes came from (for ground truth and the tags' frequencies).
     f_mod_hz : sequence of float, optional
         Tag frequencies if the capture's plan lacks them.
+    plan : dict, optional
+        Frequency plan used instead of the capture's.
 
     Returns
     -------
@@ -178,7 +188,7 @@ def as_track_fixes(fixes: Sequence[BaselineFix], reader=None, f_mod_hz: Sequence
     truth = None
     if reader is not None:
         try:
-            labels, fms = tags_from_plan(reader, f_mod_hz)
+            labels, fms = tags_from_plan(reader, f_mod_hz, plan)
             fmod = dict(zip(labels, fms))
         except LocalizerError:
             pass

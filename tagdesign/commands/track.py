@@ -89,7 +89,19 @@ def track_dragonfly(reader: Any, tags: Any, config: PipelineConfig, progress: Ca
     return iter_track(reader, config, progress, tags=tags)
 
 
-METHODS: dict[str, Callable[..., Iterable[Fix]]] = {"dragonfly": track_dragonfly}
+def _baseline(name: str) -> Callable[..., Iterable[Fix]]:
+    """A Doppler-space baseline (localizer.baselines): multi-chirp frames -> the same Fix rows (NaN where it cannot)."""
+    def track(reader: Any, tags: Any, config: PipelineConfig, progress: Callable) -> Iterable[Fix]:
+        from localizer import baselines
+
+        fixes = baselines.track_capture(reader, name, plan=tags, progress=progress)
+        return baselines.as_track_fixes(fixes, reader, plan=tags)
+    return track
+
+
+METHODS: dict[str, Callable[..., Iterable[Fix]]] = {"dragonfly": track_dragonfly,
+                                                   "millimetro": _baseline("millimetro"),
+                                                   "hawkeye": _baseline("hawkeye")}
 """Method name -> function(reader, tags, config, progress) yielding fixes."""
 
 
