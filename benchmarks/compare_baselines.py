@@ -388,25 +388,33 @@ def figure_hawkeye_spectrum(workdir: Path, img_dir: Path, seed: int, n_chirps: i
 
 
 def figure_vs_speed(results: dict, img_dir: Path) -> Path:
-    """Detection rate and median range error vs speed, one line per method."""
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    """Detection rate, two-tag identity rate and median range error vs speed, one line per method."""
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(14, 4.2))
+    speeds: set[float] = set()
     for mname, per_case in results.items():
-        pts = [(c["speed_mps"], c["detection_rate"], c["range_err_m"]) for c in per_case.values()
-               if not c["two_tags"] and not c["accel_mps2"]]
-        if not pts:
-            continue
-        pts.sort()
-        v, d, e = zip(*pts)
-        a1.plot(v, d, "o-", label=mname)
-        a2.plot(v, e, "o-", label=mname)
-    a1.set_xlabel("radial speed (m/s)")
-    a1.set_ylabel("detection rate")
-    a1.set_ylim(-0.05, 1.05)
-    a2.set_xlabel("radial speed (m/s)")
-    a2.set_ylabel("median range error of detections (m)")
-    a2.set_yscale("log")
+        one = sorted((c["speed_mps"], c["detection_rate"], c["range_err_m"]) for c in per_case.values()
+                     if not c["two_tags"] and not c["accel_mps2"])
+        two = sorted((c["speed_mps"], c["identity_rate"] * c["detection_rate"]) for c in per_case.values()
+                     if c["two_tags"])
+        speeds |= {v for v, *_ in one + two}
+        if one:
+            v, d, e = zip(*one)
+            a1.plot(v, d, "o-", label=mname)
+            a3.plot(v, e, "o-", label=mname)
+        if two:
+            v, i = zip(*two)
+            a2.plot(v, i, "o-", label=mname)
+    a1.set_ylabel("detection rate (one tag)")
+    a2.set_ylabel("correctly identified fixes / expected (two tags)")
+    a3.set_ylabel("median range error of detections (m)")
+    a3.set_yscale("log")
     for a in (a1, a2):
-        a.set_xscale("symlog", linthresh=0.5)
+        a.set_ylim(-0.05, 1.05)
+    for a in (a1, a2, a3):
+        a.set_xscale("symlog", linthresh=1.0)
+        a.set_xticks(sorted(speeds))
+        a.set_xticklabels([f"{v:g}" for v in sorted(speeds)])
+        a.set_xlabel("radial speed of the tag (m/s)")
         a.grid(alpha=0.3)
     a1.legend(fontsize=8)
     fig.tight_layout()
