@@ -13,7 +13,7 @@ import pytest
 
 from firmware_config.radar import C0, get_profile
 from fmcw_testsignal import polar, synth
-from localizer.baselines import FIX_COLUMNS, hawkeye as hk, millimetro as mm, to_cartesian, track_capture, write_fixes_csv
+from localizer.baselines import FIX_COLUMNS, hawkeye as hk, millimetro as mm, to_cartesian, track_capture
 from localizer.capture import CaptureReader, CaptureWriter
 from localizer.errors import LocalizerError
 
@@ -176,16 +176,16 @@ def test_hawkeye_motion():
         assert abs(f.range_m - truth - bias) < 0.15
 
 
-def test_cartesian_and_csv(tmp_path):
+def test_cartesian_and_rows():
     assert to_cartesian(10.0, math.radians(30), math.nan)[:2] == pytest.approx([5.0, 10 * math.cos(math.radians(30))])
     assert math.isnan(to_cartesian(10.0, math.radians(30), math.nan)[2])
     assert np.all(np.isnan(to_cartesian(10.0, math.nan, math.nan)))
+    assert to_cartesian(2.0, 0.0, math.radians(30)) == pytest.approx([0.0, math.sqrt(3), 1.0])
     fr, txi = synth(MM_PROFILE, 80, [_mm_tag(8.0, 5.0)], CLUTTER, noise=0.05, seed=9)
-    fixes = mm.localize_frame(fr, MM_PROFILE, 300.0, tx_index=txi)
-    p = write_fixes_csv(fixes, tmp_path / "t.csv")
-    lines = p.read_text().splitlines()
-    assert lines[0].split(",") == list(FIX_COLUMNS)
-    assert lines[1].split(",")[FIX_COLUMNS.index("elevation_deg")] == "nan"
+    (fix,) = mm.localize_frame(fr, MM_PROFILE, 300.0, tx_index=txi)
+    row = fix.row()
+    assert list(row) == list(FIX_COLUMNS) and math.isnan(row["elevation_deg"]) and math.isnan(row["z_m"])
+    assert row["x_m"] == pytest.approx(fix.range_m * math.sin(fix.azimuth_rad))
 
 
 def _write_capture(path, profile, frame, txi, f_mods, t0=0.0):

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import LocalizerError
 from . import hawkeye, millimetro
-from ._common import FIX_COLUMNS, BaselineFix, to_cartesian, virtual_channels, write_fixes_csv
+from ._common import FIX_COLUMNS, BaselineFix, to_cartesian, virtual_channels
 
 METHODS = ("millimetro", "hawkeye")
 """Baseline back-ends by name."""
@@ -31,7 +31,7 @@ DEFAULT_FRAME_CHIRPS = {"millimetro": 80, "hawkeye": None}
 """Chirps per frame: Millimetro 80 (the paper's Fig. 19, 80 x 256 µs); Hawkeye the whole capture."""
 
 __all__ = ["METHODS", "DEFAULT_FRAME_CHIRPS", "FIX_COLUMNS", "BaselineFix", "track_capture", "as_track_fixes",
-           "tags_from_plan", "to_cartesian", "write_fixes_csv", "millimetro", "hawkeye"]
+           "tags_from_plan", "to_cartesian", "millimetro", "hawkeye"]
 
 
 def tags_from_plan(reader, f_mod_hz: Sequence[float] | None = None, plan: dict | None = None

@@ -6,11 +6,9 @@ All values SI inside (m, rad, s, Hz); the fix rows carry engineer units in their
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -23,7 +21,8 @@ C0 = 299_792_458.0
 
 FIX_COLUMNS: tuple[str, ...] = ("t_s", "tag", "range_m", "azimuth_deg", "elevation_deg", "x_m", "y_m", "z_m",
                                 "snr_db", "velocity_mps", "method")
-"""Columns of a baseline fix row; the first nine are the DragonFly track CSV's required columns."""
+"""Keys of :meth:`BaselineFix.row`; the track CSV itself is the pipeline's
+(:func:`localizer.baselines.as_track_fixes` + :func:`localizer.pipeline.write_track_csv`)."""
 
 
 @dataclass(frozen=True)
@@ -157,28 +156,3 @@ def peak_to_median_db(peak: float, values: np.ndarray) -> float:
     if med <= 0 or not np.isfinite(peak) or peak <= 0:
         return math.nan
     return 20.0 * math.log10(peak / med)
-
-
-def write_fixes_csv(fixes: Iterable[BaselineFix], path: str | Path) -> Path:
-    """Write fixes to a CSV with the columns of :data:`FIX_COLUMNS` (NaN written as ``nan``).
-
-    Parameters
-    ----------
-    fixes : iterable of BaselineFix
-    path : str or Path
-        Output file; written whole (to a temporary name, then renamed) so nothing half-written is left.
-
-    Returns
-    -------
-    Path
-    """
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    with tmp.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(FIX_COLUMNS))
-        w.writeheader()
-        for f in fixes:
-            row = f.row()
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    tmp.replace(path)
-    return path
