@@ -242,3 +242,19 @@ def test_hawkeye_rejects_too_few_chirps_and_warns_off_band(tmp_path):
     p = _write_capture(tmp_path / "hk.h5", HK_PROFILE, fr, np.zeros(40, int), [250e3])
     with CaptureReader(p) as r, pytest.warns(UserWarning, match="search band"):
         track_capture(r, "hawkeye")
+
+
+def test_millimetro_last_velocity_quirk_reproduced():
+    """With reproduce_last_velocity every frame's AoA is scored with the last frame's velocity template."""
+    frames = [synth(MM_PROFILE, 80, [_mm_tag(7.0, 20.0, v=v)], CLUTTER, noise=0.05, seed=16 + i)
+              for i, v in enumerate((0.0, 1.0))]
+    cfg = mm.MillimetroConfig(reproduce_last_velocity=True)
+    chunks = [fr for fr, _ in frames]
+    fixed = mm.localize_frames(chunks, MM_PROFILE, 300.0)
+    quirk = mm.localize_frames(chunks, MM_PROFILE, 300.0, config=cfg)
+    assert [f.range_m for f in quirk] == [f.range_m for f in fixed]
+    assert quirk[1].azimuth_rad == fixed[1].azimuth_rad
+    rd0 = mm.range_doppler(chunks[0], MM_PROFILE)
+    d0, d1 = (mm.detect(mm.range_doppler(c, MM_PROFILE), 300.0, MM_PROFILE) for c in chunks)
+    assert d0.v_index != d1.v_index
+    assert quirk[0].azimuth_rad == mm.azimuth(rd0, d0.q_index, d1.v_index, 300.0, MM_PROFILE)

@@ -21,9 +21,11 @@ Deliberate choices about the quirks listed there (:class:`HawkeyeConfig` fields)
   (:func:`comb_friendly_fmod_hz`).
 * Sinc fit with Δφ = 16πR/λ (twice the expected phase): the optional fit is **not implemented**;
   range is the zero-padded peak spacing (the code's default path above 3 m).
+* Line-width growth "until the next bin is below half the peak and half the noise": read as
+  below (peak + noise)/2 (read as below both, a strong line's skirt widens it to M/2 and zeroes
+  the other tags' combs).
 * Static and mobile modes, ±70 Hz mobile comb window, 40-chirp mobile interval, clutter guard
-  g = 8 * 8192/(K+1), line-width growth, noise level near Nyquist, no range-Doppler compensation:
-  **reproduced**.
+  g = 8 * 8192/(K+1), noise level near Nyquist, no range-Doppler compensation: **reproduced**.
 
 References
 ----------
