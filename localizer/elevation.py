@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PI = math.pi
+_TRACE: list | None = None
 
 
 def wrap_pi(x):
@@ -282,9 +283,12 @@ class RadialKalman:
         y = z - (h[0] * x[0] + h[1] * x[1] + h[2] * x[2])
         k0, k1, k2 = ph[0] / s, ph[1] / s, ph[2] / s
         self.x = [x[0] + k0 * y, x[1] + k1 * y, x[2] + k2 * y]
-        self.P = [[P[0][0] - k0 * ph[0], P[0][1] - k0 * ph[1], P[0][2] - k0 * ph[2]],
-                  [P[1][0] - k1 * ph[0], P[1][1] - k1 * ph[1], P[1][2] - k1 * ph[2]],
-                  [P[2][0] - k2 * ph[0], P[2][1] - k2 * ph[1], P[2][2] - k2 * ph[2]]]
+        p01 = P[0][1] - 0.5 * (k0 * ph[1] + k1 * ph[0])  # symmetrized: keeps P a covariance
+        p02 = P[0][2] - 0.5 * (k0 * ph[2] + k2 * ph[0])
+        p12 = P[1][2] - 0.5 * (k1 * ph[2] + k2 * ph[1])
+        self.P = [[max(P[0][0] - k0 * ph[0], 1e-12), p01, p02],
+                  [p01, max(P[1][1] - k1 * ph[1], 1e-12), p12],
+                  [p02, p12, max(P[2][2] - k2 * ph[2], 1e-12)]]
         return y * y / s
 
 
@@ -346,6 +350,8 @@ class ElevationConfig:
         than the Cramer-Rao 4 mm (8 Rx, paper profile) to allow for multipath.
     phase_sigma_rad : float
         Radial-phase noise at 20 dB per-channel SNR (rad), scaled likewise (Cramer-Rao: 0.018 rad).
+    range_floor_m, phase_floor_rad : float
+        Lower limits of those noises (m, rad) at high SNR.
     jerk_psd : float
         Radial filter process noise (m^2/s^5).
     elevation_accel_psd : float
@@ -362,6 +368,8 @@ class ElevationConfig:
     elevation_prior_deg: float = 0.0
     range_sigma_m: float = 0.01
     phase_sigma_rad: float = 0.03
+    range_floor_m: float = 0.003
+    phase_floor_rad: float = 0.01
     jerk_psd: float = 400.0
     elevation_accel_psd: float = 400.0
     accel_threshold_mps2: float | None = None
@@ -442,6 +450,7 @@ class ElevationTracker:
         self.elev: ElevationKalman | None = None
         self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
         self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
+        self.prev_beta_rate: float | None = None  # last unwrapped motion-only beta per second (rad/s)
         self.last_t: float | None = None
 
     @property
@@ -451,7 +460,10 @@ class ElevationTracker:
 
     def _sigmas(self, snr_db: float) -> tuple[float, float]:
         scale = 10 ** (-(snr_db - 20.0) / 20.0)
-        return self.config.range_sigma_m * scale, self.config.phase_sigma_rad * scale
+        # floors: model errors (tau^2, Doppler within the chirp, multipath) outlast any SNR, and keep
+        # the filters' covariances well conditioned
+        return (max(self.config.range_sigma_m * scale, self.config.range_floor_m),
+                max(self.config.phase_sigma_rad * scale, self.config.phase_floor_rad))
 
     # -- initialisation ------------------------------------------------------------------------
     def _initialise(self) -> list[ElevationOutput]:
@@ -489,6 +501,7 @@ class ElevationTracker:
         e_rate = float(np.polyfit(t[d_ok], res.delta[d_ok], 1)[0]) if d_ok.sum() > 3 else 0.0
         self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
                                     t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
+        self.prev_beta_rate = self.k_phase * v_now
         self.last = {}
         for b in buf:
             self.last[b[1]] = (b[0], b[2])
@@ -505,6 +518,17 @@ class ElevationTracker:
                 o.sin_elevation = first
             else:
                 break
+        self.buffer = []
+        return out
+
+    def flush(self) -> list[ElevationOutput]:
+        """Release the chirps still buffered for initialisation (end of a capture or stream)."""
+        if not self.buffer:
+            return []
+        if len(self.buffer) >= 6:
+            return self._initialise()
+        out = [ElevationOutput(t_s=b[0], sin_elevation=math.nan, radial_velocity_mps=math.nan, range_m=b[3],
+                               exception=False, index=b[5]) for b in self.buffer]
         self.buffer = []
         return out
 
@@ -532,15 +556,17 @@ class ElevationTracker:
         -------
         list of ElevationOutput
         """
+        pending: list[ElevationOutput] = []
         if self.last_t is not None and t_s - self.last_t > self.config.max_gap_s:
+            pending = self.flush()
             self.reset()
         self.last_t = t_s
         if not self.initialized:
             self.buffer.append((t_s, int(tx_index), theta, range_meas_m, snr_db, index))
-            if len(self.buffer) >= max(4, self.config.init_chirps):
-                return self._initialise()
-            return []
-        return [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
+            if len(self.buffer) >= max(6, self.config.init_chirps):
+                return pending + self._initialise()
+            return pending
+        return pending + [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
 
     def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput:
         kf, ef = self.radial, self.elev
@@ -548,31 +574,52 @@ class ElevationTracker:
         kf.predict(t)
         ef.predict(t)
         exception = False
-        e_rate = ef.x[1] if self.d_tx_m > 0 else 0.0
         same = self.last.get(tx)
         if same is not None:
             dt = t - same[0]
             h = [0.0, self.k_phase * dt, -0.5 * self.k_phase * dt * dt]
-            pred = h[1] * kf.x[1] + h[2] * kf.x[2] + (e_rate * dt if tx == 1 else 0.0)
+            # Tx1's beta also holds the elevation change E(t) - E(t - dt) (a few mrad for a drone); like
+            # Algorithm 1 it is not corrected: feeding the elevation filter's rate back into the radial
+            # filter closes a loop between the two filters.
+            e_term = 0.0
+            pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
-            b1 = nearest_branch(raw, pred)
             r_beta = 2 * ps * ps
-            # acceleration implied by the innovation over dt: dv = (b - pred) / (k dt), a ~ dv / dt
-            a_implied = abs(b1 - pred) / (self.k_phase * dt * dt)
-            if a_implied > self.accel_threshold and self.prev is not None and self.d_tx_m > 0:
+            b_kf = nearest_branch(raw, pred_kf)
+            cands = [b_kf]
+            if self.prev_beta_rate is not None:
+                # the paper's rule: the candidate within pi/2 of its predecessor
+                b_paper = nearest_branch(raw, self.prev_beta_rate * dt + e_term)
+                if b_paper != b_kf:
+                    cands.append(b_paper)
+            # acceleration implied by the innovation: dv = (b - pred) / (k dt) accrued over ~T_C
+            a_implied = abs(b_kf - pred_kf) / (self.k_phase * dt * self.tx_to_tx_s)
+            if len(cands) == 1 and a_implied > self.accel_threshold:
+                cands.append(b_kf + (PI if b_kf < pred_kf else -PI))
+            b = b_kf
+            if len(cands) > 1 and self.d_tx_m > 0 and self.prev is not None:
+                # section 3.3: score each hypothesis by its radial velocity (radial filter, widened
+                # by the acceleration it would take) and by the elevation it implies (elevation filter)
                 exception = True
                 self.n_exceptions += 1
-                b2 = b1 + (PI if b1 < pred else -PI)
-                best, best_l = b1, -1.0
-                _, s_b = kf.innovation(h, b1, r_beta)
-                for b in (b1, b2):
-                    l_r = math.exp(-0.5 * (b - pred) ** 2 / s_b)
-                    d_cand = self._delta(tx, t, theta, kf, b)
-                    l_e = ef.likelihood(nearest_branch(d_cand, ef.x[0]), 2 * r_beta) if d_cand is not None else 1.0
+                _, s_b = kf.innovation(h, b_kf, r_beta)
+                s_b += (self.k_phase * dt * self.tx_to_tx_s * self.accel_threshold) ** 2
+                best_l = -1.0
+                for c in cands:
+                    l_r = math.exp(-0.5 * (c - pred_kf) ** 2 / s_b)
+                    d_cand = self._delta(tx, t, theta, kf, c - e_term)
+                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), 3 * ps * ps) if d_cand is not None else 1.0)
                     if l_r * l_e > best_l:
-                        best, best_l = b, l_r * l_e
-                b1 = best
-            kf.update(h, b1 - (e_rate * dt if tx == 1 else 0.0), r_beta)
+                        b, best_l = c, l_r * l_e
+                if b != b_kf:  # the radial filter was wrong: let it follow the chosen branch
+                    dv = (b - pred_kf) / (self.k_phase * dt)
+                    kf.P[1][1] += dv * dv
+                    kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
+            if _TRACE is not None:
+                _TRACE.append((index, pred_kf, self.prev_beta_rate * dt if self.prev_beta_rate is not None else None,
+                               raw, list(cands), b))
+            kf.update(h, b - e_term, r_beta)
+            self.prev_beta_rate = (b - e_term) / dt
         kf.update([1.0, self.doppler_s, 0.0], r_meas, rs * rs)
         se = math.nan
         if self.d_tx_m > 0:
