@@ -167,6 +167,25 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "min_power_from": Key(str, default="auto", choices=("auto", "profile", "receiver"),
                               doc="P_r,min for the range: radar's stated value, receiver model, or auto"),
     },
+    "verify": {
+        "f_mod_tolerance_pct": Key(NUM, gt=0.0, le=50.0,
+                                   doc="f_m window half-width around the planned resistor's nominal (%); "
+                                   "default: the LTC6906 worst-case window of [oscillator]"),
+        "range_tolerance_m": Key(NUM, default=0.10, gt=0.0, le=100.0, doc="allowed |median range - bench distance| (m)"),
+        "azimuth_tolerance_deg": Key(NUM, default=2.0, gt=0.0, le=90.0, doc="allowed |median azimuth - bench| (deg)"),
+        "elevation_tolerance_deg": Key(NUM, default=3.0, gt=0.0, le=90.0, doc="allowed |median elevation - bench| (deg)"),
+        "snr_tolerance_db": Key(NUM, default=3.0, gt=0.0, le=60.0, doc="SNR may fall this far below the prediction (dB)"),
+        "rcs_tolerance_db": Key(NUM, default=2.0, gt=0.0, le=60.0, doc="allowed |measured - predicted RCS| (dB)"),
+        "min_detection_fraction": Key(NUM, default=0.95, gt=0.0, le=1.0, doc="fraction of chirps the tag must be detected on"),
+        "required_range_m": Key(NUM, gt=0.0, le=1e5, doc="maximum range the tag must reach (m); default: report only"),
+        "coverage_tolerance_deg": Key(NUM, default=15.0, gt=0.0, le=180.0,
+                                      doc="allowed |measured - predicted coverage angle|, turntable (deg)"),
+        "s11_max_db": Key(NUM, default=-10.0, ge=-60.0, le=0.0, doc="patch |S11| at the carrier must be below (dB)"),
+        "switch_tolerance_db": Key(NUM, default=3.0, gt=0.0, le=60.0,
+                                   doc="switch modulation efficiency may fall this far below the model (dB)"),
+        "pair_threshold_db": Key(NUM, default=8.0, ge=3.0, le=60.0,
+                                 doc="f_m +- f_b pair search threshold above the noise floor (dB)"),
+    },
 }
 """Every key a design file may hold, by section ("" is the top level)."""
 

@@ -1,0 +1,199 @@
+"""``tagdesign verify DESIGN --capture FILE.h5 --distance-m D``: does the fabricated tag work as designed?
+
+Exit status: 0 every check passed, 1 a check failed, 2 bad input (one ``error:`` line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+from ..errors import DesignError
+
+ORDER = 80
+
+_TOLERANCES = (
+    ("f_mod_tolerance_pct", float, "frequency window half-width around the planned nominal (%%); default: LTC6906 worst case"),
+    ("range_tolerance_m", float, "allowed |median range - distance| (m)"),
+    ("azimuth_tolerance_deg", float, "allowed |median azimuth - bench| (deg)"),
+    ("elevation_tolerance_deg", float, "allowed |median elevation - bench| (deg)"),
+    ("snr_tolerance_db", float, "SNR may fall this far below the prediction (dB)"),
+    ("rcs_tolerance_db", float, "allowed |measured - predicted RCS| (dB)"),
+    ("min_detection_fraction", float, "fraction of chirps the tag must be found on (0-1)"),
+    ("required_range_m", float, "check the implied eq. 14 maximum range against this (m)"),
+    ("coverage_tolerance_deg", float, "turntable: allowed |measured - predicted coverage| (deg)"),
+    ("s11_max_db", float, "patch |S11| at the carrier must be below (dB)"),
+    ("switch_tolerance_db", float, "switch modulation efficiency may fall this far below the model (dB)"),
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("verify", help="verify a fabricated tag against its design from bench captures",
+                       description="Check a fabricated tag against its design from a bench capture: modulation "
+                       "frequency vs the planned LTC6906 resistor (naming the resistor/strapping a wrong value "
+                       "corresponds to), range/azimuth/elevation vs the bench geometry, SNR, the modulated RCS "
+                       "through the radar equation (calibrated by a reference target) vs the prediction, the "
+                       "implied maximum range, detection stability; turntable patterns; measured S11 and switch "
+                       "states. Writes a Markdown report with plots into --out. Exit 0 all checks pass, 1 a check "
+                       "failed, 2 bad input. Tolerances come from the design's [verify] section or the options.")
+    p.add_argument("design", type=Path, metavar="DESIGN", help="the tag's design file (.toml)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--capture", type=Path, metavar="FILE.h5", help="bench capture (docs/capture-format.md)")
+    src.add_argument("--port", metavar="PORT", help="record the bench capture live from this serial port / URL")
+    p.add_argument("--port-chirps", type=int, default=64, metavar="N", help="with --port: chirps to record (default 64)")
+    p.add_argument("--port-timeout-s", type=float, default=10.0, metavar="S",
+                   help="with --port: give up when no byte arrives for S seconds (default 10)")
+    p.add_argument("--distance-m", type=float, required=True, metavar="D",
+                   help="radar-to-tag distance measured on the bench (m)")
+    p.add_argument("--azimuth-deg", type=float, metavar="A", help="tag azimuth seen from the radar (deg, + towards +x)")
+    p.add_argument("--elevation-deg", type=float, metavar="E", help="tag elevation seen from the radar (deg, + up)")
+    p.add_argument("--tag-azimuth-deg", type=float, default=0.0, metavar="A",
+                   help="radar direction in the tag's frame, azimuth (deg); 0 when the tag faces the radar")
+    p.add_argument("--tag-elevation-deg", type=float, default=0.0, metavar="E",
+                   help="radar direction in the tag's frame, elevation (deg)")
+    g = p.add_argument_group("RCS calibration (paper section 6.1: a reference target of known RCS)")
+    g.add_argument("--reference", type=Path, metavar="FILE.h5", help="capture of the reference target")
+    g.add_argument("--reference-rcs-dbsm", type=float, metavar="X", help="its modulated RCS, one sideband (dBsm)")
+    g.add_argument("--reference-distance-m", type=float, metavar="R", help="its distance (m)")
+    g = p.add_argument_group("measured S-parameters (Touchstone, replace the model's terms)")
+    g.add_argument("--s11", type=Path, metavar="FILE", help="patch S11 (.s1p or .s2p, port 1)")
+    g.add_argument("--switch-on", type=Path, metavar="FILE", help="switch ON state (.s2p, gate port 1, drain port 2)")
+    g.add_argument("--switch-off", type=Path, metavar="FILE", help="switch OFF state (.s2p)")
+    p.add_argument("--turntable", type=Path, metavar="DIR",
+                   help="turntable set: DIR/angles.csv (plane, angle_deg, file) and the captures")
+    p.add_argument("--out", type=Path, default=Path("verify-report"), metavar="DIR",
+                   help="report directory (default ./verify-report)")
+    g = p.add_argument_group("tolerances (override the design's [verify] section)")
+    for name, typ, hlp in _TOLERANCES:
+        g.add_argument("--" + name.replace("_", "-"), type=typ, default=None, help=hlp)
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def _finite_pos(v: float | None, opt: str, allowed: str = "a positive finite number", hi: float = 1e5) -> None:
+    if v is not None and not (math.isfinite(v) and 0 < v <= hi):
+        raise DesignError("command line", opt, v, allowed)
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    if args.capture is None and args.port is None and args.turntable is None:
+        raise DesignError("command line", "--capture / --port / --turntable", None,
+                          "--capture FILE.h5, --port PORT or --turntable DIR", problem="missing option")
+    _finite_pos(args.distance_m, "--distance-m", "a distance > 0 and <= 100000 m")
+    for name in ("azimuth_deg", "elevation_deg", "tag_azimuth_deg", "tag_elevation_deg"):
+        v = getattr(args, name)
+        if v is not None and not (math.isfinite(v) and -90.0 < v < 90.0):
+            raise DesignError("command line", "--" + name.replace("_", "-"), v, "an angle between -90 and 90 deg (exclusive)")
+    ref = (args.reference, args.reference_rcs_dbsm, args.reference_distance_m)
+    if any(x is not None for x in ref) and not all(x is not None for x in ref):
+        raise DesignError("command line", "--reference / --reference-rcs-dbsm / --reference-distance-m",
+                          "only some given", "all three together (the reference capture, its RCS and its distance)")
+    if args.reference_rcs_dbsm is not None and not (math.isfinite(args.reference_rcs_dbsm)
+                                                    and -100 <= args.reference_rcs_dbsm <= 60):
+        raise DesignError("command line", "--reference-rcs-dbsm", args.reference_rcs_dbsm, "-100 to 60 dBsm")
+    _finite_pos(args.reference_distance_m, "--reference-distance-m", "a distance > 0 and <= 100000 m")
+    if (args.switch_on is None) != (args.switch_off is None):
+        raise DesignError("command line", "--switch-on / --switch-off", "only one given", "both states, or neither")
+    for f in ("capture", "reference"):
+        pth = getattr(args, f)
+        if pth is not None and not pth.is_file():
+            raise DesignError(str(pth), f"--{f}", str(pth), "an existing capture file (.h5)", problem="file not found")
+    if args.port_chirps < 1:
+        raise DesignError("command line", "--port-chirps", args.port_chirps, "an integer >= 1")
+    if args.min_detection_fraction is not None and not 0 < args.min_detection_fraction <= 1:
+        raise DesignError("command line", "--min-detection-fraction", args.min_detection_fraction, "> 0 and <= 1")
+    for name, _, _ in _TOLERANCES:
+        v = getattr(args, name)
+        if name in ("min_detection_fraction", "s11_max_db"):
+            continue
+        _finite_pos(v, "--" + name.replace("_", "-"))
+    if args.s11_max_db is not None and not (math.isfinite(args.s11_max_db) and -60 <= args.s11_max_db <= 0):
+        raise DesignError("command line", "--s11-max-db", args.s11_max_db, "-60 to 0 dB")
+
+
+def record_from_port(port: str, profile, path: Path, n_chirps: int, idle_timeout_s: float) -> Path:
+    """Record ``n_chirps`` chirps from a radar streaming on ``port`` into a new capture ``path``.
+
+    Uses the serial reader of :mod:`localizer.live` (docs/serial-protocol.md).
+
+    Raises
+    ------
+    DesignError
+        If this build has no serial reader, or no chirp arrived.
+    """
+    if importlib.util.find_spec("localizer.live") is None or importlib.util.find_spec("localizer.serial_link") is None:
+        raise DesignError("command line", "--port", port,
+                          "--capture FILE.h5: record the bench capture first (e.g. `tagdesign track --port PORT "
+                          "--record FILE.h5`) and pass it", problem="live port reading is not in this build yet "
+                          "(the serial reader has not landed)")
+    from localizer.live import LiveSession
+    from localizer.serial_link import SerialChirpReader
+
+    if path.exists():
+        path.unlink()   # our own recording from a previous run of this report directory
+    reader = SerialChirpReader.for_profile(port, profile, idle_timeout_s=idle_timeout_s)
+    vpl = 1.0 / 2 ** (profile.adc_bits - 1)
+    session = LiveSession(reader, profile, vpl, record=path, meta={"recorded_by": "tagdesign verify"})
+    summary = session.run(max_chirps=n_chirps)
+    if summary.recorded == 0:
+        raise DesignError("command line", "--port", port, "a radar streaming chirps on that port",
+                          problem=f"no chirp recorded ({summary.end_reason})")
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    _check_args(args)
+    from ..design import load_design
+    from ..progress import stderr_progress
+    from .. import verify as V
+    from ..verify_report import write_report
+
+    design = load_design(args.design)
+    st = V.verify_settings(design, **{name: getattr(args, name) for name, _, _ in _TOLERANCES})
+    prog = (lambda *a: None) if args.quiet else stderr_progress()
+    bench = V.BenchGeometry(args.distance_m, args.azimuth_deg, args.elevation_deg, args.tag_azimuth_deg,
+                            args.tag_elevation_deg)
+    ref = None
+    if args.reference is not None:
+        ref = V.measure_reference(args.reference, args.reference_rcs_dbsm, args.reference_distance_m,
+                                  threshold_db=st.pair_threshold_db)
+    s11 = V.analyze_s11(args.s11, design.tag.frequency_hz) if args.s11 is not None else None
+    sw = None
+    if args.switch_on is not None:
+        from .. import link
+
+        sw = V.analyze_switch(design, args.switch_on, args.switch_off, link.design_link(design))
+    capture = args.capture
+    out = args.out
+    if args.port is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        capture = record_from_port(args.port, design.radar, out / "bench-capture.h5", args.port_chirps,
+                                   args.port_timeout_s)
+        print(f"recorded {capture}", file=sys.stderr)
+    v = None
+    if capture is not None:
+        v = V.verify_capture(design, capture, bench, st, ref, s11, sw, progress=prog)
+    if args.turntable is not None:
+        fm = v.pair.f_mod_hz if v is not None and v.pair is not None else None
+        v = V.verify_turntable(design, args.turntable, args.distance_m, st, ref, s11, sw, f_mod_hz=fm, progress=prog,
+                               verification=v)
+        if capture is None:
+            # S-parameter checks belong to the run even without a bench capture
+            if s11 is not None:
+                r0 = design.radar
+                v.checks.append(V.check_s11(s11, st.s11_max_db, (r0.f0_hz, r0.f0_hz + r0.bandwidth_hz)))
+                v.s11 = s11
+            if sw is not None:
+                v.checks.append(V.check_switch(sw, st.switch_tolerance_db))
+                v.switch = sw
+    rp = write_report(v, design, out)
+    w = max(len(c.name) for c in v.checks)
+    print(f"{design.source_label}: bench verification of {design.name!r}")
+    for c in v.checks:
+        print(f"  {c.status:<4s}  {c.name:<{w}s}  {c.reason}")
+    print(f"{'PASS' if v.passed else 'FAIL'}: {sum(c.passed is False for c in v.checks)} of "
+          f"{sum(c.passed is not None for c in v.checks)} checks failed; report {rp}")
+    return 0 if v.passed else 1
