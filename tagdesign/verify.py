@@ -1490,6 +1490,7 @@ def verify_turntable(design: Any, directory: str | Path, distance_m: float, sett
     from . import link
 
     st = settings or verify_settings(design)
+    standalone = verification is None
     v = verification or Verification(design.name, bench=BenchGeometry(distance_m))
     rows = read_turntable_csv(directory)
     dl = design_prediction(design, s11, switch)
@@ -1511,6 +1512,14 @@ def verify_turntable(design: Any, directory: str | Path, distance_m: float, sett
         v.turntable.append(TurntablePoint(plane, ang, path, rcs, float(link.max_range_for_rcs_m(design, rcs, dl.p_min_dbm)),
                                           pair.snr_db, pair.f_mod_hz))
     progress(len(rows), len(rows), "verify: turntable")
+    if standalone:
+        # no bench capture: the turntable captures still tell the modulation frequency
+        planned = planned_setting(design)
+        v.planned = planned
+        fms = np.array([p.f_mod_hz for p in v.turntable if math.isfinite(p.f_mod_hz)])
+        v.checks.append(check_modulation_frequency(float(np.median(fms)) if fms.size else math.nan, planned, st,
+                                                   design_tolerances(design),
+                                                   float(np.std(fms)) if fms.size else math.nan))
     for plane in ("azimuth", "elevation"):
         pts = sorted((p for p in v.turntable if p.plane == plane), key=lambda p: p.angle_deg)
         if not pts:

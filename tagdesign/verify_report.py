@@ -132,7 +132,10 @@ def plot_rcs(v: Verification, design: Any, path: Path) -> Path | None:
     ax.axhspan(c.low, c.high, color="C2", alpha=0.12, label=f"accepted ± {c.tolerance:g} dB")
     ax.set_xlabel("radar direction in the tag's azimuth plane (deg)")
     ax.set_ylabel("modulated RCS, one sideband (dBsm)")
-    ax.set_title(f"RCS: {c.status} ({c.details.get('calibration', '')[:60]})", fontsize=8)
+    cal = c.details.get("calibration", "")
+    how = ("calibrated by the reference target" if cal.startswith("calibrated") else
+           "uncalibrated: from the SNR and the radar's noise figure" if cal.startswith("uncalibrated") else cal)
+    ax.set_title(f"modulated RCS {c.status}: {how}", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
