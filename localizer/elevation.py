@@ -46,7 +46,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 PI = math.pi
-_TRACE: list | None = None
 
 
 def wrap_pi(x):
@@ -286,9 +285,12 @@ class RadialKalman:
         p01 = P[0][1] - 0.5 * (k0 * ph[1] + k1 * ph[0])  # symmetrized: keeps P a covariance
         p02 = P[0][2] - 0.5 * (k0 * ph[2] + k2 * ph[0])
         p12 = P[1][2] - 0.5 * (k1 * ph[2] + k2 * ph[1])
-        self.P = [[max(P[0][0] - k0 * ph[0], 1e-12), p01, p02],
-                  [p01, max(P[1][1] - k1 * ph[1], 1e-12), p12],
-                  [p02, p12, max(P[2][2] - k2 * ph[2], 1e-12)]]
+        p00 = P[0][0] - k0 * ph[0]
+        p11 = P[1][1] - k1 * ph[1]
+        p22 = P[2][2] - k2 * ph[2]
+        self.P = [[p00 if p00 > 1e-12 else 1e-12, p01, p02],
+                  [p01, p11 if p11 > 1e-12 else 1e-12, p12],
+                  [p02, p12, p22 if p22 > 1e-12 else 1e-12]]
         return y * y / s
 
 
@@ -321,7 +323,7 @@ class ElevationKalman:
 
     def likelihood(self, z: float, r: float) -> float:
         """Gaussian likelihood of a measurement z (rad) with variance r."""
-        s = self.P[0][0] + r
+        s = max(self.P[0][0] + r, 1e-12)
         return math.exp(-0.5 * (z - self.x[0]) ** 2 / s) / math.sqrt(2 * PI * s)
 
     def update(self, z: float, r: float) -> None:
@@ -331,7 +333,8 @@ class ElevationKalman:
         k0, k1 = p00 / s, p10 / s
         y = z - self.x[0]
         self.x = [self.x[0] + k0 * y, self.x[1] + k1 * y]
-        self.P = [[p00 - k0 * p00, p01 - k0 * p01], [p10 - k1 * p00, p11 - k1 * p01]]
+        q00, q01, q11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+        self.P = [[q00 if q00 > 1e-12 else 1e-12, q01], [q01, q11 if q11 > 1e-12 else 1e-12]]
 
 
 @dataclass(frozen=True)
@@ -362,6 +365,14 @@ class ElevationConfig:
         A tag missing longer than this restarts the tracker.
     acceleration_model : bool
         Motion phase from the radial filter (constant acceleration) instead of beta/2.
+    noise_adapt : float
+        Forgetting factor of the adaptive measurement noise (innovation EWMA; ~1/noise_adapt chirps):
+        multipath that the SNR does not show (an unresolved floor bounce) makes the filters smooth more.
+    smooth_range : bool
+        Report the radial filter's range (Doppler-free, smoothed with the phase-derived velocity)
+        instead of each chirp's Doppler-corrected range.
+    max_sin_elevation : float
+        A track whose |sin(elevation)| exceeds this restarts (0.87: 60 deg).
     """
 
     init_chirps: int = 40
@@ -375,6 +386,9 @@ class ElevationConfig:
     accel_threshold_mps2: float | None = None
     max_gap_s: float = 0.1
     acceleration_model: bool = True
+    noise_adapt: float = 0.05
+    smooth_range: bool = True
+    max_sin_elevation: float = 0.87
 
 
 @dataclass
@@ -390,7 +404,9 @@ class ElevationOutput:
     radial_velocity_mps : float
         Radial velocity (m/s).
     range_m : float
-        Doppler-corrected range R = r - kappa v (m).
+        Range (m): the radial filter's, or this chirp's Doppler-corrected r - kappa v.
+    range_chirp_m : float
+        This chirp's Doppler-corrected range r - kappa v (m).
     exception : bool
         True if the hypothesis test of section 3.3 chose beta on this chirp.
     index : int
@@ -403,6 +419,7 @@ class ElevationOutput:
     range_m: float
     exception: bool
     index: int
+    range_chirp_m: float = math.nan
 
 
 @dataclass
@@ -441,6 +458,8 @@ class ElevationTracker:
         self.dv = velocity_ambiguity_mps(self.wavelength_m, self.tx_to_tx_s)
         self.k_phase = 4 * PI / self.wavelength_m  # rad of round-trip phase per metre of range
         self.n_exceptions = 0
+        self.n_restarts = 0
+        self.noise_adapt = self.config.noise_adapt
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -451,6 +470,9 @@ class ElevationTracker:
         self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
         self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
         self.prev_beta_rate: float | None = None  # last unwrapped motion-only beta per second (rad/s)
+        self.noise_beta = 0.0  # adaptive measurement-noise variances (rad^2, m^2, rad^2): multipath
+        self.noise_range = 0.0
+        self.noise_delta = 0.0
         self.last_t: float | None = None
 
     @property
@@ -462,8 +484,10 @@ class ElevationTracker:
         scale = 10 ** (-(snr_db - 20.0) / 20.0)
         # floors: model errors (tau^2, Doppler within the chirp, multipath) outlast any SNR, and keep
         # the filters' covariances well conditioned
-        return (max(self.config.range_sigma_m * scale, self.config.range_floor_m),
-                max(self.config.phase_sigma_rad * scale, self.config.phase_floor_rad))
+        rs = self.config.range_sigma_m * scale
+        ps = self.config.phase_sigma_rad * scale
+        return (rs if rs > self.config.range_floor_m else self.config.range_floor_m,
+                ps if ps > self.config.phase_floor_rad else self.config.phase_floor_rad)
 
     # -- initialisation ------------------------------------------------------------------------
     def _initialise(self) -> list[ElevationOutput]:
@@ -510,7 +534,8 @@ class ElevationTracker:
         for i, b in enumerate(buf):
             se = float(res.sin_elevation[i]) if self.d_tx_m > 0 and not np.isnan(res.sin_elevation[i]) else math.nan
             out.append(ElevationOutput(t_s=b[0], sin_elevation=se, radial_velocity_mps=float(vi[i]),
-                                       range_m=float(rng[i]), exception=False, index=b[5]))
+                                       range_m=float(rng[i]), exception=False, index=b[5],
+                                       range_chirp_m=float(rng[i])))
         # the first two chirps have no delta: reuse the first available value
         first = next((o.sin_elevation for o in out if not math.isnan(o.sin_elevation)), math.nan)
         for o in out:
@@ -528,7 +553,7 @@ class ElevationTracker:
         if len(self.buffer) >= 6:
             return self._initialise()
         out = [ElevationOutput(t_s=b[0], sin_elevation=math.nan, radial_velocity_mps=math.nan, range_m=b[3],
-                               exception=False, index=b[5]) for b in self.buffer]
+                               exception=False, index=b[5], range_chirp_m=b[3]) for b in self.buffer]
         self.buffer = []
         return out
 
@@ -557,7 +582,8 @@ class ElevationTracker:
         list of ElevationOutput
         """
         pending: list[ElevationOutput] = []
-        if self.last_t is not None and t_s - self.last_t > self.config.max_gap_s:
+        if self.last_t is not None and not (0.0 <= t_s - self.last_t <= self.config.max_gap_s):
+            # a gap (or time running backwards: a new stream) ends the track
             pending = self.flush()
             self.reset()
         self.last_t = t_s
@@ -585,6 +611,8 @@ class ElevationTracker:
             pred_kf = h[1] * kf.x[1] + h[2] * kf.x[2] + e_term
             raw = _wrap_pi_f(theta - same[1])
             r_beta = 2 * ps * ps
+            if self.noise_beta > r_beta:
+                r_beta = self.noise_beta
             b_kf = nearest_branch(raw, pred_kf)
             cands = [b_kf]
             if self.prev_beta_rate is not None:
@@ -608,31 +636,50 @@ class ElevationTracker:
                 for c in cands:
                     l_r = math.exp(-0.5 * (c - pred_kf) ** 2 / s_b)
                     d_cand = self._delta(tx, t, theta, kf, c - e_term)
-                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), 3 * ps * ps) if d_cand is not None else 1.0)
+                    l_e = (ef.likelihood(nearest_branch(d_cand, ef.x[0]), max(3 * ps * ps, self.noise_delta))
+                           if d_cand is not None else 1.0)
                     if l_r * l_e > best_l:
                         b, best_l = c, l_r * l_e
                 if b != b_kf:  # the radial filter was wrong: let it follow the chosen branch
                     dv = (b - pred_kf) / (self.k_phase * dt)
                     kf.P[1][1] += dv * dv
                     kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
-            if _TRACE is not None:
-                _TRACE.append((index, pred_kf, self.prev_beta_rate * dt if self.prev_beta_rate is not None else None,
-                               raw, list(cands), b))
+            y, s_pred = kf.innovation(h, b - e_term, 0.0)
+            self.noise_beta = self._adapt(self.noise_beta, y, s_pred, (PI / 2) ** 2)
             kf.update(h, b - e_term, r_beta)
             self.prev_beta_rate = (b - e_term) / dt
-        kf.update([1.0, self.doppler_s, 0.0], r_meas, rs * rs)
+        hr = [1.0, self.doppler_s, 0.0]
+        y, s_pred = kf.innovation(hr, r_meas, 0.0)
+        self.noise_range = self._adapt(self.noise_range, y, s_pred, 1.0)
+        kf.update(hr, r_meas, rs * rs if rs * rs > self.noise_range else self.noise_range)
         se = math.nan
         if self.d_tx_m > 0:
             d = self._delta(tx, t, theta, kf, None)
             if d is not None:
                 d = nearest_branch(d, ef.x[0])
-                ef.update(d, 3 * ps * ps)
+                self.noise_delta = self._adapt(self.noise_delta, d - ef.x[0], ef.P[0][0], (PI / 2) ** 2)
+                rd = 3 * ps * ps
+                ef.update(d, rd if rd > self.noise_delta else self.noise_delta)
             se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
         v = kf.x[1]
-        return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v, range_m=r_meas - self.doppler_s * v,
-                               exception=exception, index=index)
+        r_chirp = r_meas - self.doppler_s * v
+        if abs(se) > self.config.max_sin_elevation:
+            # the elevation track left the physical range (a run of branch slips): start again
+            self.n_restarts += 1
+            self.reset()
+            se = math.nan
+        return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v,
+                               range_m=kf.x[0] if self.config.smooth_range else r_chirp,
+                               exception=exception, index=index, range_chirp_m=r_chirp)
+
+    def _adapt(self, current: float, innov: float, predicted_var: float, cap: float) -> float:
+        """EWMA estimate of a measurement-noise variance from innovations (innov^2 - predicted)."""
+        a = self.noise_adapt
+        e = innov * innov
+        e = (e if e < cap else cap) - predicted_var
+        return (1 - a) * current + (a * e if e > 0.0 else 0.0)
 
     def _delta(self, tx: int, t: float, theta: float, kf: RadialKalman, beta: float | None) -> float | None:
         """delta (mod pi) from this chirp and the previous one on the other Tx."""
