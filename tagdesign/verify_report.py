@@ -223,7 +223,7 @@ def plot_sparams(v: Verification, path: Path) -> Path | None:
 def _val(x: float, unit: str) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
-    return f"{x:.4g} {unit}"
+    return f"{x:.6g} {unit}" if unit == "kHz" else f"{x:.4g} {unit}"
 
 
 def write_report(v: Verification, design: Any, out_dir: str | Path) -> Path:
