@@ -120,8 +120,8 @@ class Algorithm1Result:
 
 
 def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_tx_m: float, tx_to_tx_s: float,
-               *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True
-               ) -> Algorithm1Result:
+               *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True,
+               extrapolate: bool = False, beta_unwrapped: np.ndarray | None = None) -> Algorithm1Result:
     """The paper's Algorithm 1 on a sequence of radial phases of alternating Tx chirps.
 
     Parameters
@@ -144,6 +144,11 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     acceleration_model : bool
         Motion phase between chirps (3 beta_k - beta_{k-1}) / 4 (exact at constant acceleration)
         instead of the paper's beta_k / 2 (exact at constant velocity).
+    extrapolate : bool
+        Pick beta within pi/2 of 2 beta_{k-1} - beta_{k-2} (constant acceleration) instead of
+        beta_{k-1} (the paper): the limit becomes a jerk instead of eq. 11's acceleration.
+    beta_unwrapped : ndarray, optional
+        Already unwrapped beta per chirp (NaN for the first two): skips the unwrapping.
 
     Returns
     -------
@@ -159,13 +164,18 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     beta = np.full(k_n, np.nan)
     alpha = np.full(k_n, np.nan)
     delta = np.full(k_n, np.nan)
-    prev = None
+    prev = prev2 = None
+    given = None if beta_unwrapped is None else np.asarray(beta_unwrapped, dtype=float)
     for k in range(2, k_n):
         b = _wrap_pi_f(th[k] - th[k - 2])
-        if prev is None:
+        if given is not None:
+            b = float(given[k])
+        elif prev is None:
             b = b if beta0 is None else nearest_branch(b, beta0)
+        elif prev2 is not None and extrapolate:
+            b = nearest_branch(b, 2.0 * prev - prev2)  # constant-acceleration prediction: limited by jerk
         else:
-            b = nearest_branch(b, prev)  # the candidate less than pi/2 from its predecessor
+            b = nearest_branch(b, prev)  # the candidate less than pi/2 from its predecessor (eq. 11)
         beta[k] = b
         a = _wrap_pi_f(th[k] - th[k - 1])
         alpha[k] = a
@@ -175,7 +185,7 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
             motion = b / 2.0
         s = 1.0 if tx[k] == 1 else -1.0  # Tx1 after Tx0: alpha = E + motion; Tx0 after Tx1: alpha = -E + motion
         delta[k] = _wrap_pi_f(s * (a - motion))
-        prev = b
+        prev2, prev = prev, b
     ok = ~np.isnan(delta)
     if ok.any():
         d = delta[ok]
@@ -220,6 +230,44 @@ def resolve_velocity_ambiguity(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_
     a = np.vstack([np.ones_like(t), ambiguity_mps * (t + doppler_s)]).T
     (r0, jr), *_ = np.linalg.lstsq(a, y, rcond=None)
     return int(round(jr)), float(jr), float(r0)
+
+
+def resolve_branches(t_s: np.ndarray, range_meas_m: np.ndarray, v_rel_mps: np.ndarray, doppler_s: float,
+                     ambiguity_mps: float, step_s: float) -> tuple[int, int, float]:
+    """Velocity branch j and acceleration branch m of a beta sequence, from the ranges.
+
+    The pi/2 rule of eq. 11 unwraps beta wrongly by pi on every chirp when the acceleration
+    exceeds its limit; a constant acceleration a then shows as a - m * dv / T_C. With
+    v = v_rel + j dv + m dv (t - t_0) / T_C the Doppler-shifted ranges obey
+    r - kappa v_rel - int v_rel = R_0 + j dv (t + kappa) + m (dv / T_C) (t^2 / 2 + kappa t).
+
+    Parameters
+    ----------
+    t_s, range_meas_m, v_rel_mps : ndarray
+        Chirp times (s), measured ranges (m), velocities of the unwrapped beta (m/s).
+    doppler_s : float
+        kappa = f_c / S (s).
+    ambiguity_mps : float
+        dv = lambda / (8 T_C) (m/s).
+    step_s : float
+        T_C (s).
+
+    Returns
+    -------
+    j, m : int
+    r0_m : float
+    """
+    t = np.asarray(t_s, float) - float(t_s[0])
+    v = np.asarray(v_rel_mps, float)
+    integ = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    y = np.asarray(range_meas_m, float) - doppler_s * v - integ
+    da = ambiguity_mps / step_s
+    a = np.vstack([np.ones_like(t), ambiguity_mps * (t + doppler_s), da * (0.5 * t * t + doppler_s * t)]).T
+    (_, _, mr), *_ = np.linalg.lstsq(a, y, rcond=None)
+    m = int(round(mr))  # the acceleration branch is coarse (2 a_max apart): settle it first
+    y = y - m * da * (0.5 * t * t + doppler_s * t)
+    (r0, jr), *_ = np.linalg.lstsq(a[:, :2], y, rcond=None)
+    return int(round(jr)), m, float(r0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -373,6 +421,11 @@ class ElevationConfig:
         instead of each chirp's Doppler-corrected range.
     max_sin_elevation : float
         A track whose |sin(elevation)| exceeds this restarts (0.87: 60 deg).
+    max_tangential_speed_mps : float
+        Bound on the elevation filter's rate, as a speed across the line of sight (m/s).
+    max_range_innovation_m : float
+        A track whose measured range departs this far from the radial filter's prediction restarts
+        (a wrong velocity branch drifts by 0.23 m/s; multipath moves a chirp's range by ~0.15 m).
     """
 
     init_chirps: int = 40
@@ -389,6 +442,8 @@ class ElevationConfig:
     noise_adapt: float = 0.05
     smooth_range: bool = True
     max_sin_elevation: float = 0.87
+    max_range_innovation_m: float = 0.4
+    max_tangential_speed_mps: float = 15.0
 
 
 @dataclass
@@ -500,11 +555,19 @@ class ElevationTracker:
                          acceleration_model=self.config.acceleration_model)
         v_rel = res.velocity_mps
         ok = ~np.isnan(v_rel)
-        j, _, _ = resolve_velocity_ambiguity(t[ok], r[ok], v_rel[ok], self.doppler_s, self.dv)
-        # v = v_rel + j dv; an odd j flips beta by pi, i.e. the other hypothesis of eq. 10
-        beta0 = float(res.beta[ok][0] + j * PI)
+        tk = t[ok]
+        steps = np.cumsum(ok) - 1
+        _, m, _ = resolve_branches(tk, r[ok], v_rel[ok], self.doppler_s, self.dv, self.tx_to_tx_s)
+        if abs(m) > 3:  # not a constant acceleration beyond eq. 11
+            m = 0
+        v_m = v_rel[ok] + m * self.dv * steps[ok]
+        # beta_k is the mean velocity over [t_{k-2}, t_k]: move it to t_k with the local slope
+        v_at = v_m + np.gradient(v_m, tk) * self.tx_to_tx_s if ok.sum() > 2 else v_m
+        j, _, _ = resolve_velocity_ambiguity(tk, r[ok], v_at, self.doppler_s, self.dv)
+        # v = v_rel + j dv (+ m dv per chirp): an odd j flips beta by pi, the other hypothesis of eq. 10
+        beta_fixed = np.where(ok, res.beta + PI * (j + m * steps), np.nan)
         prior = -2 * PI * self.d_tx_m * math.sin(math.radians(self.config.elevation_prior_deg)) / self.wavelength_m
-        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta0=beta0,
+        res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta_unwrapped=beta_fixed,
                          delta_prior=prior, acceleration_model=self.config.acceleration_model)
         v = res.velocity_mps
         # beta_k is the mean velocity over [t_{k-2}, t_k], i.e. the velocity at t_{k-1}
@@ -592,9 +655,10 @@ class ElevationTracker:
             if len(self.buffer) >= max(6, self.config.init_chirps):
                 return pending + self._initialise()
             return pending
-        return pending + [self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)]
+        o = self._step(t_s, int(tx_index), theta, range_meas_m, snr_db, index)
+        return pending if o is None else pending + [o]
 
-    def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput:
+    def _step(self, t: float, tx: int, theta: float, r_meas: float, snr_db: float, index: int) -> ElevationOutput | None:
         kf, ef = self.radial, self.elev
         rs, ps = self._sigmas(snr_db)
         kf.predict(t)
@@ -650,7 +714,8 @@ class ElevationTracker:
             self.prev_beta_rate = (b - e_term) / dt
         hr = [1.0, self.doppler_s, 0.0]
         y, s_pred = kf.innovation(hr, r_meas, 0.0)
-        self.noise_range = self._adapt(self.noise_range, y, s_pred, 1.0)
+        diverged = abs(y) > self.config.max_range_innovation_m
+        self.noise_range = self._adapt(self.noise_range, y, s_pred, 0.09)
         kf.update(hr, r_meas, rs * rs if rs * rs > self.noise_range else self.noise_range)
         se = math.nan
         if self.d_tx_m > 0:
@@ -660,16 +725,23 @@ class ElevationTracker:
                 self.noise_delta = self._adapt(self.noise_delta, d - ef.x[0], ef.P[0][0], (PI / 2) ** 2)
                 rd = 3 * ps * ps
                 ef.update(d, rd if rd > self.noise_delta else self.noise_delta)
+                # the elevation cannot turn faster than the tag's tangential speed allows
+                e_max = 2 * PI * self.d_tx_m / self.wavelength_m * self.config.max_tangential_speed_mps / max(kf.x[0], 0.5)
+                if abs(ef.x[1]) > e_max:
+                    ef.x[1] = e_max if ef.x[1] > 0 else -e_max
             se = -ef.x[0] * self.wavelength_m / (2 * PI * self.d_tx_m)
         self.last[tx] = (t, theta)
         self.prev = (tx, t, theta)
         v = kf.x[1]
         r_chirp = r_meas - self.doppler_s * v
-        if abs(se) > self.config.max_sin_elevation:
-            # the elevation track left the physical range (a run of branch slips): start again
+        if abs(se) > self.config.max_sin_elevation or diverged:
+            # the elevation track left the physical range, or the ranges no longer follow the
+            # velocity (a run of branch slips): start again from this chirp
             self.n_restarts += 1
             self.reset()
-            se = math.nan
+            self.last_t = t
+            self.buffer.append((t, tx, theta, r_meas, snr_db, index))  # reported after the new start
+            return None
         return ElevationOutput(t_s=t, sin_elevation=se, radial_velocity_mps=v,
                                range_m=kf.x[0] if self.config.smooth_range else r_chirp,
                                exception=exception, index=index, range_chirp_m=r_chirp)
