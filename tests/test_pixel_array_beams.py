@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy import integrate, special
 
-from pixel_array.beams import (TagBeamModel, airy_half_power_x, aperture_pattern, bare_array_gain, crossover, cuts,
+from pixel_array.beams import (TagBeamModel, airy_half_power_x, aperture_pattern, bare_array_gain, crossover,
                                direction_from_azel, azel_from_direction, half_power_beamwidth, pattern_metrics,
-                               pixel_gains, tag_gain, taper_efficiency, to_db)
+                               pixel_gains, tag_gain, taper_efficiency)
 from pixel_array.errors import ArrayError
 from pixel_array.grid import grid_by_count, lattice_rings, ring_counts
 
@@ -59,7 +59,8 @@ def test_uniform_aperture_is_airy_hpbw_and_first_null():
     xh = airy_half_power_x()
     assert xh == pytest.approx(1.6163, abs=1e-4)
     for d in (0.06, 0.5):  # the paper's lens, and a large aperture where the small-angle form is exact
-        m = TagBeamModel.from_parameters(LAM, d, [[0, 0]], [[0, 0, 1]], taper="uniform", projected_aperture=False)
+        m = TagBeamModel.from_parameters(LAM, d, [[0, 0]], [[0, 0, 1]], taper="uniform", projected_aperture=False,
+                                           obliquity=False)
         a = np.linspace(-0.4, 0.4, 160001) * (0.06 / d)
         g = tag_gain(m, a, 0.0)
         hpbw = half_power_beamwidth(a, g)
