@@ -99,16 +99,14 @@ def nb01():
         ## 2. Change the focal length and the pitch
 
         We edit the design file the way you would in an editor: one key per line, comments kept.
-        Three variants:
+        Three variants, relative to the default:
 
-        * **default** — F = 20 mm, pitch 7.35 mm (the paper's);
-        * **F = 24 mm** — a longer focal length with the same pixels: each pixel's beam swings less
-          per millimetre of offset, so the field of view shrinks (eq. 12, AOF = 2 atan(h/2F));
-        * **F = 24 mm, pitch 8.8 mm** — the pitch scaled with F (7.35 × 24/20) restores the field of
-          view.
-
-        With `radius_from = "back_focal_distance"` the lens is designed so that its paraxial focus
-        lies F behind its back vertex, so the board goes to `distance_mm = F`.
+        * **default** — the paper's tag as the toolkit reads it (`docs/lens.md`): the lens's focal
+          length F (what F means is set by `radius_from`), 29 pixels on a 7.35 mm grid, the board
+          `distance_mm` behind the lens's back vertex;
+        * **longer F** (+15 %) — weaker surfaces (a larger radius R): a thinner, lighter lens. The board
+          stays where it was, so the pixels move relative to the focus;
+        * **longer F, wider pitch** (+15 % each) — the pixels spread out, and so do their beams.
         """),
         code('''
         import re
@@ -128,12 +126,15 @@ def nb01():
             p.write_text(text, encoding="utf-8")
             return load_design(p)
 
+        f_long = round(base.lens.focal_length_m * 1e3 * 1.15, 1)   # mm, as in the file
+        p_wide = round(base.array.pitch_m * 1e3 * 1.15, 2)
         designs = {
-            "default": base,
-            "F = 24 mm": variant("f24", focal_length_mm=24.0, distance_mm=24.0),
-            "F = 24 mm, pitch 8.8 mm": variant("f24-p8p8", focal_length_mm=24.0, distance_mm=24.0, pitch_mm=8.8),
+            f"default: F {base.lens.focal_length_m * 1e3:g} mm, pitch {base.array.pitch_m * 1e3:g} mm": base,
+            f"F {f_long:g} mm": variant("longer-f", focal_length_mm=f_long),
+            f"F {f_long:g} mm, pitch {p_wide:g} mm": variant("longer-f-wider-pitch", focal_length_mm=f_long, pitch_mm=p_wide),
         }
-        print((out / "f24-p8p8.toml").read_text().split("[array]")[1].split("[board]")[0])
+        text = (out / "longer-f-wider-pitch.toml").read_text()
+        print("\\n".join(l for l in text.splitlines() if l.startswith(("focal_length_mm", "pitch_mm", "distance_mm", "radius_from"))))
         '''),
         md("""
         A value outside its physical range stops with one message naming the file, the key, the value
@@ -172,16 +173,21 @@ def nb01():
             span = 2 * np.max(np.hypot(xy[:, 0], xy[:, 1]))
             rows.append([label, geom.radius_m * 1e3, geom.center_thickness_m * 1e3, geom.back_focal_distance_m * 1e3,
                          span * 1e3, math.degrees(field_of_view_rad(geom.focal_length_design_m, span)),
+                         math.degrees(field_of_view_rad(dist, span)),
                          math.degrees(2 * beams.off_axis_rad.max()), beams.efficiency.mean(), beams.efficiency.min(),
                          mass_kg(d.lens.material, geom.volume_m3) * 1e3])
         display(Markdown(table(rows, header=("variant", "R (mm)", "t_c (mm)", "BFD (mm)", "span h (mm)",
-                                             "FOV eq. 12 (deg)", "FOV traced (deg)", "eff. mean", "eff. min",
+                                             "FOV eq. 12, F (deg)", "FOV eq. 12, board distance (deg)",
+                                             "FOV traced (deg)", "eff. mean", "eff. min",
                                              "mass (g)"))))
         '''),
         md("""
-        "FOV traced" is the angle between the ray-traced beam peaks of the two outermost pixels; the
-        tag's coverage is that plus the width of the outer beams (notebook 02). The beam directions
-        of every pixel, as seen from the front of the tag (a pixel at +x looks towards −x):
+        Eq. 12 is 2 atan(h/2F), shown with the design F and with the board distance in place of F
+        (the paper's reading for a board inside the focus, see `docs/lens.md`); "FOV traced" is the angle between the
+        ray-traced beam peaks of the two outermost pixels. The tag's coverage is that plus the width
+        of the outer beams (notebook 02). The efficiency is each pixel's Strehl ratio times the
+        fraction of its rays that get through the lens. The beam directions of every pixel, as seen
+        from the front of the tag (a pixel at +x looks towards −x):
         """),
         code('''
         fig, ax = plt.subplots(figsize=(6.5, 5.5))
@@ -200,15 +206,15 @@ def nb01():
         md("""
         ## 4. The ray trace of the chosen lens
 
-        We keep **F = 24 mm, pitch 8.8 mm**: in the table above it covers about the same field as the
-        paper's tag with a thinner, lighter lens and a better worst pixel. The toolkit's ray-trace figure shows plane
-        waves through both surfaces with the focal surface, the pixel → beam map, and the
+        We carry the **longer F, wider pitch** variant forward (compare its row in the table above with
+        the default's: thickness, mass, field and efficiency). The toolkit's ray-trace figure shows
+        plane waves through both surfaces with the focal surface, the pixel → beam map, and the
         efficiency and defocus per pixel.
         """),
         code('''
         from lens import plots
 
-        d, geom, dist, beams = lenses["F = 24 mm, pitch 8.8 mm"]
+        d, geom, dist, beams = list(lenses.values())[-1]
         fs = focal_surface(geom)
         png = plots.raytrace_plot(geom, dist, beams, fs, out / "raytrace.png",
                                   title=f"PTFE lens R = {geom.radius_m * 1e3:.4g} mm, D = {geom.aperture_m * 1e3:.4g} mm, "
@@ -219,15 +225,18 @@ def nb01():
               f"smallest Strehl ratio {beams.strehl.min():.3f}")
         '''),
         md("""
-        At 24 GHz the lens is only about 1.6 wavelengths across, so millimetres of geometric blur
-        still leave a nearly plane exit wavefront (Strehl ratio close to 1): what costs the outer
-        pixels is vignetting, not defocus.
+        At 24 GHz the lens is only a few wavelengths across (D/λ in the first table), so geometric
+        blur of millimetres matters much less than it would in optics: the Strehl ratio measures how
+        close to a plane wave each pixel's exit wavefront is, and the transmitted fraction what total
+        internal reflection at the lens's outer zone costs the outer pixels.
 
-        ## 5. CAD: lens, holder and clamp ring
+        ## 5. CAD: lens, holder (and clamp ring)
 
         The solids are in millimetres in the TAG frame (origin where the optical axis meets the
         patch plane, +z out of the tag). The holder is a spacer with the board's outline and its
-        four M2.5 mounting holes; it fixes the lens's back vertex `distance_mm` above the patches.
+        four M2.5 mounting holes; it fixes the lens's back vertex `distance_mm` above the patches. A
+        lens with a flat rim (`rim_mm > 0`) is held by a clamp ring; without one it is bonded into
+        the holder's pocket.
         """),
         code('''
         from lens import cad
@@ -285,13 +294,14 @@ def nb01():
         The same design file builds everything (lens, array, board, oscillator, reports) in one go:
 
         ```sh
-        tagdesign check f24-p8p8.toml
-        tagdesign build f24-p8p8.toml --out build/
+        tagdesign check longer-f-wider-pitch.toml
+        tagdesign build longer-f-wider-pitch.toml --out build/
         ```
 
         The lens step writes `build/lens/*.step`, `*.stl`, `raytrace.png` and `render.png`, and its
         figures go to `build/summary.json` under `"lens"`. See `docs/lens.md` for the conventions
-        (which F, which span h) and the numbers of the default design.
+        (which F, which span h, why the default board sits inside the focus) and the numbers of the
+        default design.
         """),
     ]
 
@@ -636,8 +646,9 @@ def nb02():
         turns each pixel into a beam; the tag's pattern is the squared sum of those beams (paper,
         section 4.2), so the questions are how wide the pixels' beams reach (coverage), how deep the
         pattern dips between neighbouring beams (overlap level, minimum gain) and how many pixels
-        that takes. This notebook sweeps pixel count and pitch for the default lens, picks a design
-        and compares it with the paper's choice of 29 pixels on a 7.35 mm grid.
+        that takes. This notebook sweeps pixel count and pitch for the default lens and a smaller one,
+        picks a design by a stated rule and compares it with the paper's choice of 29 pixels on a
+        7.35 mm grid.
         """),
         setup_code("""
         import math
@@ -646,25 +657,32 @@ def nb02():
         md("""
         ## 1. The sweep
 
-        `default_sweep_spec` is the sweep `tagdesign build` runs around a design; we narrow it to the
-        default lens (F = 20 mm, board 20 mm behind it) at two apertures, four pitches and every
-        ring-complete pixel count up to 69, sampled every degree in azimuth. Each lens is ray-traced
-        once along a radius; every design point is then evaluated analytically.
+        `default_sweep_spec` is the sweep `tagdesign build` runs around a design (its lens, its board
+        distance as a fraction of F, its patch); we narrow it to the design's focal length at two
+        apertures (the design's and 60 % of it), four pitches and every ring-complete pixel count up
+        to 69, sampled every degree in azimuth. Each lens is ray-traced once along a radius; every
+        design point is then evaluated analytically.
         """),
         code("""
         from tagdesign.design import load_design
+        from tagdesign.report import table
         from tagdesign.steps.array import build_array_light, default_sweep_spec
         from pixel_array.grid import ring_counts
         from pixel_array.sweep import run_sweep
 
         design = load_design()
+        d_design = design.lens.aperture_m * 1e3
+        apertures_mm = (round(0.6 * d_design), d_design)
         spec = default_sweep_spec(design, build_array_light(design))
         spec = replace(spec, pitches_m=(3.675e-3, 5.5e-3, 7.35e-3, 9.2e-3), pixel_counts=tuple(ring_counts(69)),
-                       focal_lengths_m=(design.lens.focal_length_m,), apertures_m=(20e-3, 30e-3),
+                       focal_lengths_m=(design.lens.focal_length_m,), apertures_m=tuple(a * 1e-3 for a in apertures_mm),
                        az_step_rad=math.radians(1.0))
         result = run_sweep(spec)
         c = result.columns
-        print(f"{result.n_points} design points ({int(c['valid'].sum())} buildable), "
+        valid = c["valid"].astype(bool)
+        pitches = sorted(set(c["pitch_mm"]))
+        print(f"F = {design.lens.focal_length_m * 1e3:g} mm, apertures {apertures_mm} mm, board at "
+              f"{spec.board_distance_ratio:.3f} F; {result.n_points} design points ({int(valid.sum())} buildable), "
               f"{result.timings_s['lens_tables']:.2f} s of ray tracing + {result.timings_s['evaluate']:.2f} s of evaluation; "
               f"coverage = contiguous width within {spec.drop_db:g} dB of the peak")
         """),
@@ -679,53 +697,53 @@ def nb02():
                   ("overlap_level_db", "overlap level (dB)"),
                   ("min_gain_in_field_dbi", "minimum gain in the field (dBi)"),
                   ("peak_gain_dbi", "peak gain (dBi)"))
-        for d_mm in (20.0, 30.0):
+        for d_mm in apertures_mm:
             fig, axs = plt.subplots(1, 4, figsize=(15, 3.4))
             for ax, (key, label) in zip(axs, panels):
-                for p_mm, col in zip(sorted(set(c["pitch_mm"])), ("C0", "C1", "C2", "C3")):
-                    sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], d_mm) & c["valid"].astype(bool)
+                for p_mm, col in zip(pitches, ("C0", "C1", "C2", "C3")):
+                    sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], d_mm) & valid
                     ax.plot(c["pixel_count"][sel], c[key][sel], "o-", ms=3, color=col, label=f"{p_mm:.4g} mm")
                 ax.axvline(29, color="k", lw=0.6, ls=":")
                 ax.set_xlabel("pixel count (= switches)")
                 ax.set_ylabel(label)
                 ax.grid(alpha=0.3)
             axs[0].legend(title="pitch", fontsize=7)
-            fig.suptitle(f"F = {design.lens.focal_length_m * 1e3:g} mm PTFE lens, D = {d_mm:g} mm (dotted: the paper's 29 pixels)")
+            fig.suptitle(f"F = {design.lens.focal_length_m * 1e3:g} mm {design.lens.material.name} lens, D = {d_mm:g} mm "
+                         "(dotted: the paper's 29 pixels)")
             fig.tight_layout()
             show(fig)
         """),
         md("""
-        With the default 20 mm (1.6 λ) lens each beam is about 37° wide, wider than the ~18° step
-        between neighbouring beams at 7.35 mm, so the beams overlap high above their −3 dB points and
-        extra pixels buy coverage, not a smoother pattern. A wider lens narrows the beams and raises the
-        peak gain, and then the pitch starts to set the overlap (the paper's "halving the pitch improves
-        the overlap by about 3 dB" is for its larger lens; see `docs/pixel-array.md`). The overlap level
-        of the central pixel and its neighbour, per pitch and aperture:
+        A wider lens makes narrower, higher beams; the closer the pixels, the closer their beams and the
+        higher the level where neighbours cross. The overlap level of the central pixel and its
+        neighbour, per pitch and aperture (the paper: halving the pitch from 7.35 to 3.675 mm improves
+        the overlap by about 3 dB):
         """),
         code("""
-        from tagdesign.report import table
-
         rows = []
-        for p_mm in sorted(set(c["pitch_mm"])):
+        for p_mm in pitches:
             row = [p_mm]
-            for d_mm in (20.0, 30.0):
-                sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], d_mm) & (c["pixel_count"] > 1)
+            for d_mm in apertures_mm:
+                sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], d_mm) & (c["pixel_count"] > 1) & valid
                 row.append(np.nanmedian(c["overlap_level_db"][sel]))
             rows.append(row)
-        display(Markdown(table(rows, header=("pitch (mm)", "overlap, D = 20 mm (dB)", "overlap, D = 30 mm (dB)"))))
+        display(Markdown(table(rows, header=("pitch (mm)",) + tuple(f"overlap, D = {d:g} mm (dB)" for d in apertures_mm))))
+        half = {d: rows[pitches.index(3.675)][k + 1] - rows[pitches.index(7.35)][k + 1] for k, d in enumerate(apertures_mm)}
+        print("halving the pitch 7.35 -> 3.675 mm improves the overlap by",
+              ", ".join(f"{v:+.2f} dB (D = {d:g} mm)" for d, v in half.items()))
         """),
         md("""
         Coverage is mostly a matter of how far out the pixels go: plotted against the array radius
-        (centre to outermost pixel) instead of the pixel count, the pitches come close together.
+        (centre to outermost pixel) instead of the pixel count, compare how close the pitches come.
         """),
         code("""
         fig, ax = plt.subplots(figsize=(7, 4))
-        for p_mm, col in zip(sorted(set(c["pitch_mm"])), ("C0", "C1", "C2", "C3")):
-            sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], 20.0) & c["valid"].astype(bool)
+        for p_mm, col in zip(pitches, ("C0", "C1", "C2", "C3")):
+            sel = np.isclose(c["pitch_mm"], p_mm) & np.isclose(c["aperture_mm"], d_design) & valid
             ax.plot(c["extent_mm"][sel], c["field_of_view_deg"][sel], "o-", ms=3, color=col, label=f"pitch {p_mm:.4g} mm")
         ax.set_xlabel("array radius, centre to outermost pixel (mm)")
         ax.set_ylabel(f"coverage within {spec.drop_db:g} dB (deg)")
-        ax.set_title("D = 20 mm")
+        ax.set_title(f"D = {d_design:g} mm")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         show(fig)
@@ -733,31 +751,35 @@ def nb02():
         md("""
         ## 2. Pick a design
 
-        A rule an engineer might use: reach at least 100° of coverage (the paper's figure) with the
-        pattern never more than 3 dB below its peak inside the field, with the fewest switches; among
-        equal counts, the higher minimum gain.
+        A rule an engineer might use, on the design's lens: reach at least 100° of coverage (the
+        paper's figure) with the pattern never more than 3 dB below its peak inside the field, with the
+        fewest switches; among equal counts, the higher minimum gain.
         """),
         code("""
         target_fov_deg, max_ripple_db = 100.0, 3.0
-        ok = (c["valid"].astype(bool) & np.isclose(c["aperture_mm"], 20.0)
+        ok = (valid & np.isclose(c["aperture_mm"], d_design)
               & (c["field_of_view_deg"] >= target_fov_deg) & (c["ripple_db"] <= max_ripple_db))
         idx = np.flatnonzero(ok)
         best = idx[np.lexsort((-c["min_gain_in_field_dbi"][idx], c["pixel_count"][idx]))[0]]
-        paper = np.flatnonzero(np.isclose(c["pitch_mm"], 7.35) & (c["pixel_count"] == 29) & np.isclose(c["aperture_mm"], 20.0))[0]
+        paper = np.flatnonzero(np.isclose(c["pitch_mm"], 7.35) & (c["pixel_count"] == 29) & np.isclose(c["aperture_mm"], d_design))[0]
         cols = ("pitch_mm", "pixel_count", "extent_mm", "field_of_view_deg", "overlap_level_db",
                 "min_gain_in_field_dbi", "ripple_db", "peak_gain_dbi")
         display(Markdown(table([["pick"] + [c[k][best] for k in cols], ["paper"] + [c[k][paper] for k in cols]],
                                header=("", "pitch (mm)", "pixels", "radius (mm)", "coverage (deg)", "overlap (dB)",
                                        "min gain (dBi)", "ripple (dB)", "peak (dBi)"))))
         pick_pitch_mm, pick_count = float(c["pitch_mm"][best]), int(c["pixel_count"][best])
+        print(f"{int(ok.sum())} of {int((valid & np.isclose(c['aperture_mm'], d_design)).sum())} design points meet the rule; "
+              f"the pick: {pick_count} pixels on {pick_pitch_mm:g} mm"
+              + (" - the paper's choice" if best == paper else ""))
         """),
         md("""
-        ## 3. The pick against the paper's 29 pixels, in full 2D
+        ## 3. In full 2D: the pick, the paper's 29 pixels, and half the pitch
 
-        The sweep evaluates the azimuth cut only. For the two candidates we build the full beam
-        model (every pixel's ray-traced beam, the patch's illumination of the lens, spill-over) and
-        compute the 2D figures: coverage in both cuts, the solid angle within 6 dB, the worst
-        overlap between any two neighbours.
+        The sweep evaluates the azimuth cut only. We build the full beam model (every pixel's
+        ray-traced beam, the patch's illumination of the lens, spill-over) for the pick, the paper's
+        choice and the paper's what-if — half the pitch over the same radius (113 pixels) — and compute
+        the 2D figures: coverage in both cuts, the solid angle within 6 dB, the worst overlap between
+        any two neighbours.
         """),
         code("""
         import tomllib
@@ -770,8 +792,10 @@ def nb02():
             data["array"].update(pitch_mm=pitch_mm, pixel_count=pixel_count)
             return parse_design(data)
 
-        candidates = {f"pick: {pick_count} px at {pick_pitch_mm:.4g} mm": with_array(pick_pitch_mm, pick_count),
-                      "paper: 29 px at 7.35 mm": with_array(7.35, 29)}
+        candidates = {"paper: 29 px at 7.35 mm": with_array(7.35, 29),
+                      "half pitch: 113 px at 3.675 mm": with_array(3.675, 113)}
+        if best != paper:
+            candidates = {f"pick: {pick_count} px at {pick_pitch_mm:.4g} mm": with_array(pick_pitch_mm, pick_count), **candidates}
         models, rows = {}, []
         for label, d in candidates.items():
             with warnings.catch_warnings():
@@ -787,13 +811,12 @@ def nb02():
                                              "min gain (dBi)", "switches"))))
         """),
         code("""
-        fig, axs = plt.subplots(1, 3, figsize=(15, 4.2))
+        fig, axs = plt.subplots(1, 1 + len(models), figsize=(5 * (1 + len(models)), 4.2))
         for label, model in models.items():
             a, az_cut, el_cut = beams.cuts(model, step_rad=math.radians(0.5))
             axs[0].plot(np.degrees(a), beams.to_db(az_cut), label=label)
         axs[0].set_xlabel("azimuth (deg), el = 0")
         axs[0].set_ylabel("tag gain (dBi)")
-        axs[0].set_ylim(-10, 15)
         axs[0].grid(alpha=0.3)
         axs[0].legend(fontsize=8)
         for ax, (label, model) in zip(axs[1:], models.items()):
@@ -813,14 +836,13 @@ def nb02():
         md("""
         ## What to take away
 
-        * With this small lens the beams overlap generously at any practical pitch, so coverage is set
-          by the array radius and the lens's pixel-to-beam mapping; the pixel count follows from the
-          pitch needed to fill that radius.
-        * The paper's 29 pixels on 7.35 mm fill a disc of three pitches' radius (22.05 mm). Compare its
-          row with the pick above: the extra switches buy the outer ring of coverage.
-        * To explore the paper's large-lens regime, rerun the sweep with `apertures_m=(30e-3, 40e-3)` and
-          longer `focal_lengths_m`; lenses that cannot be built (total internal reflection, a negative edge
-          thickness) come back with `valid = False`.
+        * Coverage follows the array radius and the lens's pixel-to-beam mapping; the pitch then sets
+          how many switches fill that radius and how deeply the pattern dips between beams.
+        * The paper's 29 pixels on 7.35 mm fill a disc of three pitches' radius (22.05 mm); compare its
+          rows with the pick and with the half-pitch array above (four times the switches).
+        * Rerun the sweep with other `apertures_m` and `focal_lengths_m`; lenses that cannot be built
+          (total internal reflection, a negative edge thickness, an impossible focal length) come back
+          with `valid = False`.
         * The same sweep from the command line:
           `tagdesign sweep --out sweep/ --pitch-mm 3.675,5.5,7.35,9.2 --pixel-counts 1:69:15`
           (writes `sweep.csv` and plots).
@@ -893,16 +915,18 @@ def nb03():
                 ("max range on boresight, stated P_r,min", dl.max_range_m(0.0, 0.0), "m"),
                 ("max range on boresight, receiver model", dl.max_range_m(0.0, 0.0, p_min_dbm=rx.min_detectable_dbm), "m")]
         display(Markdown(table(rows)))
+        peak_dbsm = 10 * math.log10(dl.rcs_m2(0.0, 0.0))
+        print(f"peak RCS {peak_dbsm:.1f} dBsm vs Table 2's 0.01 m^2 (-20 dBsm): {peak_dbsm + 20:+.1f} dB")
         """),
         md("""
-        The default design's 20 mm lens (1.6 λ, the widest F = 20 mm PTFE biconvex lens that does not
-        totally reflect its outer zone, see `docs/lens.md`) has a far smaller aperture than the paper's
-        tag, and σ grows as D⁴ for a lens tag: that is the gap to Table 2's 0.01 m².
+        Table 2's 0.01 m² is the paper's assumed tag; the line above compares the design's own
+        prediction with it. For a lens tag σ grows roughly as D⁴ (the gain G ∝ D² enters squared), so
+        the lens aperture is the first knob when the range falls short.
 
         SNR against distance, per chirp on one Rx channel and after coherently combining all 8:
         """),
         code("""
-        r = np.linspace(1.0, 40.0, 200)
+        r = np.linspace(1.0, 1.5 * dl.max_range_m(0.0, 0.0), 200)
         fig, ax = plt.subplots(figsize=(7.5, 4))
         for az_deg, ls in ((0, "-"), (45, "--")):
             for n, col in ((1, "C0"), (design.radar.n_rx, "C1")):
@@ -921,9 +945,8 @@ def nb03():
 
         The modulated RCS over the whole front hemisphere, in the tag's frame (the direction the radar
         is in, seen from the tag): with the lens it stays within a few dB over a wide cone; the bare
-        array of the same patches is a narrow, high lobe with deep nulls and grating lobes. Note the
-        peaks in the titles: with a 1.6 λ lens the bare array's boresight return is higher — this lens
-        buys coverage, not gain (`docs/pixel-array.md` discusses the apertures that buy both).
+        array of the same patches is a narrow lobe with deep nulls and grating lobes. Compare the peaks
+        in the titles and the areas inside the white contours.
         """),
         code("""
         a = np.radians(np.arange(-89.0, 89.1, 1.0))
@@ -966,8 +989,8 @@ def nb03():
 
         Same focal length and aperture, five materials. A higher permittivity means a flatter lens for
         the same focus but larger surface reflections; printed plastics add dielectric loss. The lens
-        geometry is re-derived for each material (the design's `radius_from = "back_focal_distance"`
-        keeps the focus on the board).
+        geometry is re-derived for each material with the design's radius rule (`radius_from`: the
+        same F means the same effective focal length here), the board staying where it is.
         """),
         code("""
         from tagdesign.design import default_design_text, parse_design
@@ -1000,9 +1023,9 @@ def nb03():
         show(fig)
         """),
         md("""
-        Range goes as σ^¼: a decibel of RCS costs 1 − 10^(−1/40) ≈ 6 % of range, so a 3D-printed lens is
-        a fine prototype (compare the PLA and PTFE rows). Machined PTFE remains the low-loss,
-        low-reflection choice.
+        Range goes as σ^¼: a decibel of RCS costs 1 − 10^(−1/40) ≈ 6 % of range. A 3D-printed lens
+        costs some range (compare the PLA and PTFE rows) but makes a quick, cheap prototype; machined
+        PTFE remains the low-loss, low-reflection choice.
 
         ## From the command line
 
