@@ -1185,7 +1185,8 @@ def nb05():
         For a fair comparison each method gets the **same flight and the same room** on its own radar
         with its own tag (same 0.01 m² modulated RCS), as `benchmarks/compare_baselines.py` does. The
         co-polarized radars run at 50 dB IF gain so the clutter does not clip their ADCs. Millimetro
-        gives a fix per 80-chirp frame (20.5 ms); Hawkeye in its mobile mode one per 40 long chirps.
+        gives a fix per 80-chirp frame (20.5 ms); Hawkeye in its mobile mode one per 40 long chirps. To
+        keep the notebook quick they see the first 2 s (Millimetro) and 1 s (Hawkeye) of the flight.
         """),
         code("""
         from localizer.baselines import profiles
@@ -1299,7 +1300,7 @@ def nb06():
         md("""
         ## 2. The bench captures
 
-        The tag 3 m in front of the radar, 10° to the right and 5° up, facing the radar; 30 chirps.
+        The tag 5 m in front of the radar, 10° to the right and 5° up, facing the radar; 30 chirps.
         The good tag's oscillator runs 0.3 % fast (well inside its window). The faulty one has
         453 kΩ fitted instead of 402 kΩ, and a switch that modulates 6 dB less than designed (a
         cold solder joint, a wrong bias). A reference target of known RCS (−30 dBsm, e.g. a
@@ -1309,7 +1310,7 @@ def nb06():
         from localizer.scenarios import make_scenario
         from localizer.simulate import simulate_to_capture
 
-        bench = dict(distance_m=3.0, azimuth_deg=10.0, elevation_deg=5.0)
+        bench = dict(distance_m=5.0, azimuth_deg=10.0, elevation_deg=5.0)
 
         def bench_capture(name, f_mod_hz, rcs_m2, seed, **geometry):
             sc = make_scenario("bench", seed=seed, f_mod_hz=f_mod_hz, rcs_m2=rcs_m2, **(geometry or bench))
@@ -1343,6 +1344,7 @@ def nb06():
             warnings.simplefilter("ignore")
             v_good = V.verify_capture(design, good, geometry, reference=ref)
         print("verdict:", "PASS" if v_good.passed else "FAIL")
+        assert v_good.passed, "the good tag should pass: this notebook's text no longer matches the toolkit"
         display(checks_table(v_good))
         for c in v_good.checks:
             print(f"[{c.status}] {c.name}: {c.reason}")
@@ -1369,6 +1371,7 @@ def nb06():
             warnings.simplefilter("ignore")
             v_bad = V.verify_capture(design, faulty, geometry, reference=ref)
         print("verdict:", "PASS" if v_bad.passed else "FAIL")
+        assert not v_bad.check("modulation_frequency").passed and not v_bad.check("rcs").passed
         display(checks_table(v_bad))
         for c in v_bad.checks:
             if c.passed is False:
@@ -1405,7 +1408,7 @@ def nb06():
         ## From the command line
 
         ```sh
-        tagdesign verify my-tag.toml --capture bench.h5 --distance-m 3 --azimuth-deg 10 --elevation-deg 5 \\
+        tagdesign verify my-tag.toml --capture bench.h5 --distance-m 5 --azimuth-deg 10 --elevation-deg 5 \\
             --reference ref.h5 --reference-rcs-dbsm -30 --reference-distance-m 2 --out verify-report/
         echo $?        # 0: every check passed, 1: a check failed, 2: bad input
         ```
