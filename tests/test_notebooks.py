@@ -84,8 +84,7 @@ def run_notebook(nb, tmp_path: Path, force_own_spec: bool = False):
 def test_all_notebooks_present_and_clean():
     """Every workflow notebook is there and committed without outputs."""
     names = [p.stem for p in NOTEBOOKS]
-    assert names, "no notebooks found in notebooks/"
-    assert set(names) <= set(EXPECTED), f"unexpected notebooks: {set(names) - set(EXPECTED)}"
+    assert sorted(names) == sorted(EXPECTED), f"notebooks/ holds {names}; expected {list(EXPECTED)}"
     for p in NOTEBOOKS:
         nb = nbformat.read(p, as_version=4)
         nbformat.validate(nb)
