@@ -13,7 +13,6 @@ os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
 
 
 @pytest.fixture

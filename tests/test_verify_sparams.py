@@ -18,7 +18,6 @@ from tagdesign.errors import DesignError
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "pixel_array" / "data" / "ce3520k3"
-SHARED = ROOT.parent.parent / "shared" / "data" / "ce3520k3"
 ON, OFF = "CE3520K3_Vds0V_Vgs0V.s2p", "CE3520K3_Vds0V_Vgs-2.5V.s2p"
 
 
@@ -33,10 +32,9 @@ def dl(design):
 
 
 def _ce_dir() -> Path:
-    for d in (DATA, SHARED, Path("/work/shared/data/ce3520k3")):
-        if (d / ON).is_file() and (d / OFF).is_file():
-            return d
-    pytest.fail("CE3520K3 Touchstone files not found in pixel_array/data/ce3520k3 nor shared/data/ce3520k3")
+    # the vendor files ship with the package (copied from shared/data/ce3520k3, source in its README)
+    assert (DATA / ON).is_file() and (DATA / OFF).is_file()
+    return DATA
 
 
 def test_ce3520k3_files_give_a_modulation_efficiency(design, dl):
