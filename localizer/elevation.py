@@ -423,6 +423,9 @@ class ElevationConfig:
         A track whose |sin(elevation)| exceeds this restarts (0.87: 60 deg).
     max_tangential_speed_mps : float
         Bound on the elevation filter's rate, as a speed across the line of sight (m/s).
+    noisy_beta_gate_rad : float
+        When the radial phase is noisier than pi/8 (median), beta innovations beyond this are not
+        used (rad).
     max_range_innovation_m : float
         A track whose measured range departs this far from the radial filter's prediction restarts
         (a wrong velocity branch drifts by 0.23 m/s; multipath moves a chirp's range by ~0.15 m).
@@ -444,6 +447,7 @@ class ElevationConfig:
     max_sin_elevation: float = 0.87
     max_range_innovation_m: float = 0.4
     max_tangential_speed_mps: float = 15.0
+    noisy_beta_gate_rad: float = 1.0
 
 
 @dataclass
@@ -525,6 +529,8 @@ class ElevationTracker:
         self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
         self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
         self.prev_beta_rate: float | None = None  # last unwrapped motion-only beta per second (rad/s)
+        self.beta_hist: list[float] = []
+        self.beta_noise_median = 0.0
         self.noise_beta = 0.0  # adaptive measurement-noise variances (rad^2, m^2, rad^2): multipath
         self.noise_range = 0.0
         self.noise_delta = 0.0
@@ -679,14 +685,17 @@ class ElevationTracker:
                 r_beta = self.noise_beta
             b_kf = nearest_branch(raw, pred_kf)
             cands = [b_kf]
-            if self.prev_beta_rate is not None:
+            # phase noise beyond ~pi/8 (unresolved multipath; judged on the median |innovation|, which
+            # an acceleration spike does not move): one chirp cannot tell the branches apart
+            noisy = self.beta_noise_median > PI / 8
+            if self.prev_beta_rate is not None and not noisy:
                 # the paper's rule: the candidate within pi/2 of its predecessor
                 b_paper = nearest_branch(raw, self.prev_beta_rate * dt + e_term)
                 if b_paper != b_kf:
                     cands.append(b_paper)
             # acceleration implied by the innovation: dv = (b - pred) / (k dt) accrued over ~T_C
             a_implied = abs(b_kf - pred_kf) / (self.k_phase * dt * self.tx_to_tx_s)
-            if len(cands) == 1 and a_implied > self.accel_threshold:
+            if len(cands) == 1 and a_implied > self.accel_threshold and not noisy:
                 cands.append(b_kf + (PI if b_kf < pred_kf else -PI))
             b = b_kf
             if len(cands) > 1 and self.d_tx_m > 0 and self.prev is not None:
@@ -710,7 +719,15 @@ class ElevationTracker:
                     kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
             y, s_pred = kf.innovation(h, b - e_term, 0.0)
             self.noise_beta = self._adapt(self.noise_beta, y, s_pred, (PI / 2) ** 2)
-            kf.update(h, b - e_term, r_beta)
+            hist = self.beta_hist
+            hist.append(abs(y))
+            if len(hist) > 21:
+                del hist[0]
+            self.beta_noise_median = sorted(hist)[len(hist) // 2] * 1.4826
+            # in that noise, a beta near the ambiguity (|innovation| > gate) is as likely on the wrong
+            # branch as on the right one: the filter coasts instead of half-following it
+            if not (noisy and abs(y) > self.config.noisy_beta_gate_rad):
+                kf.update(h, b - e_term, r_beta)
             self.prev_beta_rate = (b - e_term) / dt
         hr = [1.0, self.doppler_s, 0.0]
         y, s_pred = kf.innovation(hr, r_meas, 0.0)
