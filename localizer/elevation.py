@@ -392,7 +392,8 @@ class ElevationConfig:
     Attributes
     ----------
     init_chirps : int
-        Chirps collected before the velocity ambiguity (and so the hypothesis of eq. 10) is resolved.
+        Chirps collected before the velocity ambiguity (and so the hypothesis of eq. 10) is resolved
+        (80: 0.55 s, long enough to average the range wobble of unresolved multipath).
     elevation_prior_deg : float
         Initial elevation is taken on the branch nearest this (deg): the tag must start within
         +-asin(lambda / (4 d_TX)) of it (+-7.2 deg for the paper's radar).
@@ -431,7 +432,7 @@ class ElevationConfig:
         (a wrong velocity branch drifts by 0.23 m/s; multipath moves a chirp's range by ~0.15 m).
     """
 
-    init_chirps: int = 40
+    init_chirps: int = 80
     elevation_prior_deg: float = 0.0
     range_sigma_m: float = 0.01
     phase_sigma_rad: float = 0.03
@@ -581,6 +582,9 @@ class ElevationTracker:
         vi = np.interp(t, tc, v[ok])
         line = np.polyfit(tc - t[-1], v[ok], 1)
         acc, v_now = float(line[0]), float(line[1])
+        # beyond the last beta (the newest chirp): extrapolate with the fitted acceleration
+        after = t > tc[-1]
+        vi[after] = v[ok][-1] + acc * (t[after] - tc[-1])
         rng = r - self.doppler_s * vi
         # range at the last chirp from a fit of the corrected ranges against the integrated velocity
         integ = np.concatenate([[0.0], np.cumsum(0.5 * (vi[1:] + vi[:-1]) * np.diff(t))])
