@@ -580,7 +580,9 @@ class ElevationTracker:
         # beta_k is the mean velocity over [t_{k-2}, t_k], i.e. the velocity at t_{k-1}
         tc = t[ok] - self.tx_to_tx_s
         vi = np.interp(t, tc, v[ok])
-        line = np.polyfit(tc - t[-1], v[ok], 1)
+        # the filter starts from the newest motion: a line through the last ~0.15 s of velocities
+        last = slice(max(0, int(ok.sum()) - 22), None)
+        line = np.polyfit((tc - t[-1])[last], v[ok][last], 1)
         acc, v_now = float(line[0]), float(line[1])
         # beyond the last beta (the newest chirp): extrapolate with the fitted acceleration
         after = t > tc[-1]
@@ -595,7 +597,7 @@ class ElevationTracker:
                                    t_s=float(t[-1]), jerk_psd=self.config.jerk_psd)
         d_ok = ~np.isnan(res.delta)
         e_last = float(res.delta[d_ok][-1]) if d_ok.any() else prior
-        e_rate = float(np.polyfit(t[d_ok], res.delta[d_ok], 1)[0]) if d_ok.sum() > 3 else 0.0
+        e_rate = (float(np.polyfit(t[d_ok][-22:], res.delta[d_ok][-22:], 1)[0]) if d_ok.sum() > 3 else 0.0)
         self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
                                     t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
         self.prev_beta_rate = self.k_phase * v_now
