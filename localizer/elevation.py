@@ -392,7 +392,8 @@ class ElevationConfig:
     Attributes
     ----------
     init_chirps : int
-        Chirps collected before the velocity ambiguity (and so the hypothesis of eq. 10) is resolved.
+        Chirps collected before the velocity ambiguity (and so the hypothesis of eq. 10) is resolved
+        (80: 0.55 s, long enough to average the range wobble of unresolved multipath).
     elevation_prior_deg : float
         Initial elevation is taken on the branch nearest this (deg): the tag must start within
         +-asin(lambda / (4 d_TX)) of it (+-7.2 deg for the paper's radar).
@@ -423,12 +424,15 @@ class ElevationConfig:
         A track whose |sin(elevation)| exceeds this restarts (0.87: 60 deg).
     max_tangential_speed_mps : float
         Bound on the elevation filter's rate, as a speed across the line of sight (m/s).
+    noisy_beta_gate_rad : float
+        When the radial phase is noisier than pi/8 (median), beta innovations beyond this are not
+        used (rad).
     max_range_innovation_m : float
         A track whose measured range departs this far from the radial filter's prediction restarts
         (a wrong velocity branch drifts by 0.23 m/s; multipath moves a chirp's range by ~0.15 m).
     """
 
-    init_chirps: int = 40
+    init_chirps: int = 80
     elevation_prior_deg: float = 0.0
     range_sigma_m: float = 0.01
     phase_sigma_rad: float = 0.03
@@ -444,6 +448,7 @@ class ElevationConfig:
     max_sin_elevation: float = 0.87
     max_range_innovation_m: float = 0.4
     max_tangential_speed_mps: float = 15.0
+    noisy_beta_gate_rad: float = 1.0
 
 
 @dataclass
@@ -525,6 +530,8 @@ class ElevationTracker:
         self.last: dict[int, tuple[float, float]] = {}  # tx -> (t, theta) of the last chirp on that Tx
         self.prev: tuple[int, float, float] | None = None  # (tx, t, theta) of the previous chirp
         self.prev_beta_rate: float | None = None  # last unwrapped motion-only beta per second (rad/s)
+        self.beta_hist: list[float] = []
+        self.beta_noise_median = 0.0
         self.noise_beta = 0.0  # adaptive measurement-noise variances (rad^2, m^2, rad^2): multipath
         self.noise_range = 0.0
         self.noise_delta = 0.0
@@ -573,8 +580,13 @@ class ElevationTracker:
         # beta_k is the mean velocity over [t_{k-2}, t_k], i.e. the velocity at t_{k-1}
         tc = t[ok] - self.tx_to_tx_s
         vi = np.interp(t, tc, v[ok])
-        line = np.polyfit(tc - t[-1], v[ok], 1)
+        # the filter starts from the newest motion: a line through the last ~0.15 s of velocities
+        last = slice(max(0, int(ok.sum()) - 22), None)
+        line = np.polyfit((tc - t[-1])[last], v[ok][last], 1)
         acc, v_now = float(line[0]), float(line[1])
+        # beyond the last beta (the newest chirp): extrapolate with the fitted acceleration
+        after = t > tc[-1]
+        vi[after] = v[ok][-1] + acc * (t[after] - tc[-1])
         rng = r - self.doppler_s * vi
         # range at the last chirp from a fit of the corrected ranges against the integrated velocity
         integ = np.concatenate([[0.0], np.cumsum(0.5 * (vi[1:] + vi[:-1]) * np.diff(t))])
@@ -585,7 +597,7 @@ class ElevationTracker:
                                    t_s=float(t[-1]), jerk_psd=self.config.jerk_psd)
         d_ok = ~np.isnan(res.delta)
         e_last = float(res.delta[d_ok][-1]) if d_ok.any() else prior
-        e_rate = float(np.polyfit(t[d_ok], res.delta[d_ok], 1)[0]) if d_ok.sum() > 3 else 0.0
+        e_rate = (float(np.polyfit(t[d_ok][-22:], res.delta[d_ok][-22:], 1)[0]) if d_ok.sum() > 3 else 0.0)
         self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
                                     t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
         self.prev_beta_rate = self.k_phase * v_now
@@ -679,14 +691,17 @@ class ElevationTracker:
                 r_beta = self.noise_beta
             b_kf = nearest_branch(raw, pred_kf)
             cands = [b_kf]
-            if self.prev_beta_rate is not None:
+            # phase noise beyond ~pi/8 (unresolved multipath; judged on the median |innovation|, which
+            # an acceleration spike does not move): one chirp cannot tell the branches apart
+            noisy = self.beta_noise_median > PI / 8
+            if self.prev_beta_rate is not None and not noisy:
                 # the paper's rule: the candidate within pi/2 of its predecessor
                 b_paper = nearest_branch(raw, self.prev_beta_rate * dt + e_term)
                 if b_paper != b_kf:
                     cands.append(b_paper)
             # acceleration implied by the innovation: dv = (b - pred) / (k dt) accrued over ~T_C
             a_implied = abs(b_kf - pred_kf) / (self.k_phase * dt * self.tx_to_tx_s)
-            if len(cands) == 1 and a_implied > self.accel_threshold:
+            if len(cands) == 1 and a_implied > self.accel_threshold and not noisy:
                 cands.append(b_kf + (PI if b_kf < pred_kf else -PI))
             b = b_kf
             if len(cands) > 1 and self.d_tx_m > 0 and self.prev is not None:
@@ -710,7 +725,15 @@ class ElevationTracker:
                     kf.P[2][2] += (dv / self.tx_to_tx_s) ** 2
             y, s_pred = kf.innovation(h, b - e_term, 0.0)
             self.noise_beta = self._adapt(self.noise_beta, y, s_pred, (PI / 2) ** 2)
-            kf.update(h, b - e_term, r_beta)
+            hist = self.beta_hist
+            hist.append(abs(y))
+            if len(hist) > 21:
+                del hist[0]
+            self.beta_noise_median = sorted(hist)[len(hist) // 2] * 1.4826
+            # in that noise, a beta near the ambiguity (|innovation| > gate) is as likely on the wrong
+            # branch as on the right one: the filter coasts instead of half-following it
+            if not (noisy and abs(y) > self.config.noisy_beta_gate_rad):
+                kf.update(h, b - e_term, r_beta)
             self.prev_beta_rate = (b - e_term) / dt
         hr = [1.0, self.doppler_s, 0.0]
         y, s_pred = kf.innovation(hr, r_meas, 0.0)
