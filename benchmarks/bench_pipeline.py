@@ -106,7 +106,7 @@ def bench_drone(wd: Path, quick: bool, cross_gain: float) -> None:
     print(f"\n[2] drone-like flight at ~7 m ({dur:g} s; speeds to 3 m/s, accelerations to 5 m/s^2)")
     cases = [("ideal (noise + ADC only)", "drone_ideal", lambda: make_scenario("drone-ideal", seed=1, duration_s=dur)),
              ("impaired: floor bounce (isotropic tag), 3 deg residual phase error, clutter, drone body", "drone_imp",
-              lambda: make_scenario("drone", seed=1, duration_s=dur))]
+              lambda: make_scenario("drone", seed=1, duration_s=dur, floor_cross_path_gain=1.0))]
 
     def lens():
         sc = make_scenario("drone", seed=1, duration_s=dur)

@@ -393,8 +393,9 @@ def _room_clutter(rng: np.random.Generator, n: int = 12, floor_z_m: float = -1.5
     return tuple(out)
 
 
-def _floor(z_m: float = -1.5, gamma: complex = -0.5) -> Plane:
-    return Plane(point_m=(0.0, 0.0, z_m), normal=(0.0, 0.0, 1.0), reflection_coefficient=gamma)
+def _floor(z_m: float = -1.5, gamma: complex = -0.5, cross_path_gain: float = 1.0) -> Plane:
+    return Plane(point_m=(0.0, 0.0, z_m), normal=(0.0, 0.0, 1.0), reflection_coefficient=gamma,
+                 cross_path_gain=cross_path_gain)
 
 
 def _common(profile: RadarProfile, snr_db: float | None, duration_s: float | None, default_s: float) -> tuple:
@@ -536,7 +537,7 @@ def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: fl
                    phase_error_deg_rms: float = 3.0, vibration: bool = False, vibration_amplitude_m: float = 2e-4,
                    vibration_hz: float = 40.0, f_mod_hz: float = 250e3,
                    radar: str | RadarProfile | None = None, snr_db: float | None = None,
-                   ideal: bool = False) -> Scenario:
+                   ideal: bool = False, floor_cross_path_gain: float = 0.3) -> Scenario:
     """A drone-like random 3D flight ~7 m from the radar (paper section 7.1).
 
     Speeds up to ~3 m/s, accelerations up to ~5 m/s^2, room clutter, the drone's body as a moving
@@ -552,6 +553,12 @@ def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: fl
         raise the amplitude to exercise the exception handling.
     ideal : bool
         Drop clutter, multipath, channel errors and vibration (thermal noise and the ADC stay).
+    floor_cross_path_gain : float
+        Amplitude of the two mixed floor paths (out direct, back bounced, and vice versa) relative
+        to an isotropic scatterer. The DragonFly tag is a retro-directive lens: at 7 m with the floor
+        1.5 m below, the direct and floor-image directions are ~24 deg apart, outside a pixel's ~15 deg
+        beam, so the mixed paths are weak; 0.3 (about -10 dB) is the default. 1.0 is the worst case
+        of a tag that scatters equally in every direction.
     """
     rng = np.random.default_rng(seed)
     prof, snr, dur = _common(_profile(radar, "dragonfly-24ghz"), snr_db, duration_s, 34.0)
@@ -566,7 +573,7 @@ def drone_scenario(seed: int, duration_s: float | None = None, *, distance_m: fl
     clutter = _room_clutter(rng) + (Reflector(Offset(path, (0.0, 0.05, 0.08)), rcs_m2=0.05),)
     imp = Impairments(rx_gain_error_db_rms=0.5, rx_phase_error_deg_rms=10.0, tx_phase_error_deg_rms=10.0,
                       calibration_error_deg_rms=phase_error_deg_rms)
-    return Scenario("drone", prof, (tag,), clutter=clutter, multipath=(_floor(),) if floor_bounce else (),
+    return Scenario("drone", prof, (tag,), clutter=clutter, multipath=(_floor(cross_path_gain=floor_cross_path_gain),) if floor_bounce else (),
                     impairments=imp, snr_db=snr, duration_s=dur,
                     description="drone-like flight at ~7 m with clutter, the drone body, a floor bounce and "
                                 f"{phase_error_deg_rms}° rms residual channel phase error")
