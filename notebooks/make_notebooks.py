@@ -1056,7 +1056,6 @@ def nb05():
         """),
         setup_code("""
         import math
-        from dataclasses import replace
         out = Path(tempfile.mkdtemp(prefix="tagdesign-nb05-"))
         """),
         md("""
@@ -1066,7 +1065,8 @@ def nb05():
         accelerations to 5 m/s²), a room of clutter, the drone's body beside the tag, a floor 1.5 m
         below the radar, and residual channel-calibration errors of 3° rms. A lens tag is
         retro-directive, so the floor paths that go out one way and come back the other are weak:
-        we set them to 0.3 of the direct path (the scenario's default, 1, is an isotropic scatterer).
+        the scenario puts them at `floor_cross_path_gain = 0.3` of the direct path (1.0 would be an
+        isotropic scatterer; try it).
         Four seconds keep this notebook quick; `tagdesign simulate --scenario drone` makes the 34 s
         flight.
         """),
@@ -1075,8 +1075,7 @@ def nb05():
         from localizer.simulate import expected_snr_db, simulate_to_capture
         from localizer.capture import CaptureReader
 
-        scenario = make_scenario("drone", seed=1, duration_s=4.0)
-        scenario = scenario.with_changes(multipath=tuple(replace(p, cross_path_gain=0.3) for p in scenario.multipath))
+        scenario = make_scenario("drone", seed=1, duration_s=4.0, floor_cross_path_gain=0.3)
         print(scenario.description)
         print(f"radar {scenario.profile.name}: {scenario.profile.n_rx} Rx, Tx schedule {scenario.profile.tx_schedule}, "
               f"one sampled chirp every {scenario.profile.tx_to_tx_s * 1e3:.2f} ms")
@@ -1144,9 +1143,9 @@ def nb05():
         show(fig)
         """),
         md("""
-        Range comes from the two sideband frequencies and is good to millimetres; the cross-range
-        errors come from the phases, which the residual calibration error and the floor bounce
-        disturb. The elevation is tracked through the ±7.2° ambiguity of the Tx pair (2λ apart) by
+        Range comes from the two sideband frequencies, azimuth and elevation from phases — across the
+        Rx array and between the two Tx — which the residual calibration error and the floor bounce
+        disturb; at 7 m a tenth of a degree is already 1.2 cm of cross-range. The elevation is tracked through the ±7.2° ambiguity of the Tx pair (2λ apart) by
         Algorithm 1 and the Kalman filters; `exception` marks the chirps where the section 3.3
         hypothesis test overruled the simple unwrapping rule:
         """),
