@@ -1,7 +1,8 @@
 """Execute every notebook in notebooks/ top to bottom, headless; any error fails its test.
 
 Each notebook runs in a fresh kernel of *this* interpreter with the working directory set to a
-temporary directory, ``PYTHONPATH`` pointing at the repository root (so the repo packages import
+temporary directory (``TMPDIR`` too, so what the notebooks write is cleaned up with it),
+``PYTHONPATH`` pointing at the repository root (so the repo packages import
 whether or not the project is pip-installed), ``MPLBACKEND=Agg`` and ``PYVISTA_OFF_SCREEN=true``.
 
 Kernel: the ``python3`` kernelspec is used when it launches this interpreter (ipykernel's own spec
@@ -62,8 +63,11 @@ def kernel_manager(tmp_dir: Path, force_own_spec: bool = False) -> KernelManager
 
 
 @pytest.fixture
-def kernel_env(monkeypatch):
-    """The environment every notebook kernel inherits."""
+def kernel_env(monkeypatch, tmp_path):
+    """The environment every notebook kernel inherits (its temporary files go under tmp_path)."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))
     old = os.environ.get("PYTHONPATH")
     monkeypatch.setenv("PYTHONPATH", str(REPO) + (os.pathsep + old if old else ""))
     monkeypatch.setenv("MPLBACKEND", "Agg")
