@@ -1369,12 +1369,16 @@ def verify_capture(design: Any, capture: str | Path, bench: BenchGeometry, setti
     enbw = dl.rx.enbw_bins
     # link SNR is per windowed bin; the pipeline's and this module's are rectangular-window (+ENBW)
     pred_snr = float(dl.snr_db(bench.distance_m, t_az, t_el)) + 10 * math.log10(enbw)
-    meas_snr = float(np.median(snr)) if snr.size else (pair.snr_db if pair is not None else math.nan)
+    # The integrated sideband power over a noise floor taken away from the peaks: the pipeline's
+    # per-fix SNR (peak bin over nearby bins) reads low at high SNR, where window leakage of the tone
+    # itself lifts its local noise estimate (-4 dB at 50 dB). Per-fix values only give the spread.
+    meas_snr = pair.snr_db if pair is not None else (float(np.median(snr)) if snr.size else math.nan)
     v.checks.append(window_check("snr", "per-chirp SNR (one sideband, one Rx)", meas_snr, pred_snr,
                                  pred_snr - st.snr_tolerance_db, math.inf, "dB", st.snr_tolerance_db,
                                  f"the link budget's {pred_snr:.3g} dB at {bench.distance_m:g} m − "
                                  f"{st.snr_tolerance_db:g} dB", spread=float(np.std(snr)) if snr.size else math.nan,
                                  details={"chirp_averaged_snr_db": pair.snr_db if pair else math.nan,
+                                          "pipeline_median_snr_db": float(np.median(snr)) if snr.size else math.nan,
                                           "predicted_snr_db": pred_snr},
                                  fail_hint="weaker than the link budget: see the RCS check"))
     if pair is not None:
