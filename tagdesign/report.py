@@ -8,7 +8,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .build import BuildContext
 
 
-def fmt(x: Any, digits: int = 4) -> str:
+def fmt(x: Any, digits: int = 5) -> str:
     """Format a number with ``digits`` significant digits for a report table."""
     if isinstance(x, bool) or not isinstance(x, (int, float)):
         return str(x)

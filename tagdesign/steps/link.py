@@ -100,7 +100,8 @@ def _bare_note(s: dict) -> str:
     return (f"Note that at boresight the bare array's RCS is {gap:.1f} dB *above* the lens tag's: the lens aperture "
             f"(D = {s['lens_aperture_mm']:.3g} mm, ideal gain (πD/λ)² = {s['lens_ideal_gain_dbi']:.1f} dBi) collects "
             f"less than the {s['n_pixels']} patches summed coherently without it (peak gain "
-            f"{s['peak_gain_bare_dbi']:.1f} dBi), whereas the paper's lens adds about 10 dB over its bare array. "
+            f"{s['peak_gain_bare_dbi']:.1f} dBi) but only within a few degrees of boresight; the paper measures the two "
+            "alike near 0° and the lens tag about 10 dB higher on average across 100°. "
             f"Since σ ∝ G² ∝ D⁴, reaching the paper's 0.01 m² at the same efficiencies would take D ≈ {need:.0f} mm. ")
 
 
