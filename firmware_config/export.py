@@ -78,10 +78,7 @@ def write_spectrum_plot(plan: FrequencyPlan, path: str | Path, title: str | None
     title : str, optional
         Plot title.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI selects Agg)
     from matplotlib.patches import Rectangle
 
     g = plan.geometry

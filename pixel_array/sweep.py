@@ -518,10 +518,7 @@ def plot_sweep(result: SweepResult, out_dir: str | Path, focal_length_m: float |
     list of Path
         PNG files written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI selects Agg)
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -45,7 +45,6 @@ Albersheim's equation (Tufts & Cann 1983) for the cross-check of the required SN
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence

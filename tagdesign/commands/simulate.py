@@ -68,10 +68,7 @@ def _design_rcs_m2(design) -> float | None:
 def quicklook_png(capture: Path, out_png: Path) -> Path:
     """A quick-look figure of a capture: chirp 0's spectrum (Rx 0, dBV) with each plan tag's
     f_mod ± f_b marked from the truth, and the ground-truth trajectory (x, y, z vs time)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI selects Agg)
     import numpy as np
 
     from localizer.capture import CaptureReader

@@ -165,10 +165,7 @@ def print_statistics(st: dict[str, Any]) -> None:
 
 def plot_trajectory(fixes: list[Fix], path: Path) -> Path:
     """PNG of the estimated trajectory (x, y, z vs time and top view) against the ground truth."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI selects Agg)
 
     fig, axs = plt.subplots(2, 2, figsize=(11, 7.5))
     tags = sorted({f.tag for f in fixes})

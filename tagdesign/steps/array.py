@@ -160,10 +160,7 @@ def switch_model_for_design(design: Design):
 # Plots
 # --------------------------------------------------------------------------------------------
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI selects Agg)
 
     return plt
 

@@ -12,10 +12,7 @@ from ..report import fmt, table
 
 
 def _plots(ctx: BuildContext, dl: L.DesignLink, cuts: dict[str, L.OrientationCut]) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI selects Agg)
 
     arts = []
     for plane, c in cuts.items():
