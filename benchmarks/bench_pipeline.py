@@ -23,6 +23,7 @@ import argparse
 import math
 import os
 import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -250,7 +251,7 @@ def bench_memory(wd: Path, quick: bool) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--workdir", type=Path, default=Path("/tmp/tagdesign-bench-pipeline"))
+    ap.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "tagdesign-bench-pipeline")
     ap.add_argument("--quick", action="store_true", help="shorter captures")
     ap.add_argument("--cross-gain", type=float, default=0.3, help="lens tag floor-bounce cross-path gain")
     ap.add_argument("--only", nargs="*", default=None, help="subset: static drone accel four speed memory")

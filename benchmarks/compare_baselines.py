@@ -11,7 +11,7 @@ errors and the sampling time per fix; plus the tag's measured slow-time frequenc
 Usage::
 
     python benchmarks/compare_baselines.py                 # full run, writes docs/benchmarks.md + docs/img/
-    python benchmarks/compare_baselines.py --small --out /tmp/bench   # the test suite's configuration
+    python benchmarks/compare_baselines.py --small --out bench-out   # the test suite's configuration
 
 References
 ----------
@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import math
 import sys
 import tempfile
@@ -603,6 +604,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="compare_baselines_") as tmp:
         res = run(args.small, Path(tmp), img, args.seed, names)
     res["runtime_s"] = time.perf_counter() - t0
+    # figure paths relative to the results file, so the JSON is the same on every machine
+    res["figures"] = {k: os.path.relpath(v, out) for k, v in res["figures"].items()}
     (out / "benchmark_results.json").write_text(json.dumps(res, indent=1, default=float))
     md = markdown(res)
     if args.out is not None:
