@@ -132,3 +132,52 @@ def test_small_lens_analytic_vs_fullwave(tmp_path):
     assert out["peak_directivity_dbi"] == pytest.approx(analytic_dbi + SMALL_LENS_OFFSET_DB, abs=1.0)
     assert out["peak_off_axis_deg"] < 2.0
     assert out["peak_directivity_dbi"] > 10 * math.log10(pt.directivity) + 2.0
+
+
+def test_a_run_with_identical_input_is_reused_and_a_changed_one_is_not(tmp_path):
+    cfg = {"resolution_per_mm": 1.5, "feed": {"x_mm": 7.35, "y_mm": 0.0}}
+    (tmp_path / "px1.in.json").write_text(__import__("json").dumps(cfg), encoding="utf-8")
+    (tmp_path / "px1.json").write_text('{"peak_directivity_dbi": 15.0}', encoding="utf-8")
+    np.savez(tmp_path / "px1.npz", cut_deg=np.zeros(3))
+    got = R.cached_result(tmp_path, "px1", dict(cfg))
+    assert got is not None and got["peak_directivity_dbi"] == 15.0 and got["cached"]
+    assert R.cached_result(tmp_path, "px1", dict(cfg, resolution_per_mm=2.0)) is None
+    # every case already done: run_cases starts no cluster and returns the stored summaries
+    lines = []
+    out = R.run_cases({"px1": cfg}, tmp_path, progress=lines.append)
+    assert out["px1"]["peak_directivity_dbi"] == 15.0 and "reusing 1" in lines[0]
+    (tmp_path / "px1.json").write_text("{not json", encoding="utf-8")
+    assert R.cached_result(tmp_path, "px1", cfg) is None
+
+
+def test_per_pixel_convergence_rows_cancel_the_common_offset():
+    from tagdesign.fullwave import compare as C
+
+    rows = [{"pixel": "p0"}, {"pixel": "p1"}]
+
+    def run(d, az):
+        return {"peak_directivity_dbi": d, "peak_az_deg": az, "peak_el_deg": 0.0, "peak_off_axis_deg": abs(az)}
+
+    # both pixels 1.3 dB low at the coarse resolution; the edge pixel 1.0 dB under the centre at both
+    fw = {"px0": run(13.7, 0.0), "px0_conv": run(15.0, 0.0), "px1": run(12.7, 10.0), "px1_conv": run(14.0, 11.0)}
+    conv = C.convergence_rows(None, fw, rows, 1.5, 2.0)
+    assert [c["change_db"] for c in conv] == pytest.approx([1.3, 1.3])
+    assert conv[1]["rel_centre_db"] == pytest.approx([-1.0, -1.0]) and conv[1]["rel_change_db"] == pytest.approx(0.0)
+    assert conv[1]["beam_shift_deg"] == pytest.approx(1.0, abs=1e-9)
+    assert "| p1 | 12.70 / 14.00 | +1.30 | -1.00 / -1.00 | +0.00 |" in C.convergence_markdown(conv)
+
+
+def test_eta_charges_unstarted_runs_by_their_cost(tmp_path):
+    import json
+    import time
+
+    # px0: centre at 1.5 cells/mm (both mirrors), half simulated in 10 s; px1: off-axis, no mirror
+    c0 = {"resolution_per_mm": 1.5, "feed": {"x_mm": 0.0, "y_mm": 0.0}}
+    c1 = {"resolution_per_mm": 1.5, "feed": {"x_mm": 7.35, "y_mm": 7.35}}
+    assert R.cost_weight(c1) == pytest.approx(4 * R.cost_weight(c0))
+    assert R.cost_weight(dict(c0, resolution_per_mm=3.0)) == pytest.approx(16 * R.cost_weight(c0))
+    (tmp_path / "px0.progress.json").write_text(json.dumps({"stage": "run", "t": 50, "t_end": 100, "elapsed_s": 10}))
+    w = {"px0": R.cost_weight(c0), "px1": R.cost_weight(c1)}
+    line = R._eta_line(tmp_path, ["px0", "px1"], set(), time.time(), 1, w)
+    # 10 s left on px0 + px1 at 4 x the 20 s per unit weight = 90 s
+    assert "ETA 1.5 min" in line and "10 % simulated" in line

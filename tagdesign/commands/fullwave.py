@@ -24,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resolution", type=float, default=1.5, help="FDTD cells per mm (default 1.5)")
     p.add_argument("--convergence-resolution", type=float, default=None,
                    help="also run the centre pixel at this resolution (cells/mm) and report the change")
+    p.add_argument("--convergence-pixels", choices=("centre", "all"), default="centre",
+                   help="which pixels the convergence check reruns (default centre; 'all' also checks each pixel's "
+                   "gain relative to the centre and its beam direction)")
     p.add_argument("--pixels", choices=("all", "centre"), default="all", help="every distinct pixel or the centre one")
     p.add_argument("--no-holder", action="store_true", help="leave the printed holder out of the model")
     p.add_argument("--no-feed-alone", action="store_true", help="skip the run of the feed without the lens")
@@ -57,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
                                 convergence_resolution_per_mm=args.convergence_resolution, scheduler=args.scheduler,
                                 n_workers=args.workers, python=args.python, holder=not args.no_holder,
                                 feed_alone=not args.no_feed_alone, pixels=args.pixels,
+                                convergence_pixels=args.convergence_pixels,
                                 progress=lambda s: print(s, file=sys.stderr, flush=True),
                                 command_line=["tagdesign", "fullwave"] + [a for a in sys.argv[2:]])
     except FullwaveError as exc:
@@ -75,5 +79,14 @@ def run(args: argparse.Namespace) -> int:
         c = doc["convergence"]
         print(f"convergence (centre pixel) {c['resolution_per_mm'][0]:g} -> {c['resolution_per_mm'][1]:g} cells/mm: "
               f"{c['delta_db']:+.2f} dB")
+        if len(c["pixels"]) > 1:
+            print(compare.convergence_markdown(c["pixels"]))
+        if abs(c["delta_db"]) > 0.5:
+            print(f"warning: the absolute full-wave gains moved {c['delta_db']:+.2f} dB between the two resolutions: "
+                  "they are not converged; compare the gains relative to the centre pixel, or rerun finer "
+                  "(--resolution 3.0 for the default lens)", file=sys.stderr)
+    else:
+        print("note: no convergence check was run (--convergence-resolution): the absolute full-wave gains at "
+              f"{doc['resolution_per_mm']:g} cells/mm are of unknown accuracy", file=sys.stderr)
     print(f"wrote {args.out}/fullwave.json, fullwave.csv, fullwave.md, fullwave-cuts.png, fullwave-summary.png")
     return 0

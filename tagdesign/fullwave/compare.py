@@ -80,6 +80,13 @@ def compare(model, fw: dict[str, dict], rows: list[dict]) -> dict[str, Any]:
                   delta_off_axis_deg=r["analytic_off_axis_deg"] - f["peak_off_axis_deg"])
         rr.pop("index", None)
         out_rows.append(rr)
+        f0 = fw.get("px0")
+        if f0 is not None:
+            # relative to the centre pixel at the same resolution: the feed's discretisation error is common
+            # to all pixels and cancels, so this converges much faster than the absolute figure
+            rr["analytic_rel_centre_db"] = r["analytic_peak_gain_dbi"] - rows[0]["analytic_peak_gain_dbi"]
+            rr["fullwave_rel_centre_db"] = f["peak_directivity_dbi"] - f0["peak_directivity_dbi"]
+            rr["delta_rel_centre_db"] = rr["analytic_rel_centre_db"] - rr["fullwave_rel_centre_db"]
         s_an += r["multiplicity"] * 10 ** (2 * r["analytic_boresight_gain_dbi"] / 10)
         s_fw += r["multiplicity"] * 10 ** (2 * f["boresight_directivity_dbi"] / 10)
     res: dict[str, Any] = {"rows": out_rows}
@@ -88,12 +95,67 @@ def compare(model, fw: dict[str, dict], rows: list[dict]) -> dict[str, Any]:
     if out_rows:
         res["max_abs_delta_peak_gain_db"] = max(abs(r["delta_peak_gain_db"]) for r in out_rows)
         res["max_beam_direction_error_deg"] = max(r["beam_direction_error_deg"] for r in out_rows)
+        if all("delta_rel_centre_db" in r for r in out_rows):
+            res["max_abs_delta_rel_centre_db"] = max(abs(r["delta_rel_centre_db"]) for r in out_rows)
     return res
+
+
+def convergence_rows(model, fw: dict[str, dict], rows: list[dict], lo: float, hi: float) -> list[dict[str, Any]]:
+    """Per pixel: the change of peak gain, gain relative to the centre and beam direction between resolutions.
+
+    ``fw["px<i>"]`` are the runs at ``lo`` cells/mm, ``fw["px<i>_conv"]`` at ``hi``; a pixel without
+    both is left out.
+
+    Returns
+    -------
+    list of dict
+        ``pixel``, ``resolution_per_mm`` [lo, hi], ``peak_gain_dbi`` [lo, hi], ``change_db``,
+        ``rel_centre_db`` [lo, hi] (full-wave gain minus the centre pixel's at the same resolution),
+        ``rel_change_db``, ``beam_shift_deg`` (angle between the two runs' beam directions).
+    """
+    from pixel_array import beams
+
+    out = []
+    c_lo, c_hi = fw.get("px0"), fw.get("px0_conv")
+    for i, r in enumerate(rows):
+        a, b = fw.get(f"px{i}"), fw.get(f"px{i}_conv")
+        if a is None or b is None:
+            continue
+        ua = beams.direction_from_azel(math.radians(a["peak_az_deg"]), math.radians(a["peak_el_deg"]))
+        ub = beams.direction_from_azel(math.radians(b["peak_az_deg"]), math.radians(b["peak_el_deg"]))
+        row = {"pixel": r["pixel"], "resolution_per_mm": [lo, hi],
+               "peak_gain_dbi": [a["peak_directivity_dbi"], b["peak_directivity_dbi"]],
+               "change_db": b["peak_directivity_dbi"] - a["peak_directivity_dbi"],
+               "off_axis_deg": [a["peak_off_axis_deg"], b["peak_off_axis_deg"]],
+               "beam_shift_deg": _angle_deg(ua, ub)}
+        if c_lo is not None and c_hi is not None:
+            rl = [a["peak_directivity_dbi"] - c_lo["peak_directivity_dbi"],
+                  b["peak_directivity_dbi"] - c_hi["peak_directivity_dbi"]]
+            row.update(rel_centre_db=rl, rel_change_db=rl[1] - rl[0])
+        out.append(row)
+    return out
+
+
+def convergence_markdown(conv: list[dict]) -> str:
+    """The per-pixel convergence check as a Markdown table."""
+    if not conv:
+        return ""
+    lo, hi = conv[0]["resolution_per_mm"]
+    lines = [f"| pixel | peak (dBi) at {lo:g} / {hi:g} cells/mm | change (dB) | relative to centre (dB) | "
+             "change of relative (dB) | beam off axis (deg) | beam shift (deg) |", "|" + "---|" * 7]
+    for c in conv:
+        rel = (f"{c['rel_centre_db'][0]:+.2f} / {c['rel_centre_db'][1]:+.2f} | {c['rel_change_db']:+.2f}"
+               if "rel_centre_db" in c else "— | —")
+        lines.append(f"| {c['pixel']} | {c['peak_gain_dbi'][0]:.2f} / {c['peak_gain_dbi'][1]:.2f} | "
+                     f"{c['change_db']:+.2f} | {rel} | {c['off_axis_deg'][0]:.1f} / {c['off_axis_deg'][1]:.1f} | "
+                     f"{c['beam_shift_deg']:.2f} |")
+    return "\n".join(lines)
 
 
 COLUMNS = ("pixel", "x_mm", "y_mm", "multiplicity", "analytic_peak_gain_dbi", "fullwave_peak_gain_dbi",
            "delta_peak_gain_db", "analytic_az_deg", "analytic_el_deg", "fullwave_az_deg", "fullwave_el_deg",
-           "beam_direction_error_deg", "analytic_boresight_gain_dbi", "fullwave_boresight_gain_dbi")
+           "beam_direction_error_deg", "analytic_boresight_gain_dbi", "fullwave_boresight_gain_dbi",
+           "analytic_rel_centre_db", "fullwave_rel_centre_db", "delta_rel_centre_db")
 
 
 def write_table(rows: list[dict], path: Path) -> Path:
@@ -102,19 +164,21 @@ def write_table(rows: list[dict], path: Path) -> Path:
         w = csv.writer(fh)
         w.writerow(COLUMNS)
         for r in rows:
-            w.writerow([r[c] if isinstance(r[c], str) else f"{r[c]:.4g}" for c in COLUMNS])
+            w.writerow(["" if c not in r else r[c] if isinstance(r[c], str) else f"{r[c]:.4g}" for c in COLUMNS])
     return path
 
 
 def markdown_table(rows: list[dict]) -> str:
     """The comparison as a Markdown table."""
     head = ("| pixel (orbit size) | x, y (mm) | analytic peak (dBi) | full-wave peak (dBi) | Δ (dB) | "
-            "analytic az/el (deg) | full-wave az/el (deg) | direction error (deg) |")
-    lines = [head, "|" + "---|" * 8]
+            "Δ relative to centre (dB) | analytic az/el (deg) | full-wave az/el (deg) | direction error (deg) |")
+    lines = [head, "|" + "---|" * 9]
     for r in rows:
+        rel = f"{r['delta_rel_centre_db']:+.2f}" if "delta_rel_centre_db" in r else "—"
         lines.append(f"| {r['pixel']} ({r['multiplicity']}) | {r['x_mm']:.4g}, {r['y_mm']:.4g} | "
                      f"{r['analytic_peak_gain_dbi']:.2f} | {r['fullwave_peak_gain_dbi']:.2f} | "
-                     f"{r['delta_peak_gain_db']:+.2f} | {r['analytic_az_deg']:.1f} / {r['analytic_el_deg']:.1f} | "
+                     f"{r['delta_peak_gain_db']:+.2f} | {rel} | "
+                     f"{r['analytic_az_deg']:.1f} / {r['analytic_el_deg']:.1f} | "
                      f"{r['fullwave_az_deg']:.1f} / {r['fullwave_el_deg']:.1f} | {r['beam_direction_error_deg']:.2f} |")
     return "\n".join(lines)
 
@@ -180,7 +244,7 @@ def _index(model, r: dict) -> int:
 def reference(design, out_dir: str | Path, *, resolution_per_mm: float = 1.5,
               convergence_resolution_per_mm: float | None = None, scheduler: str | None = None,
               n_workers: int | None = None, python: str | None = None, holder: bool = True,
-              feed_alone: bool = True, pixels: str = "all", progress=print,
+              feed_alone: bool = True, pixels: str = "all", convergence_pixels: str = "centre", progress=print,
               command_line: list[str] | None = None) -> dict[str, Any]:
     """Run the full-wave reference of a design and write the comparison into ``out_dir``.
 
@@ -202,6 +266,11 @@ def reference(design, out_dir: str | Path, *, resolution_per_mm: float = 1.5,
         Also run the feed on its board without the lens (its directivity vs the patch model's).
     pixels : {"all", "centre"}
         Every distinct pixel position, or only the centre one.
+    convergence_pixels : {"centre", "all"}
+        Which pixels the convergence check reruns at ``convergence_resolution_per_mm``; with "all" the
+        report has each pixel's change of absolute and of centre-relative gain and of beam direction.
+        Runs already in ``out_dir/runs`` with identical input are reused, so a finer check can be added
+        to an earlier output without rerunning it.
 
     Returns
     -------
@@ -233,8 +302,9 @@ def reference(design, out_dir: str | Path, *, resolution_per_mm: float = 1.5,
         cases["feed"] = R.case_config(geom, dist, (0.0, 0.0), f, pt, board, holder=None, lens_present=False,
                                       resolution_per_mm=resolution_per_mm)
     if convergence_resolution_per_mm:
-        cases["px0_conv"] = R.case_config(geom, dist, (distinct[0]["x_m"], distinct[0]["y_m"]), f, pt, board,
-                                          holder=hold, resolution_per_mm=convergence_resolution_per_mm)
+        for i, o in enumerate(distinct if convergence_pixels == "all" else distinct[:1]):
+            cases[f"px{i}_conv"] = R.case_config(geom, dist, (o["x_m"], o["y_m"]), f, pt, board, holder=hold,
+                                                 resolution_per_mm=convergence_resolution_per_mm)
     fw = R.run_cases(cases, out / "runs", scheduler=scheduler, n_workers=n_workers, python=python,
                      progress=progress)
     res = compare(model, fw, rows)
@@ -253,12 +323,17 @@ def reference(design, out_dir: str | Path, *, resolution_per_mm: float = 1.5,
         doc["convergence"] = {"resolution_per_mm": [resolution_per_mm, convergence_resolution_per_mm],
                               "peak_directivity_dbi": [fw["px0"]["peak_directivity_dbi"], c["peak_directivity_dbi"]],
                               "peak_off_axis_deg": [fw["px0"]["peak_off_axis_deg"], c["peak_off_axis_deg"]],
-                              "delta_db": c["peak_directivity_dbi"] - fw["px0"]["peak_directivity_dbi"]}
+                              "delta_db": c["peak_directivity_dbi"] - fw["px0"]["peak_directivity_dbi"],
+                              "pixels": convergence_rows(model, fw, rows, resolution_per_mm,
+                                                         convergence_resolution_per_mm)}
     doc["runs"] = {k: {kk: v[kk] for kk in ("peak_directivity_dbi", "peak_az_deg", "peak_el_deg",
                                              "boresight_directivity_dbi", "time_total_s", "cells",
                                              "resolution_per_mm")} for k, v in fw.items()}
     (out / MARKER).write_text(json.dumps(doc, indent=1), encoding="utf-8")
     write_table(res["rows"], out / "fullwave.csv")
-    (out / "fullwave.md").write_text(markdown_table(res["rows"]) + "\n", encoding="utf-8")
+    md = markdown_table(res["rows"]) + "\n"
+    if "convergence" in doc and doc["convergence"]["pixels"]:
+        md += "\nConvergence check:\n\n" + convergence_markdown(doc["convergence"]["pixels"]) + "\n"
+    (out / "fullwave.md").write_text(md, encoding="utf-8")
     plot(model, res["rows"], fw, out)
     return doc

@@ -211,6 +211,9 @@ def run_case(cfg: dict[str, Any], workdir: str, name: str, python: str | None = 
     wd = Path(workdir)
     wd.mkdir(parents=True, exist_ok=True)
     inp, prefix, prog = wd / f"{name}.in.json", wd / name, wd / f"{name}.progress.json"
+    cached = cached_result(wd, name, cfg)
+    if cached is not None:
+        return cached
     inp.write_text(json.dumps(cfg, indent=1), encoding="utf-8")
     py = find_python(python)
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH="")
@@ -234,21 +237,77 @@ def run_case(cfg: dict[str, Any], workdir: str, name: str, python: str | None = 
     return out
 
 
-def _eta_line(workdir: Path, names: list[str], done: set[str], t0: float, n_parallel: int) -> str:
-    """Progress of all cases from their progress files: fraction of simulated time, ETA."""
-    frac = []
+def cached_result(workdir: Path, name: str, cfg: dict[str, Any]) -> dict[str, Any] | None:
+    """An earlier run's summary in ``workdir`` if its stored input equals ``cfg`` exactly, else None.
+
+    Lets an interrupted or extended reference (more pixels, a second resolution) reuse the runs it
+    already has in the same output directory; any change of geometry, feed or resolution reruns.
+    """
+    inp, summ, npz = workdir / f"{name}.in.json", workdir / f"{name}.json", workdir / f"{name}.npz"
+    try:
+        if not (inp.is_file() and summ.is_file() and npz.is_file()):
+            return None
+        if inp.stat().st_size > 1 << 20 or summ.stat().st_size > 1 << 20:
+            return None
+        if json.loads(inp.read_text(encoding="utf-8")) != json.loads(json.dumps(cfg)):
+            return None
+        out = json.loads(summ.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(out, dict) or "peak_directivity_dbi" not in out:
+        return None
+    out.update(name=name, npz=str(npz), wall_s=0.0, cached=True)
+    return out
+
+
+def cost_weight(cfg: dict[str, Any]) -> float:
+    """Relative cost of a case: (cells/mm)⁴ (cells³ × time steps) over its symmetry reduction.
+
+    A feed on the x = 0 or y = 0 plane keeps that mirror (half the cells each), as in
+    :mod:`tagdesign.fullwave.meep_lens`; used only to share out the ETA between runs of different size.
+    """
+    f = cfg.get("feed", {}) if isinstance(cfg.get("feed"), dict) else {}
+    mirrors = 0
+    if cfg.get("use_symmetry", True):
+        mirrors = int(abs(float(f.get("x_mm", 0.0))) < 1e-9) + int(abs(float(f.get("y_mm", 0.0))) < 1e-9)
+    return float(cfg.get("resolution_per_mm", 1.0)) ** 4 / 2 ** mirrors
+
+
+def _eta_line(workdir: Path, names: list[str], done: set[str], t0: float, n_parallel: int,
+              weights: dict[str, float] | None = None) -> str:
+    """Progress of all cases from their progress files: cost-weighted fraction simulated, ETA.
+
+    Each running case's own rate (its ``elapsed_s`` over its fraction of simulated time) sets the
+    seconds per unit :func:`cost_weight`; cases not started yet are charged at that rate.
+    """
+    w = weights or {n: 1.0 for n in names}
+    spent = remaining = 0.0
+    rates = []
+    unstarted = 0.0
     for n in names:
         if n in done:
-            frac.append(1.0)
             continue
         try:
             p = json.loads((workdir / f"{n}.progress.json").read_text(encoding="utf-8"))
-            frac.append(min(0.98, float(p["t"]) / max(float(p["t_end"]), 1e-9)) if p.get("stage") == "run" else 0.98)
-        except (OSError, ValueError, KeyError):
-            frac.append(0.0)
-    f = sum(frac) / max(len(frac), 1)
+            frac = min(0.98, float(p["t"]) / max(float(p["t_end"]), 1e-9)) if p.get("stage") == "run" else 0.0
+            el = float(p.get("elapsed_s", 0.0))
+        except (OSError, ValueError, KeyError, TypeError):
+            frac, el = 0.0, 0.0
+        if frac > 0.02 and el > 0:
+            rates.append(el / frac / w[n])
+            remaining += el * (1 - frac) / frac
+            spent += w[n] * frac
+        else:
+            unstarted += w[n]
+    total = sum(w[n] for n in names)
+    f = (sum(w[n] for n in done) + spent) / max(total, 1e-12)
     el = time.time() - t0
-    eta = el * (1 - f) / f if f > 0.02 else float("nan")
+    if rates:
+        eta = (remaining + unstarted * float(np.median(rates))) / max(n_parallel, 1)
+    elif f > 0.02:
+        eta = el * (1 - f) / f
+    else:
+        eta = float("nan")
     eta_s = "ETA --" if not math.isfinite(eta) else f"ETA {eta / 60:.1f} min"
     return f"fullwave: {len(done)}/{len(names)} runs done, {100 * f:.0f} % simulated, {el / 60:.1f} min elapsed, {eta_s}"
 
@@ -281,7 +340,13 @@ def run_cases(cases: dict[str, dict], workdir: str | Path, *, scheduler: str | N
 
     wd = Path(workdir)
     wd.mkdir(parents=True, exist_ok=True)
-    names = list(cases)
+    reused = {n: c for n in cases if (c := cached_result(wd, n, cases[n])) is not None}
+    if reused:
+        progress(f"fullwave: reusing {len(reused)} earlier run(s) with identical input in {wd}: "
+                 + ", ".join(sorted(reused)))
+    names = [n for n in cases if n not in reused]
+    if not names:
+        return reused
     cluster = None
     if scheduler:
         client = Client(scheduler)
@@ -297,7 +362,7 @@ def run_cases(cases: dict[str, dict], workdir: str | Path, *, scheduler: str | N
                 for n in names}
         t0 = time.time()
         done: set[str] = set()
-        results: dict[str, dict] = {}
+        results: dict[str, dict] = dict(reused)
         pending = set(futs)
         while pending:
             try:
@@ -311,7 +376,7 @@ def run_cases(cases: dict[str, dict], workdir: str | Path, *, scheduler: str | N
                     raise FullwaveError(str(exc)) from None
                 results[n] = f.result()
                 done.add(n)
-            progress(_eta_line(wd, names, done, t0, par))
+            progress(_eta_line(wd, names, done, t0, par, {n: cost_weight(cases[n]) for n in names}))
         return results
     finally:
         client.close()
