@@ -24,8 +24,9 @@ is the tag's backscatter cross section (each pixel's RCS is λ² G_n² / 4π). `
 G_tag (linear, one-way equivalent gain).
 
 The bare array (the same patches without the lens) is summed coherently with the two-way phase of
-each patch position: G_bare(u) = |Σ_n G_e(u) exp(2j k r_n · u)| with G_e the single patch's gain, so
-that σ = λ² G_bare² / 4π again; its nulls are the ones the paper measured without the lens (fig. 15).
+each patch position: G_bare(u) = |Σ_n G_e(u) exp(2j k r_n · u)| with G_e the single patch's gain, held
+to its unit cell's 4π pitch² cos θ / λ² (an embedded element collects at most its cell), so that
+σ = λ² G_bare² / 4π again; its nulls are the ones the paper measured without the lens (fig. 15).
 
 Angle convention (TAG frame)
 ----------------------------
@@ -607,7 +608,38 @@ def bare_array_gain(model: TagBeamModel, az_rad, el_rad) -> np.ndarray:
     k = 2 * math.pi / model.wavelength_m
     phase = 2 * k * (u[..., None, 0] * model.pixel_xy_m[:, 0] + u[..., None, 1] * model.pixel_xy_m[:, 1])
     af = np.abs(np.sum(np.exp(1j * phase), axis=-1))
-    return element_gain_u(model, u) * af
+    return embedded_element_gain_u(model, u) * af
+
+
+def embedded_element_gain_u(model: TagBeamModel, u: np.ndarray) -> np.ndarray:
+    """A patch's gain inside the bare array: the isolated G_e(u), at most the unit cell's 4π A_cell u_z / λ².
+
+    An element of a large periodic array cannot collect more than the area of its own unit cell
+    (A_cell = pitch², projected by cos θ = u_z); without this bound a dense array of isolated
+    patterns would collect more than its aperture (N G_e > 4π N A_cell / λ²). At the default pitch
+    (0.59 λ) the bound (6.4 dBi) sits just above the patch's 6.3 dBi and does not act; at half the
+    pitch it does (Hansen, *Phased Array Antennas*, 2nd ed., section 7.3: element gain
+    4π A cos θ / λ² of a matched element in an infinite array).
+
+    Parameters
+    ----------
+    model : TagBeamModel
+    u : ndarray (..., 3)
+        Unit directions (tag frame).
+
+    Returns
+    -------
+    ndarray (...)
+        Linear gain.
+    """
+    g = element_gain_u(model, u)
+    xy = np.asarray(model.pixel_xy_m, float)
+    if len(xy) < 2:
+        return g
+    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+    pitch = float(np.min(d[d > 1e-12]))
+    uz = np.clip(np.asarray(u, float)[..., 2], 0.0, None)
+    return np.minimum(g, 4 * math.pi * pitch**2 * uz / model.wavelength_m**2)
 
 
 # --------------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import integrate, special
 
+from pixel_array import beams
 from pixel_array.beams import (TagBeamModel, airy_half_power_x, aperture_pattern, bare_array_gain, crossover,
                                direction_from_azel, azel_from_direction, half_power_beamwidth, pattern_metrics,
                                pixel_gains, tag_gain, taper_efficiency)
@@ -130,6 +131,22 @@ def test_bare_array_broadside_and_symmetry():
     a = np.linspace(-1.2, 1.2, 241)
     assert np.allclose(bare_array_gain(m, a, 0.0), bare_array_gain(m, -a, 0.0))
     assert np.allclose(bare_array_gain(m, a, 0.0), bare_array_gain(m, 0.0, a))
+
+
+def test_bare_array_cannot_collect_more_than_its_cells():
+    # default pitch: the unit-cell bound 4 pi p^2 / lambda^2 is above the patch's gain and does not act
+    m = _model()
+    cell = 4 * math.pi * 7.35e-3**2 / LAM**2
+    assert m.element_gain_peak < cell
+    # half the pitch: each embedded element is held to its (quarter-size) cell, so the broadside sum
+    # is the aperture bound N 4 pi A_cell / lambda^2, not N G_e
+    h = _model(pitch=7.35e-3 / 2)
+    g0 = float(bare_array_gain(h, 0.0, 0.0))
+    assert g0 == pytest.approx(29 * cell / 4, rel=1e-9) and g0 < 29 * h.element_gain_peak
+    # off broadside the cell's projected area cos(theta) limits it too
+    th = 0.6
+    u = direction_from_azel(th, 0.0)
+    assert float(beams.embedded_element_gain_u(h, u)) <= cell / 4 * math.cos(th) + 1e-12
 
 
 def test_metrics_of_the_paper_tag_and_the_halved_pitch():
