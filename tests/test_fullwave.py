@@ -181,3 +181,22 @@ def test_eta_charges_unstarted_runs_by_their_cost(tmp_path):
     line = R._eta_line(tmp_path, ["px0", "px1"], set(), time.time(), 1, w)
     # 10 s left on px0 + px1 at 4 x the 20 s per unit weight = 90 s
     assert "ETA 1.5 min" in line and "10 % simulated" in line
+
+
+def test_beam_centre_of_a_gaussian_beam_and_of_a_two_humped_one():
+    from tagdesign.fullwave import compare as C
+
+    ga = np.arange(-70.0, 70.1, 2.0)
+    az, el = np.meshgrid(ga, ga)  # [i_el, i_az]
+    g = np.exp(-((az + 20) ** 2 + (el - 10) ** 2) / (2 * 6.0**2))
+    c = C.beam_centre(ga, ga, g)
+    a, e = (math.degrees(float(x)) for x in beams.azel_from_direction(c))
+    assert a == pytest.approx(-20.0, abs=0.3) and e == pytest.approx(10.0, abs=0.3)
+    # two equal humps 8 deg apart, joined above -3 dB: the peak picks one, the centre sits between them
+    g2 = np.exp(-((az + 24) ** 2 + el**2) / (2 * 5.0**2)) + 0.98 * np.exp(-((az + 16) ** 2 + el**2) / (2 * 5.0**2))
+    a2 = math.degrees(float(beams.azel_from_direction(C.beam_centre(ga, ga, g2))[0]))
+    assert a2 == pytest.approx(-20.0, abs=0.5)
+    # a side lobe above -3 dB but not connected to the main beam does not pull the centre
+    g3 = g + 0.6 * np.exp(-((az - 40) ** 2 + el**2) / (2 * 3.0**2))
+    a3 = math.degrees(float(beams.azel_from_direction(C.beam_centre(ga, ga, g3))[0]))
+    assert a3 == pytest.approx(-20.0, abs=0.3)

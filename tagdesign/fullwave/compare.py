@@ -36,6 +36,42 @@ def _angle_deg(u, v) -> float:
     return math.degrees(math.acos(float(np.clip(np.dot(u, v) / (np.linalg.norm(u) * np.linalg.norm(v)), -1, 1))))
 
 
+def beam_centre(az_deg: np.ndarray, el_deg: np.ndarray, gain: np.ndarray, level_db: float = -3.0) -> np.ndarray:
+    """Gain-weighted centroid direction of the main beam's region above ``level_db`` of its peak.
+
+    The peak of an aberrated off-axis beam (a flat top, two humps) can jump by degrees with a small
+    change; the centroid of its −3 dB region cannot, and is what "where the beam points" means
+    for coverage. Only the region connected to the peak counts (side lobes are left out).
+
+    Parameters
+    ----------
+    az_deg, el_deg : ndarray (A,), (E,)
+        Grid axes (deg, tag frame; see :func:`pixel_array.beams.direction_from_azel`).
+    gain : ndarray (E, A)
+        Linear gain or directivity on the grid, ``gain[i_el, i_az]``.
+    level_db : float
+        Region threshold relative to the peak (dB).
+
+    Returns
+    -------
+    ndarray (3,)
+        Unit vector of the centroid.
+    """
+    from scipy import ndimage
+
+    from pixel_array import beams
+
+    g = np.asarray(gain, float)
+    pk = np.unravel_index(int(np.argmax(g)), g.shape)
+    lab, _ = ndimage.label(g >= g[pk] * 10 ** (level_db / 10))
+    m = lab == lab[pk]
+    u = beams.direction_from_azel(np.radians(az_deg)[None, :], np.radians(el_deg)[:, None])
+    # each grid cell's solid angle is ∝ cos(el) on an az/el grid
+    w = (g * np.cos(np.radians(el_deg))[:, None])[m]
+    c = np.sum(u[m] * w[:, None], axis=0)
+    return c / np.linalg.norm(c)
+
+
 def analytic_rows(model, distinct: list[dict]) -> list[dict[str, Any]]:
     """Analytic peak gain (dBi, patch efficiency removed), beam direction and boresight gain per orbit."""
     from pixel_array import beams
@@ -72,7 +108,19 @@ def compare(model, fw: dict[str, dict], rows: list[dict]) -> dict[str, Any]:
             continue
         u_a = model.directions[r["index"]]
         u_f = beams.direction_from_azel(math.radians(f["peak_az_deg"]), math.radians(f["peak_el_deg"]))
-        rr = dict(r, fullwave_peak_gain_dbi=f["peak_directivity_dbi"], fullwave_az_deg=f["peak_az_deg"],
+        extra = {}
+        if f.get("npz") and Path(f["npz"]).is_file():
+            z = R.load_pattern(f["npz"])
+            ga = z["grid_deg"]
+            ug = beams.direction_from_azel(np.radians(ga)[None, :], np.radians(ga)[:, None])
+            g_an = beams.pixel_gains_u(model, ug)[..., r["index"]]
+            c_fw, c_an = beam_centre(ga, ga, z["directivity_grid"]), beam_centre(ga, ga, g_an)
+            extra = {"analytic_centre_az_deg": math.degrees(float(beams.azel_from_direction(c_an)[0])),
+                     "analytic_centre_el_deg": math.degrees(float(beams.azel_from_direction(c_an)[1])),
+                     "fullwave_centre_az_deg": math.degrees(float(beams.azel_from_direction(c_fw)[0])),
+                     "fullwave_centre_el_deg": math.degrees(float(beams.azel_from_direction(c_fw)[1])),
+                     "beam_centre_error_deg": _angle_deg(c_an, c_fw)}
+        rr = dict(r, **extra, fullwave_peak_gain_dbi=f["peak_directivity_dbi"], fullwave_az_deg=f["peak_az_deg"],
                   fullwave_el_deg=f["peak_el_deg"], fullwave_off_axis_deg=f["peak_off_axis_deg"],
                   fullwave_boresight_gain_dbi=f["boresight_directivity_dbi"],
                   delta_peak_gain_db=r["analytic_peak_gain_dbi"] - f["peak_directivity_dbi"],
@@ -95,6 +143,8 @@ def compare(model, fw: dict[str, dict], rows: list[dict]) -> dict[str, Any]:
     if out_rows:
         res["max_abs_delta_peak_gain_db"] = max(abs(r["delta_peak_gain_db"]) for r in out_rows)
         res["max_beam_direction_error_deg"] = max(r["beam_direction_error_deg"] for r in out_rows)
+        if all("beam_centre_error_deg" in r for r in out_rows):
+            res["max_beam_centre_error_deg"] = max(r["beam_centre_error_deg"] for r in out_rows)
         if all("delta_rel_centre_db" in r for r in out_rows):
             res["max_abs_delta_rel_centre_db"] = max(abs(r["delta_rel_centre_db"]) for r in out_rows)
     return res
@@ -155,7 +205,8 @@ def convergence_markdown(conv: list[dict]) -> str:
 COLUMNS = ("pixel", "x_mm", "y_mm", "multiplicity", "analytic_peak_gain_dbi", "fullwave_peak_gain_dbi",
            "delta_peak_gain_db", "analytic_az_deg", "analytic_el_deg", "fullwave_az_deg", "fullwave_el_deg",
            "beam_direction_error_deg", "analytic_boresight_gain_dbi", "fullwave_boresight_gain_dbi",
-           "analytic_rel_centre_db", "fullwave_rel_centre_db", "delta_rel_centre_db")
+           "analytic_rel_centre_db", "fullwave_rel_centre_db", "delta_rel_centre_db", "analytic_centre_az_deg",
+           "analytic_centre_el_deg", "fullwave_centre_az_deg", "fullwave_centre_el_deg", "beam_centre_error_deg")
 
 
 def write_table(rows: list[dict], path: Path) -> Path:
@@ -171,15 +222,17 @@ def write_table(rows: list[dict], path: Path) -> Path:
 def markdown_table(rows: list[dict]) -> str:
     """The comparison as a Markdown table."""
     head = ("| pixel (orbit size) | x, y (mm) | analytic peak (dBi) | full-wave peak (dBi) | Δ (dB) | "
-            "Δ relative to centre (dB) | analytic az/el (deg) | full-wave az/el (deg) | direction error (deg) |")
-    lines = [head, "|" + "---|" * 9]
+            "Δ relative to centre (dB) | analytic az/el (deg) | full-wave az/el (deg) | peak direction error (deg) | "
+            "−3 dB beam centre error (deg) |")
+    lines = [head, "|" + "---|" * 10]
     for r in rows:
         rel = f"{r['delta_rel_centre_db']:+.2f}" if "delta_rel_centre_db" in r else "—"
         lines.append(f"| {r['pixel']} ({r['multiplicity']}) | {r['x_mm']:.4g}, {r['y_mm']:.4g} | "
                      f"{r['analytic_peak_gain_dbi']:.2f} | {r['fullwave_peak_gain_dbi']:.2f} | "
                      f"{r['delta_peak_gain_db']:+.2f} | {rel} | "
                      f"{r['analytic_az_deg']:.1f} / {r['analytic_el_deg']:.1f} | "
-                     f"{r['fullwave_az_deg']:.1f} / {r['fullwave_el_deg']:.1f} | {r['beam_direction_error_deg']:.2f} |")
+                     f"{r['fullwave_az_deg']:.1f} / {r['fullwave_el_deg']:.1f} | {r['beam_direction_error_deg']:.2f} | "
+                     + (f"{r['beam_centre_error_deg']:.2f} |" if "beam_centre_error_deg" in r else "— |"))
     return "\n".join(lines)
 
 
