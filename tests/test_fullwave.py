@@ -140,8 +140,11 @@ def test_a_run_with_identical_input_is_reused_and_a_changed_one_is_not(tmp_path)
     (tmp_path / "px1.json").write_text('{"peak_directivity_dbi": 15.0}', encoding="utf-8")
     np.savez(tmp_path / "px1.npz", cut_deg=np.zeros(3))
     got = R.cached_result(tmp_path, "px1", dict(cfg))
-    assert got is not None and got["peak_directivity_dbi"] == 15.0 and got["cached"]
+    assert got is not None and got["peak_directivity_dbi"] == 15.0 and got["cached"] == "px1"
     assert R.cached_result(tmp_path, "px1", dict(cfg, resolution_per_mm=2.0)) is None
+    # the same input under another case name (a resolution series) finds it too
+    alias = R.cached_result(tmp_path, "px1_r1.5", dict(cfg))
+    assert alias is not None and alias["name"] == "px1_r1.5" and alias["npz"].endswith("px1.npz")
     # every case already done: run_cases starts no cluster and returns the stored summaries
     lines = []
     out = R.run_cases({"px1": cfg}, tmp_path, progress=lines.append)

@@ -214,6 +214,9 @@ def run_case(cfg: dict[str, Any], workdir: str, name: str, python: str | None = 
     cached = cached_result(wd, name, cfg)
     if cached is not None:
         return cached
+    # this run's own earlier summary (another input under the same name) must not outlive a failed rerun
+    # and then be matched against the new input
+    (wd / f"{name}.json").unlink(missing_ok=True)
     inp.write_text(json.dumps(cfg, indent=1), encoding="utf-8")
     py = find_python(python)
     env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH="")
@@ -238,26 +241,32 @@ def run_case(cfg: dict[str, Any], workdir: str, name: str, python: str | None = 
 
 
 def cached_result(workdir: Path, name: str, cfg: dict[str, Any]) -> dict[str, Any] | None:
-    """An earlier run's summary in ``workdir`` if its stored input equals ``cfg`` exactly, else None.
+    """An earlier run's summary in ``workdir`` whose stored input equals ``cfg`` exactly, else None.
 
-    Lets an interrupted or extended reference (more pixels, a second resolution) reuse the runs it
-    already has in the same output directory; any change of geometry, feed or resolution reruns.
+    Lets an interrupted or extended reference (more pixels, another resolution) reuse the runs it
+    already has in the same output directory, under its own name or any other (at most 500 inputs
+    of at most 1 MiB are looked at); any change of geometry, feed or resolution reruns.
     """
-    inp, summ, npz = workdir / f"{name}.in.json", workdir / f"{name}.json", workdir / f"{name}.npz"
-    try:
-        if not (inp.is_file() and summ.is_file() and npz.is_file()):
-            return None
-        if inp.stat().st_size > 1 << 20 or summ.stat().st_size > 1 << 20:
-            return None
-        if json.loads(inp.read_text(encoding="utf-8")) != json.loads(json.dumps(cfg)):
-            return None
-        out = json.loads(summ.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if not isinstance(out, dict) or "peak_directivity_dbi" not in out:
-        return None
-    out.update(name=name, npz=str(npz), wall_s=0.0, cached=True)
-    return out
+    want = json.loads(json.dumps(cfg))
+    own = workdir / f"{name}.in.json"
+    others = sorted(q for q in workdir.glob("*.in.json") if q != own)[:500]
+    for inp in ([own] if own.exists() else []) + others:
+        stem = inp.name[: -len(".in.json")]
+        summ, npz = workdir / f"{stem}.json", workdir / f"{stem}.npz"
+        try:
+            if not (inp.is_file() and summ.is_file() and npz.is_file()):
+                continue
+            if inp.stat().st_size > 1 << 20 or summ.stat().st_size > 1 << 20:
+                continue
+            if json.loads(inp.read_text(encoding="utf-8")) != want:
+                continue
+            out = json.loads(summ.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(out, dict) and "peak_directivity_dbi" in out:
+            out.update(name=name, npz=str(npz), wall_s=0.0, cached=stem)
+            return out
+    return None
 
 
 def cost_weight(cfg: dict[str, Any]) -> float:
