@@ -11,7 +11,7 @@ Runs already in ``DIR/runs`` with identical input are reused (e.g. those of an e
 per pixel and resolution, the full-wave peak directivity, analytic minus full-wave, the change from
 the previous resolution, and the -3 dB beam-centre error; with three or more resolutions, a
 geometric (Richardson) extrapolation of the last three peak figures where they converge
-monotonically. Writes ``DIR/series.json``.
+monotonically. Writes ``DIR/series.json`` (``--name``).
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolutions", type=float, nargs="+", default=[1.5, 2.0], help="cells per mm")
     ap.add_argument("--pixels", type=int, nargs="+", default=None, help="distinct-pixel indices (default all)")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--name", default="series", help="the JSON's name in DIR (default series -> series.json)")
     a = ap.parse_args(argv)
 
     from tagdesign.design import load_design
@@ -100,8 +101,8 @@ def main(argv: list[str] | None = None) -> int:
                               "analytic_centre_az_el_deg": [last.get("analytic_centre_az_deg"),
                                                             last.get("analytic_centre_el_deg")],
                               "series": series, "extrapolated_peak_dbi": lim})
-    (a.out / "series.json").write_text(json.dumps(out, indent=1), encoding="utf-8")
-    print(f"wrote {a.out / 'series.json'}")
+    (a.out / f"{a.name}.json").write_text(json.dumps(out, indent=1), encoding="utf-8")
+    print(f"wrote {a.out / (a.name + '.json')}")
     return 0
 
 

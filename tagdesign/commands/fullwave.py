@@ -82,9 +82,9 @@ def run(args: argparse.Namespace) -> int:
         if len(c["pixels"]) > 1:
             print(compare.convergence_markdown(c["pixels"]))
         if abs(c["delta_db"]) > 0.5:
-            print(f"warning: the absolute full-wave gains moved {c['delta_db']:+.2f} dB between the two resolutions: "
-                  "they are not converged; compare the gains relative to the centre pixel, or rerun finer "
-                  "(--resolution 3.0 for the default lens)", file=sys.stderr)
+            print(f"warning: the centre pixel's full-wave gain moved {c['delta_db']:+.2f} dB between the two resolutions: "
+                  "it is not converged; rerun finer (docs/fullwave.md: the default lens's centre pixel needs about "
+                  "3 cells/mm; off-axis pixels converge sooner: check them with --convergence-pixels all)", file=sys.stderr)
     else:
         print("note: no convergence check was run (--convergence-resolution): the absolute full-wave gains at "
               f"{doc['resolution_per_mm']:g} cells/mm are of unknown accuracy", file=sys.stderr)

@@ -362,7 +362,7 @@ def run_cases(cases: dict[str, dict], workdir: str | Path, *, scheduler: str | N
         par = max(1, sum(client.nthreads().values()))
     else:
         nw = max(1, min(n_workers or (os.cpu_count() or 1), len(names)))
-        cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=40)
         client = Client(cluster)
         par = nw
