@@ -7,20 +7,20 @@ Argument types
     (``argument --stop-after: -5 is not allowed; allowed: a finite number > 0 and <= 1e+06 (seconds)``).
 
 Overwrite rule
-    No command overwrites a file it did not write unless told to: :func:`check_new_file` refuses
-    an existing path (exit 2) unless ``--force`` is given, and then replaces only a regular file
-    (never a directory, a device or a FIFO). ``build`` follows the same rule for its output
-    directory (see :mod:`tagdesign.build`); ``--force`` is added with :func:`add_force`.
+    No command overwrites a file it did not write unless told to: :class:`Outputs` (in
+    :mod:`tagdesign.commands._outputs`) refuses an existing path (exit 2) unless ``--force`` is
+    given, then replaces only regular files, and only once the whole command succeeded.
+    ``build`` follows the same rule for its output directory (see :mod:`tagdesign.build`);
+    ``--force`` is added with :func:`add_force`.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
-import stat
-from pathlib import Path
 from typing import Callable
+
+from ._outputs import Outputs, check_new_file  # noqa: F401  (the overwrite rule lives there; re-exported)
 
 MAX_SECONDS = 1.0e6
 """Upper bound of every duration/timeout option (s): about 11.6 days, far beyond any session."""
@@ -86,36 +86,5 @@ VOLTS_PER_LSB = number(gt=0.0, le=1.0e3, unit="V per ADC code")
 def add_force(p: argparse.ArgumentParser, what: str) -> None:
     """Add ``--force``: allow replacing ``what`` when it exists (never a file the command did not write otherwise)."""
     p.add_argument("--force", action="store_true",
-                   help=f"replace {what} if it exists (without it an existing file is never overwritten; exit 2)")
-
-
-def check_new_file(path: Path, option: str, force: bool) -> None:
-    """Refuse to write ``path`` if it exists, unless ``force`` (then it must be a regular file, which is removed).
-
-    Raises
-    ------
-    tagdesign.errors.DesignError
-        Naming the option and the path (exit 2).
-    """
-    from ..errors import DesignError
-
-    path = Path(path)
-    try:
-        st = os.lstat(path)
-    except FileNotFoundError:
-        st = None
-    except OSError as exc:
-        raise DesignError("command line", option, str(path), "a path that can be created",
-                          problem=f"cannot use it ({exc.strerror})") from None
-    if st is not None:
-        if not force:
-            raise DesignError("command line", option, str(path), "a file that does not exist yet, or --force to "
-                              "replace it", problem="exists (never overwritten without --force)")
-        if not stat.S_ISREG(st.st_mode):
-            raise DesignError("command line", option, str(path), "a regular file (--force replaces files only)",
-                              problem="exists and is not a regular file")
-        path.unlink()
-    parent = path.parent
-    if not parent.is_dir():
-        raise DesignError("command line", option, str(path), "a path in an existing directory",
-                          problem=f"directory {parent} does not exist")
+                   help=f"replace {what} if it exists (regular files only; without it an existing file is never "
+                        "overwritten: exit 2)")

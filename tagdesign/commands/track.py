@@ -25,7 +25,8 @@ from typing import Any, Callable, Iterable, Iterator
 from localizer.errors import LocalizerError
 from localizer.pipeline import Fix, PipelineConfig, iter_track, write_track_csv
 
-from ._args import SNR_DB, add_force, check_new_file
+from ._args import SNR_DB, add_force, check_new_file, number
+from ._outputs import Outputs
 
 ORDER = 70
 
@@ -198,7 +199,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     from ..live_dca1000 import add_track_arguments
 
     add_track_arguments(p)
-    add_force(p, "the --record capture")
+    add_force(p, "the --out CSV, its .stats.json and plot, or the --record capture")
     p.set_defaults(func=run)
 
 
@@ -209,25 +210,6 @@ def _config(args: argparse.Namespace) -> PipelineConfig:
     if args.min_snr_db is not None:
         cfg = replace(cfg, min_snr_db=float(args.min_snr_db))
     return cfg
-
-
-def _write_csv_atomically(out: Path, fixes: Iterable[Fix]) -> int:
-    """Stream the fixes to a temporary file next to ``out`` and rename it to ``out`` only on success.
-
-    A track that fails part way (a damaged capture, Ctrl-C) leaves neither a header-only nor a
-    partial CSV, and an existing ``out`` is untouched; the temporary file (ours) is removed.
-    """
-    import os
-    import secrets
-
-    tmp = out.with_name(f".{out.name}.{os.getpid()}-{secrets.token_hex(4)}.partial")
-    try:
-        n = write_track_csv(tmp, fixes)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return n
 
 
 def run(args: argparse.Namespace) -> int:
@@ -250,8 +232,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise LocalizerError("track: --out FILE.csv is required when tracking a capture file")
     out = Path(args.out)
-    if out.parent and not out.parent.exists():
-        raise LocalizerError(f"--out {out}: directory {out.parent} does not exist")
+    force = getattr(args, "force", False)
+    check_new_file(out, "--out", force)           # before the capture is even opened
     src = SOURCES[source_name(args)]
     method = METHODS[args.method]
     fixes: list[Fix] = []
@@ -260,8 +242,17 @@ def run(args: argparse.Namespace) -> int:
         if total and (done == total or done % 2048 < cfg.chirps_per_chunk):
             print(f"  {done}/{total} {what}", flush=True)
 
-    with src(args) as reader:
+    # the CSV, and with ground truth its statistics and plot, are written all together or not at all
+    with Outputs(force=force) as outs, src(args) as reader:
         print(f"{args.file}: {len(reader)} chirps, radar {reader.profile.name!r}; method {args.method}")
+        from localizer.evaluate import read_truth
+
+        truth = read_truth(reader)
+        csv_tmp = outs.file(out, "--out")
+        stats_tmp = png_tmp = None
+        if truth is not None:
+            stats_tmp = outs.file(out.with_suffix(".stats.json"), "--out (its .stats.json)")
+            png_tmp = outs.file(args.plot or out.with_suffix(".png"), "--plot" if args.plot else "--out (its .png)")
 
         def keep(it: Iterable[Fix]) -> Iterator[Fix]:
             for f in it:
@@ -270,28 +261,31 @@ def run(args: argparse.Namespace) -> int:
 
         gen = (method(reader, tags, cfg, progress, args) if args.method != "dragonfly"
                else method(reader, tags, cfg, progress))
-        n = _write_csv_atomically(out, keep(gen))
-        from localizer.evaluate import read_truth
+        n = write_track_csv(csv_tmp, keep(gen))
+        ident = identity_statistics(fixes, truth)
+        from localizer.evaluate import error_statistics
 
-        ident = identity_statistics(fixes, read_truth(reader))
+        st = error_statistics(fixes)
+        if st is not None:
+            from localizer.plots import plot_trajectory
+
+            if stats_tmp is None:  # fixes with truth from a capture read_truth found none in: still checked
+                stats_tmp = outs.file(out.with_suffix(".stats.json"), "--out (its .stats.json)")
+                png_tmp = outs.file(args.plot or out.with_suffix(".png"), "--plot" if args.plot else "--out (its .png)")
+
+            if ident is not None:
+                st["identity"] = ident
+            stats_tmp.write_text(json.dumps(st, indent=2))
+            plot_trajectory(fixes, png_tmp, method=args.method)
     per_tag: dict[str, int] = {}
     for f in fixes:
         per_tag[f.tag] = per_tag.get(f.tag, 0) + 1
     print(f"wrote {out}: {n} fixes ({', '.join(f'{k}: {v}' for k, v in sorted(per_tag.items())) or 'no tag detected'})")
-    from localizer.evaluate import error_statistics
-
-    st = error_statistics(fixes)
     if st is not None:
-        from localizer.plots import plot_trajectory
-
         print_statistics(st)
         if ident is not None:
-            st["identity"] = ident
             print(f"  identity ({len({f.tag for f in fixes})} tags): detection {ident['detection_rate']:.3f}, "
                   f"right identity {ident['identity_rate']:.3f} of the detections "
                   f"({ident['n_fixes']} fixes, {ident['expected_fixes']} expected)")
-        stats_path = out.with_suffix(".stats.json")
-        stats_path.write_text(json.dumps(st, indent=2))
-        png = plot_trajectory(fixes, args.plot or out.with_suffix(".png"), method=args.method)
-        print(f"wrote {stats_path} and {png}")
+        print(f"wrote {outs.final(stats_tmp)} and {outs.final(png_tmp)}")
     return 0
