@@ -63,7 +63,9 @@ def run_track(args: argparse.Namespace, tags: Any, cfg: Any) -> int:
     if rec is None:
         rec = Path(tempfile.mkdtemp(prefix="tagdesign-dca1000-")) / "live.h5"
     if Path(rec).exists():
-        raise LocalizerError(f"--record {rec}: exists; a recording never overwrites a file")
+        if not getattr(args, "force", False):
+            raise LocalizerError(f"--record {rec}: exists; pass --force to replace it (never overwritten without)")
+        Path(rec).unlink()   # --force, inputs checked; `track` verified it is a regular file (the stream records in place)
     loc = localizer_for(prof, plan["tags"]) if plan else None
     if loc is None:
         print("no --plan/--tags: recording only, no tracking", file=sys.stderr)

@@ -126,6 +126,8 @@ def test_failing_track_leaves_an_existing_csv_untouched(cli, tmp_path, bases):
     out = tmp_path / "t.csv"
     out.write_text("mine\n")
     rc, so, se = cli("track", p, "--out", out)
+    assert rc == 2 and "--force" in se and out.read_text() == "mine\n"   # refused before the capture is read
+    rc, so, se = cli("track", p, "--out", out, "--force")
     assert rc == 2 and "246 non-finite" in se and out.read_text() == "mine\n"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["nan.h5", "t.csv"]
 

@@ -3,7 +3,8 @@
 A command registers each file (or output directory) it is going to write *before* the work starts;
 an existing one stops it at once with exit 2 (one ``error:`` line naming the option and the path and
 saying to pass ``--force``). The command then writes into scratch names the :class:`Outputs` hands
-out — a hidden sibling ``.STEM.PID-HEX.partial.SUFFIX`` for a file, a hidden sibling directory for an
+out — ``NAME`` inside a hidden sibling directory ``.NAME.PID-HEX.partial/`` for a file (the file
+keeps its name: tools that show or parse it see the real one), a hidden sibling directory for an
 output directory — and only when everything succeeded are the scratch files renamed over their
 final names (``os.replace``, atomic per file). A command that fails, is interrupted or refused
 leaves nothing behind: no half-written file, no header-only CSV, an earlier file untouched, its
@@ -46,7 +47,7 @@ def _refuse_existing(path: Path, option: str, force: bool, *, is_dir_ok: bool = 
     if not force:
         raise DesignError("command line", option, str(path),
                           "a file that does not exist yet; pass --force to replace it",
-                          problem="exists (never overwritten without --force)")
+                          problem="exists (refusing to overwrite it without --force)")
 
 
 def check_new_file(path: Path, option: str, force: bool) -> None:
@@ -69,8 +70,7 @@ def check_new_file(path: Path, option: str, force: bool) -> None:
 
 
 def _scratch_name(path: Path) -> Path:
-    # the suffix stays last: matplotlib and h5py tools infer the format from it
-    return path.with_name(f".{path.stem}.{os.getpid()}-{secrets.token_hex(4)}.partial{path.suffix}")
+    return path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.partial")
 
 
 class Outputs:
@@ -106,7 +106,9 @@ class Outputs:
             raise DesignError("command line", option, str(path), "a file no other output of this command uses",
                               problem="given twice")
         check_new_file(path, option, self.force)
-        tmp = _scratch_name(path)
+        scratch = _scratch_name(path)     # a scratch directory: the file inside keeps its real name
+        scratch.mkdir()
+        tmp = scratch / path.name
         self._files.append((path, tmp, option))
         return tmp
 
@@ -173,10 +175,7 @@ class Outputs:
     def discard(self) -> None:
         """Remove every scratch file and directory (created by this object, so ours to remove)."""
         for _, t, _ in self._files:
-            try:
-                t.unlink()
-            except FileNotFoundError:
-                pass
+            shutil.rmtree(t.parent, ignore_errors=True)
         for _, t, _ in self._dirs:
             shutil.rmtree(t, ignore_errors=True)
         self._files.clear()

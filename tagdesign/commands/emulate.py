@@ -16,6 +16,9 @@ import tempfile
 import threading
 from pathlib import Path
 
+from ._args import add_force, check_new_file
+from ._outputs import Outputs
+
 ORDER = 62
 
 
@@ -55,6 +58,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write what was sent and injected, and the counts a correct reader must report")
     p.add_argument("--reader-timeout", type=float, metavar="S", help="give up if no reader connects within S seconds")
     p.add_argument("--baudrate", type=int, default=3_000_000, help="line rate for --port on a real UART (bit/s)")
+    add_force(p, "the --sim-out capture and the --ledger file")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     from ..live_dca1000 import add_emulate_arguments
 
@@ -79,6 +83,9 @@ def run(args: argparse.Namespace) -> int:
                        disconnect_after=args.disconnect_after, seed=args.fault_seed)
     if args.duration is not None and not args.duration > 0:
         raise LocalizerError(f"--duration {args.duration}; allowed: > 0 seconds")
+    force = getattr(args, "force", False)
+    if args.ledger is not None:   # refused before the slow simulation, written at the end
+        check_new_file(args.ledger, "--ledger", force)
     if args.capture is not None:
         cap = args.capture
     else:
@@ -90,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
         cap = args.sim_out or Path(tempfile.mkdtemp(prefix="tagdesign-emulate-")) / f"{args.scenario}-seed{args.seed}.h5"
         print(f"simulating {args.scenario!r} (seed {args.seed}, {args.duration or sc.duration_s:g} s) into {cap}",
               file=sys.stderr, flush=True)
-        simulate_to_capture(sc, cap, seed=args.seed, duration_s=args.duration,
-                            progress=(lambda *a: None) if args.quiet else stderr_progress())
+        with Outputs(force=force) as outs:   # --sim-out appears only once complete; never over a file without --force
+            simulate_to_capture(sc, outs.file(cap, "--sim-out"), seed=args.seed, duration_s=args.duration,
+                                progress=(lambda *a: None) if args.quiet else stderr_progress())
     with CaptureReader(cap) as r:
         prof, n = r.profile, r.n_chirps
     faults.check_frame_bytes(_frame_bytes(prof), "--drop-max-bytes")
@@ -128,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(sig, h)
     print(led.line(), flush=True)
     if args.ledger is not None:
-        args.ledger.write_text(json.dumps(led.to_dict(), indent=2))
+        with Outputs(force=force) as outs:
+            outs.file(args.ledger, "--ledger").write_text(json.dumps(led.to_dict(), indent=2))
         print(f"wrote {args.ledger}")
     if interrupted:
         print("interrupted", file=sys.stderr)

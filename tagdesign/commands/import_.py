@@ -17,6 +17,9 @@ from pathlib import Path
 
 from localizer.errors import LocalizerError
 
+from ._args import add_force, check_new_file, number
+from ._outputs import Outputs
+
 ORDER = 62
 
 
@@ -28,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "lanes, byte counts) is refused with the field named. See docs/radars.md.")
     p.add_argument("files", nargs="*", type=Path, metavar="RECORDING",
                    help="adc_data.bin (several: one stream in order), a TinyRad .mat, or with --numpy a .npy/.npz")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE.h5", help="capture to write (never overwritten)")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE.h5", help="capture to write (an existing file only with --force)")
     p.add_argument("--format", choices=("auto", "dca1000", "tinyrad", "numpy"), default="auto",
                    help="recording type (default: from the file name: .bin, .mat, .npy/.npz)")
     p.add_argument("--numpy", action="store_const", const="numpy", dest="format", help="same as --format numpy")
@@ -45,12 +48,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--unsigned16", action="store_true",
                    help="--numpy: real and imaginary parts hold unsigned 16-bit codes of signed words (early "
                         "DCA1000 readers)")
-    p.add_argument("--frame-period-ms", type=float, default=None,
+    p.add_argument("--frame-period-ms", type=number(gt=0.0, le=1e6, unit="ms"), default=None,
                    help="--numpy: start-to-start time of frames (default: chirps back to back)")
     p.add_argument("--plan", type=Path, default=None, help="frequency plan JSON to store with the capture")
     p.add_argument("--truth", type=Path, default=None, metavar="TRUTH.csv",
                    help="--format tinyrad: ground truth to store (CSV tag,x_m,y_m,z_m[,t_s]: one row per static "
                         "tag, or a trajectory), so that `track` reports errors and identity")
+    add_force(p, "the --out capture")
     p.set_defaults(func=run)
 
 
@@ -70,7 +74,7 @@ def _kind(args: argparse.Namespace) -> str:
                          "give --format dca1000|tinyrad|numpy")
 
 
-def _numpy(args: argparse.Namespace, plan) -> Path:
+def _numpy(args: argparse.Namespace, plan, out: Path) -> Path:
     import numpy as np
 
     from firmware_config.radar import get_profile
@@ -118,14 +122,13 @@ def _numpy(args: argparse.Namespace, plan) -> Path:
                           args.frame_period_ms * 1e-3)
     meta = {"source": f"numpy array {args.files[0].name}", "virtual": bool(args.virtual),
             "unsigned16": bool(args.unsigned16)}
-    return write_capture(args.out, x, prof, tx_index=tx, t_s=t_s, plan=plan, meta=meta,
+    return write_capture(out, x, prof, tx_index=tx, t_s=t_s, plan=plan, meta=meta,
                          adc_codes=codes or None,
                          volts_per_lsb=(1.0 / 2 ** (prof.adc_bits - 1)) if codes else None)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.out.exists():
-        raise LocalizerError(f"--out {args.out}: exists; import never overwrites a file (remove it or choose another)")
+    check_new_file(args.out, "--out", getattr(args, "force", False))   # before any recording is read
     plan = None
     if args.plan is not None:
         try:
@@ -133,30 +136,42 @@ def run(args: argparse.Namespace) -> int:
         except (OSError, json.JSONDecodeError) as exc:
             raise LocalizerError(f"--plan {args.plan}: not a readable JSON frequency plan ({exc})") from None
     kind = _kind(args)
+    # converted under a scratch name and renamed to --out only when complete and readable
+    with Outputs(force=getattr(args, "force", False)) as outs:
+        tmp = outs.file(args.out, "--out")
+        _convert(args, kind, plan, tmp)
+        line = _describe(tmp, args.out)
+    print(line)
+    return 0
+
+
+def _convert(args: argparse.Namespace, kind: str, plan, tmp: Path) -> Path:
     if kind == "dca1000":
         from localizer.importers import import_dca1000
 
         if args.config is None:
             raise LocalizerError("import adc_data.bin: give --config (the *.mmwave.json, *.setup.json or SDK .cfg "
                                  "that recorded it)")
-        out = import_dca1000(args.files, args.config, args.out, board=args.board, dca_json=args.dca_config, plan=plan)
-    elif kind == "tinyrad":
+        return import_dca1000(args.files, args.config, tmp, board=args.board, dca_json=args.dca_config, plan=plan)
+    if kind == "tinyrad":
         from localizer.importers import import_tinyrad
 
         if len(args.files) != 1:
             raise LocalizerError("import: give exactly one TinyRad .mat file")
         from localizer.importers.arrays import truth_from_csv
 
-        out = import_tinyrad(args.files[0], args.out, plan=plan,
-                             truth=truth_from_csv(args.truth) if args.truth is not None else None)
-    else:
-        out = _numpy(args, plan)
+        return import_tinyrad(args.files[0], tmp, plan=plan,
+                              truth=truth_from_csv(args.truth) if args.truth is not None else None)
+    return _numpy(args, plan, tmp)
+
+
+def _describe(out: Path, final: Path) -> str:
+    """What the capture written to ``out`` (to become ``final``) holds (reading it back checks it)."""
     from localizer.capture import CaptureReader
 
     with CaptureReader(out) as r:
         p = r.profile
-        print(f"wrote {out}: {r.n_chirps} chirps of {p.n_rx} Rx x {p.n_samples} "
-              f"{'complex' if p.complex_sampling else 'real'} samples, profile {p.name} "
-              f"(f0 {p.f0_hz / 1e9:.6g} GHz, B {p.bandwidth_hz / 1e6:.6g} MHz, {p.n_tx} Tx, schedule "
-              f"{list(p.tx_schedule)}), format_version {r.format_version}")
-    return 0
+        return (f"wrote {final}: {r.n_chirps} chirps of {p.n_rx} Rx x {p.n_samples} "
+                f"{'complex' if p.complex_sampling else 'real'} samples, profile {p.name} "
+                f"(f0 {p.f0_hz / 1e9:.6g} GHz, B {p.bandwidth_hz / 1e6:.6g} MHz, {p.n_tx} Tx, schedule "
+                f"{list(p.tx_schedule)}), format_version {r.format_version}")

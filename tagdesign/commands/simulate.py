@@ -12,6 +12,7 @@ from pathlib import Path
 from ..errors import DesignError
 from ..progress import stderr_progress
 from ._args import POSITIVE_S, SEED, SNR_DB, add_force, check_new_file
+from ._outputs import Outputs
 
 MAX_CAPTURE_BYTES = 64 * 2**30
 """Largest capture ``simulate`` writes (bytes of samples): 64 GiB, about 2 h of the DragonFly radar."""
@@ -44,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", action="store_true",
                    help="also write FILE.png: the first chirp's spectrum with the plan's tag tones, and the truth")
     p.add_argument("--list", action="store_true", help="list the scenarios and their --set options, and exit")
-    add_force(p, "FILE.h5")
+    add_force(p, "FILE.h5 (and with --plot FILE.png)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
@@ -113,8 +114,9 @@ def run(args: argparse.Namespace) -> int:
         raise DesignError("command line", "--scenario/--out", None, "--scenario NAME --out FILE.h5 (or --list)",
                           problem="missing option")
     opts = _parse_options(args.options)
-    if not args.force:  # refuse early, before any work; with --force the file is replaced only once all is checked
-        check_new_file(args.out, "--out", force=False)
+    check_new_file(args.out, "--out", force=args.force)  # refuse early, before any work
+    if args.plot:
+        check_new_file(args.out.with_suffix(".png"), "--out (its --plot .png)", force=args.force)
     design = None
     if args.design is not None:
         from ..design import load_design
@@ -136,20 +138,24 @@ def run(args: argparse.Namespace) -> int:
     p = sc.profile
     _check_size(args.out, p, sc.duration_s)
     n = capture_bytes(p, sc.duration_s)[0]
-    check_new_file(args.out, "--out", force=args.force)
     print(f"scenario {sc.name!r}: {sc.description}; radar {p.name}; {len(sc.tags)} tag(s); "
           f"{sc.duration_s:g} s = {n} sampled chirps of {p.n_rx} x {p.n_samples}", file=sys.stderr)
     t0 = time.perf_counter()
     prog = (lambda *a: None) if args.quiet else stderr_progress()
-    simulate_to_capture(sc, args.out, seed=args.seed, progress=prog)
-    dt = time.perf_counter() - t0
+    # written under a scratch name, renamed to --out only when complete (an interrupted run leaves nothing)
+    with Outputs(force=args.force) as outs:
+        tmp = outs.file(args.out, "--out")
+        png_tmp = outs.file(args.out.with_suffix(".png"), "--out (its --plot .png)") if args.plot else None
+        simulate_to_capture(sc, tmp, seed=args.seed, progress=prog)
+        dt = time.perf_counter() - t0
+        size_mb = tmp.stat().st_size / 1e6
+        if png_tmp is not None:
+            from localizer.plots import capture_quicklook
+
+            capture_quicklook(tmp, png_tmp)
     for i, t in enumerate(sc.tags):
         print(f"  tag {t.id!r}: f_mod {t.f_mod_hz / 1e3:.3f} kHz, per-chirp SNR at start {expected_snr_db(sc, i):.1f} dB")
-    size_mb = args.out.stat().st_size / 1e6
     print(f"wrote {args.out} ({n} chirps, {size_mb:.1f} MB) in {dt:.1f} s ({n / max(dt, 1e-9):.0f} chirps/s)")
-    if args.plot:
-        from localizer.plots import capture_quicklook
-
-        png = capture_quicklook(args.out, args.out.with_suffix(".png"))
-        print(f"wrote {png}")
+    if png_tmp is not None:
+        print(f"wrote {args.out.with_suffix('.png')}")
     return 0
