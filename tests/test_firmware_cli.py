@@ -55,9 +55,9 @@ def test_plan_writes_a_valid_overlap_free_plan(cli, tmp_path):
 
 @pytest.mark.parametrize("args,word", [(["--tags", "500"], "only"), (["--tags", "0"], "integer >= 1"),
                                        (["--tags", "2", "--radar", "nope"], "allowed"),
-                                       (["--tags", "2", "--max-range-m", "-3"], "max_range_m"),
+                                       (["--tags", "2", "--max-range-m", "-3"], "--max-range-m"),
                                        (["--tags", "2", "--window", "nowin"], "window"),
-                                       (["--tags", "x"], "invalid int")])
+                                       (["--tags", "x"], "not an integer")])
 def test_plan_bad_input_exits_2(cli, args, word):
     rc, out, err = cli("plan", *args)
     assert rc == 2

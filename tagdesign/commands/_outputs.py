@@ -69,6 +69,21 @@ def check_new_file(path: Path, option: str, force: bool) -> None:
                           problem=f"directory {parent} does not exist")
 
 
+def check_new_directory(path: Path, option: str, force: bool, names: tuple[str, ...] | list[str] = ()) -> None:
+    """Check, before the work, that output directory ``path`` may receive the files ``names``.
+
+    ``path`` may be missing (its parent must exist) or a directory; each of ``names`` (relative
+    paths) inside it must not exist, or ``force`` and be a regular file. Nothing is created.
+    """
+    path = Path(path)
+    _refuse_existing(path, option, force, is_dir_ok=True)
+    if not path.exists() and not path.parent.is_dir():
+        raise DesignError("command line", option, str(path), "a directory whose parent exists",
+                          problem=f"directory {path.parent} does not exist")
+    for rel in names:
+        _refuse_existing(path / rel, option, force)
+
+
 def _scratch_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.partial")
 
@@ -121,12 +136,7 @@ class Outputs:
         whatever else the command writes is checked at commit, before anything moves.
         """
         path = Path(path)
-        _refuse_existing(path, option, self.force, is_dir_ok=True)
-        if not path.exists() and not path.parent.is_dir():
-            raise DesignError("command line", option, str(path), "a directory whose parent exists",
-                              problem=f"directory {path.parent} does not exist")
-        for rel in names:
-            _refuse_existing(path / rel, option, self.force)
+        check_new_directory(path, option, self.force, names)
         tmp = _scratch_name(path)
         tmp.mkdir()
         self._dirs.append((path, tmp, option))

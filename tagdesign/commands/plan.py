@@ -11,7 +11,15 @@ from firmware_config.ltc6906 import SERIES, format_ohms
 from firmware_config.plan import PlanRequirements, capacity_report, plan_tags
 from firmware_config.radar import BUILTIN_PROFILES, get_profile
 
+from ._args import add_force, number
+from ._outputs import Outputs, check_new_directory
+
 ORDER = 61
+
+PLAN_FILES = ("frequency-plan.json", "frequency-plan-bom.csv", "frequency-plan-spectrum.png")
+"""What ``plan --out DIR`` writes into DIR (nothing else there is touched)."""
+DISTANCE_M = number(gt=0.0, le=1.0e5, unit="m")
+SPEED_MPS = number(ge=0.0, le=1.0e4, unit="m/s")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,32 +30,34 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "Doppler, oscillator window, FFT main lobe) and folded odd-harmonic images never hit another tag's "
                        "band or the clutter band; print the plan, the capacity and the radar's limits (eq. 9, 11); "
                        "with --out write frequency-plan.json (for the localizer), frequency-plan-bom.csv and a spectrum plot.")
-    p.add_argument("--tags", type=int, required=True, help="number of tags")
+    p.add_argument("--tags", type=number(ge=1, le=10_000, integer=True), required=True, help="number of tags")
     p.add_argument("--radar", default="dragonfly-24ghz", help=f"radar profile ({', '.join(BUILTIN_PROFILES)})")
-    p.add_argument("--max-range-m", type=float, default=d.max_range_m, help=f"farthest tag, m (default {d.max_range_m:g})")
-    p.add_argument("--max-speed-mps", type=float, default=d.max_speed_mps,
+    p.add_argument("--max-range-m", type=DISTANCE_M, default=d.max_range_m, help=f"farthest tag, m (default {d.max_range_m:g})")
+    p.add_argument("--max-speed-mps", type=SPEED_MPS, default=d.max_speed_mps,
                    help=f"fastest radial speed, m/s (default {d.max_speed_mps:g})")
-    p.add_argument("--max-accel-mps2", type=float, default=d.max_accel_mps2,
+    p.add_argument("--max-accel-mps2", type=number(ge=0.0, le=1.0e5, unit="m/s²"), default=d.max_accel_mps2,
                    help=f"largest radial acceleration, m/s² (default {d.max_accel_mps2:g})")
-    p.add_argument("--clutter-range-m", type=float, default=None, help="range of strong clutter, m (default: max range)")
-    p.add_argument("--max-harmonic", type=int, default=d.max_harmonic,
+    p.add_argument("--clutter-range-m", type=number(ge=0.0, le=1.0e5, unit="m"), default=None, help="range of strong clutter, m (default: max range)")
+    p.add_argument("--max-harmonic", type=number(ge=1, le=999, integer=True), default=d.max_harmonic,
                    help=f"highest odd harmonic kept clear (default {d.max_harmonic})")
     p.add_argument("--window", default=d.window, help=f"localizer's FFT window (default {d.window})")
-    p.add_argument("--f-min-khz", type=float, default=None, help="lowest allowed f_m, kHz")
-    p.add_argument("--f-max-khz", type=float, default=None, help="highest allowed f_m, kHz")
+    p.add_argument("--f-min-khz", type=number(gt=0.0, le=1.0e6, unit="kHz"), default=None, help="lowest allowed f_m, kHz")
+    p.add_argument("--f-max-khz", type=number(gt=0.0, le=1.0e6, unit="kHz"), default=None, help="highest allowed f_m, kHz")
     p.add_argument("--series", default="E96", type=str.upper, choices=list(SERIES), help="R_SET series (default E96)")
-    p.add_argument("--supply-v", type=float, default=1.8, help="oscillator supply, V (default 1.8)")
-    p.add_argument("--out", type=Path, default=None, help="directory for frequency-plan.json, -bom.csv and the plot")
+    p.add_argument("--supply-v", type=number(gt=0.0, le=100.0, unit="V"), default=1.8, help="oscillator supply, V (default 1.8)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="directory for frequency-plan.json, -bom.csv and the plot (created; an existing one of "
+                        "these files is replaced only with --force, other files stay)")
+    add_force(p, "the plan files in --out DIR")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from firmware_config.errors import FirmwareConfigError
     from firmware_config.export import write_plan
 
     prof = get_profile(args.radar)
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        raise FirmwareConfigError(f"--out {args.out}: exists and is not a directory; allowed: a directory (created if needed)")
+    if args.out is not None:   # refused before the work
+        check_new_directory(args.out, "--out", args.force, PLAN_FILES)
     req = PlanRequirements(max_range_m=args.max_range_m, max_speed_mps=args.max_speed_mps,
                            max_accel_mps2=args.max_accel_mps2, clutter_range_m=args.clutter_range_m,
                            window=args.window, max_harmonic=args.max_harmonic,
@@ -78,7 +88,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         from firmware_config.export import write_spectrum_plot
 
-        j, b = write_plan(plan, args.out)
-        png = write_spectrum_plot(plan, args.out / "frequency-plan-spectrum.png")
-        print(f"\nwrote {j}, {b} and {png}")
+        with Outputs(force=args.force) as outs:   # the three files appear together, or not at all
+            scratch = outs.directory(args.out, "--out", PLAN_FILES)
+            j, b = write_plan(plan, scratch)
+            png = write_spectrum_plot(plan, scratch / PLAN_FILES[2])
+            wrote = ", ".join(str(outs.final(x)) for x in (j, b))
+        print(f"\nwrote {wrote} and {outs.final(png)}")
     return 0
