@@ -66,7 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     warnings.formatwarning = _format_warning
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # a usage error (2), --help or --version (0): returned, as every other status
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

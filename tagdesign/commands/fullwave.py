@@ -8,8 +8,13 @@ import sys
 from pathlib import Path
 
 from ..errors import DesignError
+from ._args import number
 
 ORDER = 45
+OWN_MARKER = ".tagdesign-fullwave"
+"""Marks ``--out DIR`` as a ``tagdesign fullwave`` output (written before the first run), so a later run may
+reuse it; any other non-empty directory is refused."""
+RESOLUTION = number(ge=0.3, le=20.0, unit="cells per mm")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,29 +25,70 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "system Python: apt-get install -y python3-meep python3-matplotlib. Runs are Dask tasks "
                        "(a local cluster, or --scheduler ADDRESS). Minutes per pixel on 2 cores at 1.5 cells/mm.")
     p.add_argument("file", type=Path, nargs="?", help="design file (.toml); default: built-in DragonFly design")
-    p.add_argument("--out", type=Path, required=True, help="output directory (new, or an earlier fullwave output)")
-    p.add_argument("--resolution", type=float, default=1.5, help="FDTD cells per mm (default 1.5)")
-    p.add_argument("--convergence-resolution", type=float, default=None,
+    p.add_argument("--out", type=Path, required=True,
+                   help="output directory: new, empty, or an earlier `tagdesign fullwave` output (its "
+                        f"{OWN_MARKER} marker), whose files are replaced; any other directory is refused")
+    p.add_argument("--resolution", type=RESOLUTION, default=1.5, help="FDTD cells per mm (default 1.5)")
+    p.add_argument("--convergence-resolution", type=RESOLUTION, default=None,
                    help="also run the centre pixel at this resolution (cells/mm) and report the change")
     p.add_argument("--pixels", choices=("all", "centre"), default="all", help="every distinct pixel or the centre one")
     p.add_argument("--no-holder", action="store_true", help="leave the printed holder out of the model")
     p.add_argument("--no-feed-alone", action="store_true", help="skip the run of the feed without the lens")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: CPU count)")
+    p.add_argument("--workers", type=number(ge=1, le=1024, integer=True), default=None, help="local Dask workers (default: CPU count)")
     p.add_argument("--python", help="interpreter with Meep (default /usr/bin/python3 or $TAGDESIGN_MEEP_PYTHON)")
     p.set_defaults(func=run)
 
 
+def is_own_output(out: Path) -> bool:
+    """Whether ``out`` is a directory an earlier ``tagdesign fullwave`` wrote: it holds the marker
+    :data:`OWN_MARKER` (a small JSON file naming the format), or — written before the marker
+    existed — a ``fullwave.json`` that parses as this command's document (``meep_version`` and ``rows``)."""
+    import json
+    import os
+    import stat
+
+    from ..manifest import MANIFEST_FORMAT
+
+    for name, ok in ((OWN_MARKER, lambda d: d.get("format") == MANIFEST_FORMAT and d.get("marker") == "fullwave"),
+                     ("fullwave.json", lambda d: "meep_version" in d and isinstance(d.get("rows"), list))):
+        f = out / name
+        try:
+            st = os.lstat(f)
+            if not stat.S_ISREG(st.st_mode) or st.st_size > (16 << 20):
+                continue
+            doc = json.loads(f.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
+            continue
+        if isinstance(doc, dict) and ok(doc):
+            return True
+    return False
+
+
 def _check(args: argparse.Namespace) -> None:
-    for name, lo, hi in (("resolution", 0.3, 20.0), ("convergence_resolution", 0.3, 20.0)):
-        v = getattr(args, name)
-        if v is not None and not (math.isfinite(v) and lo <= v <= hi):
-            raise DesignError("command line", "--" + name.replace("_", "-"), v, f"cells per mm between {lo:g} and {hi:g}")
-    if args.workers is not None and args.workers < 1:
-        raise DesignError("command line", "--workers", args.workers, "an integer >= 1")
     out = args.out
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / "fullwave.json").exists())):
-        raise DesignError("command line", "--out", str(out), "a new directory or an earlier `tagdesign fullwave` output")
+    if out.is_symlink() or (out.exists() and (not out.is_dir() or (any(out.iterdir()) and not is_own_output(out)))):
+        raise DesignError("command line", "--out", str(out),
+                          "a new or empty directory, or an earlier `tagdesign fullwave` output "
+                          f"(holding its {OWN_MARKER} marker)",
+                          problem="exists and is not a fullwave output (never written into)")
+    if not out.exists() and not out.parent.is_dir():
+        raise DesignError("command line", "--out", str(out), "a directory whose parent exists",
+                          problem=f"directory {out.parent} does not exist")
+
+
+def _mark(out: Path) -> None:
+    """Create ``out`` if needed and mark it as this command's (before any run writes into it)."""
+    import json
+    import os
+
+    from ..manifest import MANIFEST_FORMAT
+
+    out.mkdir(exist_ok=True)
+    m = out / OWN_MARKER
+    if not m.exists():
+        m.write_text(json.dumps({"format": MANIFEST_FORMAT, "marker": "fullwave", "pid": os.getpid()}) + "\n",
+                     encoding="utf-8")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
 
     _check(args)
     d = load_design(args.file)
+    _mark(args.out)
     try:
         doc = compare.reference(d, args.out, resolution_per_mm=args.resolution,
                                 convergence_resolution_per_mm=args.convergence_resolution, scheduler=args.scheduler,

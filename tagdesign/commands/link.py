@@ -6,9 +6,11 @@ import argparse
 import math
 from pathlib import Path
 
-from ..errors import DesignError
+from ._args import number
 
 ORDER = 40
+ANGLE_DEG = number(gt=-90.0, lt=90.0, unit="deg")
+"""A direction off the tag's boresight in one plane."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,23 +21,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "and the coverage angles with and without the lens; with --distance-m, the received power, "
                        "SNR and detection probability at that distance and orientation. Exit 2 on bad input.")
     p.add_argument("file", type=Path, nargs="?", help="design file (.toml); default: built-in DragonFly design")
-    p.add_argument("--distance-m", type=float, help="distance from the radar to the tag (m)")
-    p.add_argument("--azimuth-deg", type=float, default=0.0, help="radar direction in the tag's azimuth plane (deg)")
-    p.add_argument("--elevation-deg", type=float, default=0.0, help="radar direction in the tag's elevation plane (deg)")
-    p.add_argument("--roll-deg", type=float, default=0.0,
+    p.add_argument("--distance-m", type=number(gt=0.0, le=1.0e5, unit="m"), help="distance from the radar to the tag (m)")
+    p.add_argument("--azimuth-deg", type=ANGLE_DEG, default=0.0, help="radar direction in the tag's azimuth plane (deg)")
+    p.add_argument("--elevation-deg", type=ANGLE_DEG, default=0.0, help="radar direction in the tag's elevation plane (deg)")
+    p.add_argument("--roll-deg", type=number(ge=-180.0, le=180.0, unit="deg"), default=0.0,
                    help="tag roll about the line of sight (deg): a cross-polarized radar sees cos² 2ψ, a null at 45")
     p.set_defaults(func=run)
-
-
-def _check_args(args: argparse.Namespace) -> None:
-    if args.distance_m is not None and not (math.isfinite(args.distance_m) and 0 < args.distance_m <= 1e5):
-        raise DesignError("command line", "--distance-m", args.distance_m, "a distance > 0 and <= 100000 m")
-    for name in ("azimuth_deg", "elevation_deg"):
-        v = getattr(args, name)
-        if not (math.isfinite(v) and -90.0 < v < 90.0):
-            raise DesignError("command line", "--" + name.replace("_", "-"), v, "an angle between -90 and 90 deg (exclusive)")
-    if not (math.isfinite(args.roll_deg) and -180.0 <= args.roll_deg <= 180.0):
-        raise DesignError("command line", "--roll-deg", args.roll_deg, "an angle between -180 and 180 deg")
 
 
 def _snap(x: float) -> float:
@@ -52,7 +43,6 @@ def run(args: argparse.Namespace) -> int:
     from .. import link as L  # imported on use: `tagdesign --help` stays fast
     from ..design import load_design
 
-    _check_args(args)
     d = load_design(args.file)
     rx = L.design_receiver(d)
     p_min, p_src = L.min_detectable_dbm(d)

@@ -14,6 +14,8 @@ import numpy as np
 
 from ..errors import DesignError
 from ..progress import stderr_progress
+from ._args import add_force, number
+from ._outputs import Outputs, check_new_directory
 
 ORDER = 40
 
@@ -26,6 +28,9 @@ def _values(text: str | None, option: str, scale: float, integer: bool = False) 
     try:
         if ":" in text:
             a, b, n = text.split(":")
+            if not 1 <= int(n) <= 10000:   # before allocating: 1:2:10000000000 asked for 80 GB
+                raise DesignError("command line", option, text, allowed + ", at most 10000 values",
+                                  problem="out of range")
             vals = np.linspace(float(a), float(b), int(n))
         else:
             vals = np.array([float(v) for v in text.split(",") if v.strip()])
@@ -48,16 +53,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "within --drop-db of the peak (azimuth plane). Writes DIR/sweep.csv and PNG plots. Ranges default "
                        "to the design's values and a span around them. Lists are 'a,b,c' or 'START:STOP:N'.")
     p.add_argument("file", type=Path, nargs="?", help="design file (.toml); default: built-in DragonFly design")
-    p.add_argument("--out", type=Path, default=Path("sweep"), help="output directory (default: sweep)")
+    p.add_argument("--out", type=Path, default=Path("sweep"),
+                   help="output directory (default: sweep; an existing sweep.csv or plot in it is replaced only "
+                        "with --force, other files stay)")
     p.add_argument("--pitch-mm", help="grid pitches (mm)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--pixel-counts", help="pixel counts (innermost lattice rings; 1,5,9,13,21,25,29,37,... are symmetric)")
     g.add_argument("--extent-mm", help="array radii h (mm): every lattice pixel within h of the axis")
     p.add_argument("--focal-mm", help="lens design focal lengths F (mm)")
     p.add_argument("--aperture-mm", help="lens apertures D (mm)")
-    p.add_argument("--drop-db", type=float, default=6.0, help="coverage threshold below the peak (dB, default 6: half range)")
-    p.add_argument("--step-deg", type=float, default=0.5, help="azimuth sampling (deg, default 0.5)")
+    p.add_argument("--drop-db", type=number(gt=0.0, lt=100.0, unit="dB"), default=6.0, help="coverage threshold below the peak (dB, default 6: half range)")
+    p.add_argument("--step-deg", type=number(ge=0.01, le=5.0, unit="deg"), default=0.5, help="azimuth sampling (deg, default 0.5)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_force(p, "the sweep's files in --out DIR")
     p.set_defaults(func=run)
 
 
@@ -68,13 +76,7 @@ def run(args: argparse.Namespace) -> int:
     from ..models import default_sweep_spec
 
     d = load_design(args.file)
-    if not (0 < args.drop_db < 100):
-        raise DesignError("command line", "--drop-db", args.drop_db, "0 < dB < 100")
-    if not (0.01 <= args.step_deg <= 5):
-        raise DesignError("command line", "--step-deg", args.step_deg, "0.01 to 5 degrees")
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise DesignError("command line", "--out", str(out), "a directory", problem="is a file")
     spec = default_sweep_spec(d)
     ch: dict = {"drop_db": float(args.drop_db), "az_step_rad": math.radians(args.step_deg)}
     for opt, key, scale in (("pitch_mm", "pitches_m", 1e-3), ("focal_mm", "focal_lengths_m", 1e-3),
@@ -91,14 +93,17 @@ def run(args: argparse.Namespace) -> int:
     spec = replace(spec, **ch)
     if spec.n_points > 2_000_000:
         raise DesignError("command line", "sweep size", spec.n_points, "at most 2,000,000 design points")
+    check_new_directory(out, "--out", args.force, ("sweep.csv",))   # the plots are checked before they move in
     prog = (lambda *a: None) if args.quiet else stderr_progress()
     print(f"sweeping {spec.n_points} design points of {d.name!r} into {out}/", file=sys.stderr)
     t0 = time.perf_counter()
     res = sw.run_sweep(spec, progress=prog)
-    out.mkdir(parents=True, exist_ok=True)
-    csv_path = sw.write_csv(res, out / "sweep.csv")
-    plots = sw.plot_sweep(res, out, d.lens.focal_length_m, d.lens.aperture_m, pitch_m=d.array.pitch_m,
-                          pixel_count=d.array.pixel_count)
+    with Outputs(force=args.force) as outs:   # the CSV and the plots appear together, or not at all
+        scratch = outs.directory(out, "--out", ("sweep.csv",))
+        csv_path = sw.write_csv(res, scratch / "sweep.csv")
+        plots = sw.plot_sweep(res, scratch, d.lens.focal_length_m, d.lens.aperture_m, pitch_m=d.array.pitch_m,
+                              pixel_count=d.array.pixel_count)
+        csv_path, plots = outs.final(csv_path), [outs.final(p) for p in plots]
     el = time.perf_counter() - t0
     c = res.columns
     print(f"wrote {csv_path} and {', '.join(str(p) for p in plots)}")
