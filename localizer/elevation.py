@@ -23,6 +23,7 @@ DragonFly paper, section 3.2 (Algorithm 1) and section 3.3.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -197,6 +198,7 @@ class ElevationTracker:
         self.n_exceptions = 0
         self.n_restarts = 0
         self.n_branch_rejects = 0
+        self.n_bias_alarms_cleared = 0  # running-bias alarms the branch re-check showed to be multipath
         self.noise_adapt = self.config.noise_adapt
 
     @property
@@ -235,6 +237,9 @@ class ElevationTracker:
         self.noise_delta = 0.0
         self.innov_mean = 0.0  # running mean of the range innovations (m)
         self.innov_n = 0
+        # (t, measured range, velocity) of the track's last 4 x init_chirps chirps (~2.2 s), from the
+        # start-up's on: the running branch re-check
+        self.recent: deque = deque(maxlen=4 * max(8, self.config.init_chirps))
         self.last_t: float | None = None
 
     @property
@@ -295,6 +300,7 @@ class ElevationTracker:
         after = t > tc[-1]
         vi[after] = v[ok][-1] + acc * (t[after] - tc[-1])
         rng = r - self.doppler_s * vi
+        self.recent.extend(zip(t[ok].tolist(), r[ok].tolist(), vi[ok].tolist()))
         # range at the last chirp from a fit of the corrected ranges against the integrated velocity
         integ = np.concatenate([[0.0], np.cumsum(0.5 * (vi[1:] + vi[:-1]) * np.diff(t))])
         r_last = float(np.mean(rng - integ) + integ[-1])
@@ -388,6 +394,21 @@ class ElevationTracker:
         if best is None or best[0] > tol:
             return None, m0
         return best[1], best[2]
+
+    def _running_branch_is_best(self) -> bool:
+        """True if the running velocity branch fits the recent ranges at least as well as j +- 1.
+
+        Over the track's last 4 x ``init_chirps`` chirps (the start-up's included), the Doppler-corrected ranges r - kappa (v + j dv) are
+        compared with R0 + the integral of v + j dv (:meth:`_fit_residual`) for j = -1, 0, +1: a
+        wrong branch leaves a ramp of dv per second that the right neighbour removes, while
+        zero-mean multipath raises all three alike.
+        """
+        if len(self.recent) < 8:
+            return False
+        a = np.array(self.recent)
+        tk, r, v = a[:, 0], a[:, 1], a[:, 2]
+        rms = [self._fit_residual(tk, r, v + j * self.dv)[0] for j in (0, -1, 1)]
+        return rms[0] <= min(rms[1], rms[2])
 
     def flush(self) -> list[ElevationOutput]:
         """Release the chirps still buffered for initialisation (end of a capture or stream)."""
@@ -515,11 +536,20 @@ class ElevationTracker:
         self.innov_mean += 0.1 * (y - self.innov_mean)
         self.innov_n += 1
         sig_mean = 0.23 * math.sqrt(s_pred + self.noise_range + rs * rs)  # EWMA(0.1) of white innovations
-        if self.innov_n > 20 and abs(self.innov_mean) > max(self.config.consistency_sigmas * sig_mean,
-                                                             self.config.consistency_floor_m):
-            diverged = True
+        bias_alarm = self.innov_n > 20 and abs(self.innov_mean) > max(self.config.consistency_sigmas * sig_mean,
+                                                                       self.config.consistency_floor_m)
         self.noise_range = self._adapt(self.noise_range, y, s_pred, 0.09)
         kf.update(hr, r_meas, rs * rs if rs * rs > self.noise_range else self.noise_range)
+        self.recent.append((t, r_meas, kf.x[1]))
+        if bias_alarm:
+            # the EWMA assumes white innovations; a floor bounce's range wobble is correlated over tens
+            # of chirps and can raise it on the right branch: restart only if a neighbouring velocity
+            # branch explains the recent ranges better (the start-up's test, on the running track)
+            if self._running_branch_is_best():
+                self.n_bias_alarms_cleared += 1
+                self.innov_mean, self.innov_n = 0.0, 0
+            else:
+                diverged = True
         se = math.nan
         if self.d_tx_m > 0:
             d = self._delta(tx, t, theta, kf, None)
