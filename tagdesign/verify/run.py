@@ -36,6 +36,34 @@ def _noop(done: int, total: int, what: str) -> None:
     return None
 
 
+def bench_max_speed_mps(profile: RadarProfile) -> float:
+    """Fastest radial speed a bench tag may have for the tracker: half its velocity-branch step (m/s).
+
+    The tracker's radial phase is known modulo pi, so a chirp pair measures the velocity modulo
+    lambda_c / (8 T_C) (0.2275 m/s for ``dragonfly-24ghz``), and an odd step puts the elevation on the
+    other hypothesis of eq. 10, ~7 deg off. A moving tag needs its ranges to pick the branch; over
+    the few chirps of a bench capture at ~20 dB they pick a wrong one for a static tag in ~1 of 10
+    16-chirp captures (docs/verification.md). A bench tag is static: only the branch nearest zero
+    speed is admitted (half the step either side).
+
+    Parameters
+    ----------
+    profile : RadarProfile
+
+    Returns
+    -------
+    float
+        lambda_c / (16 T_C), lambda_c at the chirp's centre frequency (m/s).
+
+    References
+    ----------
+    DragonFly paper, eq. 9 and 10 (the velocity ambiguity and the two hypotheses).
+    """
+    from firmware_config.radar import C0
+
+    return 0.5 * (C0 / profile.center_frequency_hz) / (8.0 * profile.tx_to_tx_s)
+
+
 @dataclass(frozen=True)
 class TurntablePoint:
     """One turntable capture: plane, rotation (deg), file, and what was measured there."""
@@ -197,6 +225,7 @@ def verify_capture(design: Any, capture: str | Path, bench: BenchGeometry, setti
     Verification
     """
     from localizer.capture import CaptureReader
+    from localizer.elevation import ElevationConfig
     from localizer.pipeline import PipelineConfig, track_capture
 
     from .. import link
@@ -223,7 +252,8 @@ def verify_capture(design: Any, capture: str | Path, bench: BenchGeometry, setti
         fixes = []
         if pair is not None:
             tags = [{"id": "tag", "f_mod_hz": pair.f_mod_hz}]
-            cfg = PipelineConfig(max_range_m=bench.distance_m + win + 1.0)
+            cfg = PipelineConfig(max_range_m=bench.distance_m + win + 1.0,
+                                 elevation=ElevationConfig(max_speed_mps=bench_max_speed_mps(prof)))
             # the static clutter (per-Tx mean over chirps, the tag's own tones kept) leaves the chirps
             # before the pipeline's unwindowed fit sees its leakage; too few chirps per Tx: as recorded
             src = StaticClutterRemoved(r, bs, pair) if clutter_removable(bs) else r
