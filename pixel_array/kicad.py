@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,9 +38,107 @@ def _uid(*parts) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, "tagdesign/" + "/".join(map(str, parts))))
 
 
+def symbol_uuid(ref: str) -> str:
+    """The schematic symbol's uuid of reference ``ref``; the footprint's ``path`` is ``/`` + this (KiCad's link)."""
+    return _uid("sym", ref)
+
+
+@dataclass(frozen=True)
+class Component:
+    """One part as the KiCad project shows it: the same reference, value, footprint and pins on PCB and schematic.
+
+    Attributes
+    ----------
+    ref, value : str
+        Reference designator and Value field (a DNP position's value ends in " (DNP)", as on the PCB).
+    lib : str
+        Footprint library id (``tagdesign:<name>``): the PCB footprint's and the schematic's Footprint field.
+    kind : str
+        'patch', 'switch', 'part' (support circuit), 'hole' (mounting hole, no pins) or 'offboard' (ordered, not placed).
+    pins : tuple of (pin, net)
+        Every pad/pin in order; net '' for a pad on no net (the connector's mounting pads).
+    mpn, manufacturer, description : str
+        As in the BOM ('' for items not in the BOM).
+    in_bom, on_board, fitted : bool
+    pixel : str
+        The pixel a patch or switch belongs to.
+    """
+
+    ref: str
+    value: str
+    lib: str
+    kind: str
+    pins: tuple[tuple[str, str], ...]
+    mpn: str = ""
+    manufacturer: str = ""
+    description: str = ""
+    in_bom: bool = True
+    on_board: bool = True
+    fitted: bool = True
+    pixel: str = ""
+
+
+_SWITCH_PIN = {"gate pad": "1", "drain pad": "2", "source pad": "3"}
+
+
+def switch_pads(layout) -> dict[str, list[tuple[str, Any, str]]]:
+    """Pixel -> [(pin, polygon, net)] of each switch: 1 gate (GATE), 2 drain (PIX_<pixel>), 3 and 4 sources (GND)."""
+    out: dict[str, list[tuple[str, Any, str]]] = {}
+    for poly in layout.bottom:
+        if poly.kind not in _SWITCH_PIN:
+            continue
+        pads = out.setdefault(poly.pixel, [])
+        pin = _SWITCH_PIN[poly.kind]
+        if poly.kind == "source pad" and any(p == "3" for p, _, _ in pads):
+            pin = "4"
+        net = {"gate pad": "GATE", "source pad": "GND"}.get(poly.kind, f"PIX_{poly.pixel}")
+        pads.append((pin, poly, net))
+    return out
+
+
+def components(layout, circuit) -> list[Component]:
+    """Every part of the KiCad project, PCB and schematic alike, in the PCB's order (patches, switches, support
+    circuit, mounting holes), then the items that are ordered but not placed (the cell)."""
+    out: list[Component] = []
+    for k, poly in enumerate(layout.top):
+        out.append(Component(f"AE{k + 1}", f"patch {poly.pixel}", "tagdesign:Patch", "patch",
+                             (("1", f"PIX_{poly.pixel}"),), description=f"microstrip patch of {poly.pixel} (copper on L1)",
+                             in_bom=False, pixel=poly.pixel))
+    parts = {p.ref: p for p in circuit.parts}
+    sw = switch_pads(layout)
+    for pl in layout.placements:
+        p = parts.get(pl["designator"])
+        pins = tuple(sorted(((pin, net) for pin, _, net in sw.get(pl["pixel"], [])), key=lambda t: t[0]))
+        out.append(Component(pl["designator"], layout.footprint.part, "tagdesign:CE3520K3", "switch", pins,
+                             p.mpn if p else layout.footprint.part, p.manufacturer if p else "",
+                             p.description if p else "", pixel=pl["pixel"]))
+    for p in circuit.placed_parts():
+        if p.pixel:
+            continue
+        out.append(Component(p.ref, p.value + ("" if p.fitted else " (DNP)"), f"tagdesign:{p.package.split()[0]}",
+                             "part", tuple((pad.pin, pad.net) for pad in p.pads), p.mpn, p.manufacturer,
+                             p.description, fitted=p.fitted))
+    for h in layout.holes_of("mounting"):
+        d = round(h.diameter * 1e3, 4)
+        out.append(Component(h.pixel, f"M2.5 mounting hole {d:g} mm", "tagdesign:MountingHole", "hole", (),
+                             description="non-plated mounting hole", in_bom=False))
+    for p in circuit.parts:
+        if not p.on_board:
+            # the cell's + and − reach the board through the connector's pins 1 and 2 (J1)
+            j1 = {pad.pin: pad.net for pad in parts["J1"].pads} if "J1" in parts else {}
+            out.append(Component(p.ref, p.value, "", "offboard", (("1", j1.get("1", "VBAT")), ("2", j1.get("2", "GND"))),
+                                 p.mpn, p.manufacturer, p.description, on_board=False, fitted=p.fitted))
+    return out
+
+
+def schematic_uuid(name: str) -> str:
+    """The root sheet's uuid of project ``name`` (the ``.kicad_sch``'s uuid and the ``.kicad_pro``'s ``sheets``)."""
+    return _uid("sheet", name)
+
+
 def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag", rules: FabRules = FabRules()
                         ) -> dict[str, Path]:
-    """Write ``{name}.kicad_pcb`` and ``{name}.kicad_pro`` into ``out_dir``.
+    """Write ``{name}.kicad_pcb``, ``{name}.kicad_sch`` and ``{name}.kicad_pro`` into ``out_dir``.
 
     Parameters
     ----------
@@ -54,7 +153,7 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
     Returns
     -------
     dict
-        ``pcb`` and ``pro`` paths.
+        ``pcb``, ``sch`` and ``pro`` paths.
     """
     from kiutils.board import Board
     from kiutils.footprint import DrillDefinition, Footprint, Pad
@@ -64,6 +163,7 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
     from kiutils.items.zones import Hatch, Zone, ZonePolygon
 
     W, H = layout.width_m, layout.height_m
+    comp = {c.ref: c for c in components(layout, circuit)}
 
     def P(x_m: float, y_m: float, angle: float | None = None) -> Position:
         return Position(X=round(ORIGIN_MM + (x_m + W / 2) * 1e3, 5), Y=round(ORIGIN_MM + (H / 2 - y_m) * 1e3, 5),
@@ -93,7 +193,9 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
                    net=net(n) if n else None, tstamp=_uid("pad", fp_x, fp_y, num))
 
     def footprint(ref, value, x_m, y_m, side, pads, lib):
-        fp = Footprint.create_new(library_id=f"tagdesign:{lib}", value=value, reference=ref)
+        fp = Footprint.create_new(library_id=lib, value=value, reference=ref)
+        fp.path = "/" + symbol_uuid(ref)  # the schematic symbol this footprint belongs to (KiCad's link)
+        fp.properties = {"Sheetfile": f"{name}.kicad_sch", "Sheetname": ""}
         fp.layer = "F.Cu" if side == "top" else "B.Cu"
         fp.position = P(x_m, y_m)
         fp.tstamp = _uid("fp", ref)
@@ -111,26 +213,22 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
     for k, poly in enumerate(layout.top):
         c = poly.xy.mean(axis=0)
         s = layout.patch_side_m
-        footprint(f"AE{k + 1}", f"patch {poly.pixel}", c[0], c[1], "top",
-                  [rect_pad(1, c[0], c[1], s, s, 0.0, ["F.Cu", "F.Mask"], f"PIX_{poly.pixel}", c[0], c[1])], "Patch")
+        ref = f"AE{k + 1}"
+        footprint(ref, comp[ref].value, c[0], c[1], "top",
+                  [rect_pad(1, c[0], c[1], s, s, 0.0, ["F.Cu", "F.Mask"], f"PIX_{poly.pixel}", c[0], c[1])],
+                  comp[ref].lib)
     # switches: the pads of layout.bottom, grouped by pixel
-    pad_pin = {"gate pad": "1", "drain pad": "2", "source pad": "3"}
-    by_pixel: dict[str, list] = {}
-    for poly in layout.bottom:
-        by_pixel.setdefault(poly.pixel, []).append(poly)
+    sw_pads = switch_pads(layout)
     for pl in layout.placements:
         pads = []
-        for poly in by_pixel.get(pl["pixel"], []):
-            if poly.kind not in pad_pin:
-                continue
+        for pin, poly, n in sw_pads.get(pl["pixel"], []):
             c = poly.xy.mean(axis=0)
             e = np.diff(poly.xy[:3], axis=0)
             w, h = float(np.hypot(*e[0])), float(np.hypot(*e[1]))
             ang = math.degrees(math.atan2(e[0][1], e[0][0]))
-            n = {"gate pad": "GATE", "source pad": "GND"}.get(poly.kind, f"PIX_{pl['pixel']}")
-            pin = pad_pin[poly.kind] if poly.kind != "source pad" or not any(p.number == "3" for p in pads) else "4"
             pads.append(rect_pad(pin, c[0], c[1], w, h, ang, ["B.Cu", "B.Mask", "B.Paste"], n, pl["x_m"], pl["y_m"]))
-        footprint(pl["designator"], layout.footprint.part, pl["x_m"], pl["y_m"], "bottom", pads, "CE3520K3")
+        footprint(pl["designator"], comp[pl["designator"]].value, pl["x_m"], pl["y_m"], "bottom", pads,
+                  comp[pl["designator"]].lib)
     # support circuit
     for p in circuit.placed_parts():
         if p.pixel:
@@ -140,14 +238,14 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
             c = poly.mean(axis=0)
             pads.append(rect_pad(pad.pin, c[0], c[1], pad.w_m, pad.h_m, p.rotation_deg,
                                  ["B.Cu", "B.Mask", "B.Paste"], pad.net, p.x_m, p.y_m))
-        footprint(p.ref, p.value + ("" if p.fitted else " (DNP)"), p.x_m, p.y_m, "bottom", pads, p.package.split()[0])
+        footprint(p.ref, comp[p.ref].value, p.x_m, p.y_m, "bottom", pads, comp[p.ref].lib)
     # mounting holes
     for h in layout.holes_of("mounting"):
         d = round(h.diameter * 1e3, 4)
         pad = Pad(number="", type="np_thru_hole", shape="circle", position=Position(X=0, Y=0),
                   size=Position(X=d, Y=d), drill=DrillDefinition(diameter=d), layers=["*.Cu", "*.Mask"],
                   tstamp=_uid("mh", h.pixel))
-        footprint(h.pixel, f"M2.5 mounting hole {d:g} mm", h.x, h.y, "top", [pad], "MountingHole")
+        footprint(h.pixel, comp[h.pixel].value, h.x, h.y, "top", [pad], comp[h.pixel].lib)
     # tracks: feed lines and stubs along their centre lines, the circuit's polylines
     for poly in layout.bottom:
         if poly.kind not in ("feed line", "stub"):
@@ -186,13 +284,21 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
     out.mkdir(parents=True, exist_ok=True)
     pcb = out / f"{name}.kicad_pcb"
     b.to_file(str(pcb))
+    from .kicad_sch import write_schematic
+
+    sch = write_schematic(list(comp.values()), out / f"{name}.kicad_sch", root_uuid=schematic_uuid(name),
+                          symbol_uuid=symbol_uuid, pixel_xy=dict(zip(layout.pixel_ids, map(tuple, layout.pixel_xy_m))),
+                          title=f"{name}: tag board", comments=(
+                              f"PCB: {name}.kicad_pcb (same references, values, footprints and nets)",
+                              f"board house rules: {rules.name}", "written by tagdesign (pixel_array.kicad_sch)"),
+                          notes=tuple(circuit.notes))
     pro = out / f"{name}.kicad_pro"
     pro.write_text(json.dumps(_project(name, rules, clearance), indent=2) + "\n", encoding="utf-8")
-    return {"pcb": pcb, "pro": pro}
+    return {"pcb": pcb, "sch": sch, "pro": pro}
 
 
 def _project(name: str, rules: FabRules, plane_clearance_m: float) -> dict[str, Any]:
-    """A minimal KiCad 6 project: the board house's rules in the board design settings (mm)."""
+    """A minimal KiCad 6 project: the root schematic sheet, the board house's rules in the board design settings (mm)."""
     r = {"min_clearance": rules.min_space_m * 1e3, "min_track_width": rules.min_trace_m * 1e3,
          "min_through_hole_diameter": rules.min_drill_m * 1e3, "min_via_diameter":
          (rules.min_drill_m + 2 * rules.min_annular_ring_m) * 1e3, "min_via_annular_width": rules.min_annular_ring_m * 1e3,
@@ -200,6 +306,8 @@ def _project(name: str, rules: FabRules, plane_clearance_m: float) -> dict[str, 
          "min_hole_to_hole": rules.min_space_m * 1e3, "allow_blind_buried_vias": "blind" in rules.via_types,
          "allow_microvias": False, "solder_mask_clearance": rules.mask_expansion_m * 1e3}
     return {"meta": {"filename": f"{name}.kicad_pro", "version": 1},
+            "sheets": [[schematic_uuid(name), ""]],
+            "schematic": {"legacy_lib_dir": "", "legacy_lib_list": []},
             "board": {"design_settings": {"rules": r, "defaults": {}, "diff_pair_dimensions": [], "track_widths": [],
                                           "via_dimensions": []}},
             "net_settings": {"classes": [{"name": "Default", "clearance": rules.min_space_m * 1e3,
