@@ -33,6 +33,7 @@ References
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -118,7 +119,7 @@ def _box(name, prefix, left, right, bottom, half_w, half_h, desc=""):
             y = half_h - U * (k + 1)
             pins.append(SymPin(num, nm, et, -half_w - U if side == "l" else half_w + U, y, 0 if side == "l" else 180))
     for k, (num, nm, et) in enumerate(bottom):
-        x = -U * (len(bottom) - 1) / 2 + U * k
+        x = -U * (len(bottom) - 1) + 2 * U * k
         pins.append(SymPin(num, nm, et, x, -half_h - U, 90))
     return SymDef(name, prefix, pins, [("rect", -half_w, -half_h, half_w, half_h)], show_pin_names=True,
                   fields_at="above", description=desc)
@@ -156,17 +157,16 @@ def symbol_library() -> dict[str, SymDef]:
                             ("poly", [(-0.508, 1.905), (2.54, 1.905), (2.54, 2.54)], False),
                             ("poly", [(-0.508, -1.905), (5.08, -1.905), (5.08, -2.54)], False),
                             ("poly", [(2.54, -1.905), (2.54, -2.54)], False),
-                            ("poly", [(-0.508, -1.905), (0.635, -1.397), (0.635, -2.413), (-0.508, -1.905)], True),
-                            ("circle", 1.016, 0, 3.048)],
+                            ("poly", [(-0.508, -1.905), (0.635, -1.397), (0.635, -2.413), (-0.508, -1.905)], True)],
                            description="K-band HJ-FET (depletion mode): 1 G, 2 D, 3 and 4 S"),
         "MountingHole": SymDef("MountingHole", "H", [], [("circle", 0, 0, 1.27)], description="mounting hole"),
         "LTC6906": _box("LTC6906", "U", [("6", "V+", "power_in"), ("3", "DIV", "input"), ("4", "SET", "passive")],
-                        [("1", "OUT", "output")], [("2", "GND", "power_in"), ("5", "GRD", "passive")], 7.62, 5.08,
+                        [("1", "OUT", "output")], [("2", "GND", "power_in"), ("5", "GRD", "passive")], 7.62, 7.62,
                         "micropower resistor-set oscillator [LTC6906]"),
         "MCP1700": _box("MCP1700", "U", [("3", "VIN", "power_in")], [("2", "VOUT", "power_out")],
-                        [("1", "GND", "power_in")], 5.08, 2.54, "low-Iq LDO, SOT-23A [MCP1700]"),
+                        [("1", "GND", "power_in")], 7.62, 5.08, "low-Iq LDO, SOT-23A [MCP1700]"),
         "Conn_01x02_MP": _box("Conn_01x02_MP", "J", [("1", "1", "passive"), ("2", "2", "passive")],
-                              [("MP1", "MP", "passive"), ("MP2", "MP", "passive")], [], 2.54, 3.81,
+                              [("MP1", "MP", "passive"), ("MP2", "MP", "passive")], [], 5.08, 3.81,
                               "2-pin connector with two mounting pads"),
         "PWR_FLAG": SymDef("PWR_FLAG", "#FLG", [SymPin("1", "pwr", "power_out", 0, 0, 90, 0)],
                            [("poly", [(0, 0), (0, 1.27), (-1.016, 1.905), (0, 2.54), (1.016, 1.905), (0, 1.27)], False)],
@@ -325,7 +325,7 @@ def _layout(comps, pixel_xy: dict[str, tuple[float, float]], lib: dict[str, SymD
     # the switch cells, in the pixels' board positions (top view): patch above its switch
     sw = {c.pixel: c for c in comps if c.kind == "switch"}
     ae = {c.pixel: c for c in comps if c.kind == "patch"}
-    cell_w, cell_h = 13 * U, 11 * U
+    cell_w, cell_h = 12 * U, 11 * U
     px = [p for p in sw if p in ae and p in pixel_xy]
     placed: set[str] = set()
     if px:
@@ -392,27 +392,29 @@ def _layout(comps, pixel_xy: dict[str, tuple[float, float]], lib: dict[str, SymD
             x = pos[0] + right + 2.54
         sh.grow(x, y + down)
         gy = _snap(y + down + 5 * U)
-    if notes:
-        sh.texts.append(("Circuit notes:\n" + "\n".join(f"• {n}" for n in notes), gx, gy, 0))
-        sh.grow(gx + 0.8 * FONT_MM * max(len(n) for n in notes), gy + 2.54 * (len(notes) + 2))
-    # PWR_FLAG on every power net that no power-output pin drives
+    # PWR_FLAG on every power net that no power-output pin drives: a power symbol and the flag, side by side
     driven = set()
     for sym in sh.symbols:
         c = sym.get("comp")
         if c is None:
             continue
-        s = lib[sym["lib"]]
         nets = dict(c.pins)
-        driven |= {nets[p.number] for p in s.pins if p.etype == "power_out" and nets.get(p.number)}
-    for k, (net, pts) in enumerate(sorted(sh.power_points.items())):
-        if net in driven:
-            continue
-        (pt, d) = pts[0]
-        ang = {(0.0, 1.0): 180.0, (0.0, -1.0): 0.0, (1.0, 0.0): 270.0, (-1.0, 0.0): 90.0}[d]
-        ang = (ang + 180.0) % 360  # the flag points away from the power symbol's graphic
-        sh.symbols.append({"lib": "PWR_FLAG", "ref": f"#FLG{k + 1:02d}", "value": "PWR_FLAG", "pos": pt, "angle": ang,
-                           "fields": {"Value": (pt[0] - 3.81 * d[0] + 1.27, pt[1] - 3.81 * d[1])},
-                           "in_bom": False, "on_board": True})
+        driven |= {nets[p.number] for p in lib[sym["lib"]].pins if p.etype == "power_out" and nets.get(p.number)}
+    flags = [n for n in sorted(sh.power_points) if n not in driven]
+    if flags:
+        sh.texts.append(("Power flags (ERC): these nets are driven by the cell", gx, gy - 2.54, 0))
+        for k, net in enumerate(flags):
+            pt = (_snap(gx + 5.08 + 15.24 * k), _snap(gy + 7.62))
+            d = (0.0, 1.0) if net == "GND" else (0.0, -1.0)
+            _power(sh, net, pt, d)
+            sh.symbols.append({"lib": "PWR_FLAG", "ref": f"#FLG{k + 1:02d}", "value": "PWR_FLAG", "pos": pt,
+                               "angle": 0.0 if net == "GND" else 180.0,
+                               "fields": {"Value": (pt[0] + 1.27, pt[1] - 4.5 * d[1])}, "in_bom": False, "on_board": True})
+        gy = _snap(gy + 9 * U)
+    if notes:
+        lines = [ln for n in notes for ln in textwrap.wrap(n, 90, initial_indent="• ", subsequent_indent="  ")]
+        sh.texts.append(("Circuit notes:\n" + "\n".join(lines), gx, gy, 0))
+        sh.grow(gx + 0.8 * FONT_MM * max(len(ln) for ln in lines), gy + 2.2 * (len(lines) + 2))
     return sh
 
 
@@ -501,9 +503,12 @@ def write_schematic(comps, path: str | Path, *, root_uuid: str, symbol_uuid, pix
     sh = _layout(comps, pixel_xy, lib, notes)
     sch = Schematic(version=SCH_VERSION, generator="eeschema")
     sch.uuid = root_uuid
-    w, h = sh.xmax + 25.4, sh.ymax + 25.4
-    paper = next((PageSettings(paperSize=n) for n, pw, ph in _PAPERS if w <= pw and h <= ph), None)
-    sch.paper = paper or PageSettings(paperSize="User", width=math.ceil(w / 10) * 10, height=math.ceil(h / 10) * 10)
+    w, h = sh.xmax, sh.ymax
+    # the smallest sheet whose frame (10 mm) holds the drawing clear of the title block (110 x 35 mm, lower right)
+    paper = next((PageSettings(paperSize=n) for n, pw, ph in _PAPERS if (w + 12.7 <= pw and h + 45 <= ph)
+                  or (w + 120 <= pw and h + 12.7 <= ph)), None)
+    sch.paper = paper or PageSettings(paperSize="User", width=math.ceil((w + 12.7) / 10) * 10,
+                                      height=math.ceil((h + 45) / 10) * 10)
     sch.titleBlock = TitleBlock(title=title, comments={k + 1: c for k, c in enumerate(comments[:4])})
     used = []
     for sym in sh.symbols:
