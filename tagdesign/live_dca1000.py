@@ -106,10 +106,14 @@ def add_emulate_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--dca1000", action="store_true", help="send --capture as a DCA1000 raw-mode UDP stream")
     g.add_argument("--dca1000-to", default="127.0.0.1:4098", metavar="HOST:PORT",
                    help="loopback destination (default 127.0.0.1:4098)")
-    g.add_argument("--loss", type=float, default=0.0, help="with --dca1000: fraction of packets dropped")
-    g.add_argument("--reorder", type=float, default=0.0, help="with --dca1000: fraction of packets swapped")
-    g.add_argument("--packet-bytes", type=int, default=1456, help="with --dca1000: ADC bytes per packet (1456)")
-    g.add_argument("--rate-mbps", type=float, default=200.0, help="with --dca1000: send rate, Mbit/s (200)")
+    from .commands._args import number
+
+    packet_fraction = number(ge=0.0, lt=1.0, unit="a fraction of packets")
+    g.add_argument("--loss", type=packet_fraction, default=0.0, help="with --dca1000: fraction of packets dropped")
+    g.add_argument("--reorder", type=packet_fraction, default=0.0, help="with --dca1000: fraction of packets swapped")
+    g.add_argument("--packet-bytes", type=number(ge=2, le=65496, integer=True, unit="bytes, even"), default=1456,
+                   help="with --dca1000: ADC bytes per packet (1456)")
+    g.add_argument("--rate-mbps", type=number(gt=0.0, le=1.0e5, unit="Mbit/s"), default=200.0, help="with --dca1000: send rate, Mbit/s (200)")
 
 
 def run_emulate(args: argparse.Namespace) -> int:

@@ -27,7 +27,7 @@ def _no_scratch(d) -> None:
     assert not left, f"scratch left behind: {left}"
 
 
-# --- bounded numbers: plan, sweep, verify, link ---------------------------------------------------
+# --- bounded numbers: plan, sweep, verify, link, emulate, oscillator ---------------------------------------------------
 HOSTILE = [
     # (command prefix, option, value, words the one error line must hold besides option and value)
     (("plan",), "--tags", "0", "integer >= 1"),
@@ -60,7 +60,30 @@ HOSTILE = [
     (("verify", "D", "--capture", "C", "--distance-m", "3"), "--min-detection-fraction", "1.5", "<= 1"),
     (("verify", "D", "--capture", "C", "--distance-m", "3"), "--s11-max-db", "3", "<= 0"),
     (("verify", "D", "--capture", "C", "--distance-m", "3"), "--rcs-tolerance-db", "nan", "> 0"),
-    (("verify", "D", "--capture", "C", "--distance-m", "3"), "--f-mod-tolerance-pct", "0", "> 0"),
+    (("verify", "D", "--capture", "C", "--distance-m", "3"), "--f-mod-tolerance-pct", "0", "> 0"),    (("emulate", "--pty", "--scenario", "static"), "--corrupt", "2", "<= 1 (a fraction of frames)"),
+    (("emulate", "--pty", "--scenario", "static"), "--drop", "nan", ">= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--garbage", "-0.1", ">= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--drop-max-bytes", "0", "integer >= 1 and <= 16777216"),
+    (("emulate", "--pty", "--scenario", "static"), "--garbage-max-bytes", "1e3", "not an integer"),
+    (("emulate", "--pty", "--scenario", "static"), "--seed", "-1", "integer >= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--fault-seed", "1.5", "not an integer"),
+    (("emulate", "--pty", "--scenario", "static"), "--duration", "0", "> 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--speed", "-1", ">= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--disconnect-after", "-1", "integer >= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--reader-timeout", "inf", "> 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--baudrate", "0", "integer >= 50"),
+    (("emulate", "--dca1000", "--capture", "C"), "--loss", "1", "< 1"),
+    (("emulate", "--dca1000", "--capture", "C"), "--reorder", "nan", ">= 0"),
+    (("emulate", "--dca1000", "--capture", "C"), "--packet-bytes", "1", "integer >= 2"),
+    (("emulate", "--dca1000", "--capture", "C"), "--rate-mbps", "0", "> 0"),
+    (("oscillator", "250k"), "--supply-v", "6", "<= 5.5"),
+    (("oscillator", "250k"), "--supply-v", "0", "> 0"),
+    (("oscillator", "250k"), "--resistor-tolerance-pct", "0", "> 0"),
+    (("oscillator", "250k"), "--resistor-tolerance-pct", "21", "<= 20"),
+    (("oscillator", "250k"), "--temp-min-c", "-300", ">= -273.15"),
+    (("oscillator", "250k"), "--temp-max-c", "nan", "<= 300"),
+    (("oscillator", "250k"), "--cell-capacity-mah", "0", "> 0"),
+    (("oscillator", "250k"), "--load-pf", "-1", ">= 0"),
 ]
 
 

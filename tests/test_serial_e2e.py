@@ -176,7 +176,7 @@ def test_emulate_command_bad_input(capsys, tmp_path):
     rc, out, err = _main(capsys, "emulate", "--pty", "--capture", tmp_path / "missing.h5")
     assert rc == 2 and "missing.h5" in err
     rc, out, err = _main(capsys, "emulate", "--pty", "--scenario", "static", "--corrupt", "2")
-    assert rc == 2 and "corrupt_rate" in err
+    assert rc == 2 and "argument --corrupt: 2 is not allowed; allowed: a finite number >= 0 and <= 1" in err
     rc, out, err = _main(capsys, "emulate", "--pty", "--scenario", "static", "--drop", "0.1", "--drop-max-bytes",
                          "100000")  # longer than a frame (65 572 B): was a crash mid-stream
     assert rc == 2 and "--drop-max-bytes = 100000; allowed: 1 .. 65571" in err and "simulating" not in err

@@ -45,7 +45,8 @@ def number(*, gt: float | None = None, ge: float | None = None, le: float | None
         ``str -> float`` (or ``int``) raising :class:`argparse.ArgumentTypeError` with the
         allowed range; NaN and infinities are always refused.
     """
-    parts = [f"{op} {v:g}" for op, v in ((">", gt), (">=", ge), ("<", lt), ("<=", le)) if v is not None]
+    parts = [f"{op} {int(v)}" if integer and float(v).is_integer() else f"{op} {v:g}"
+             for op, v in ((">", gt), (">=", ge), ("<", lt), ("<=", le)) if v is not None]  # exact integer bounds
     allowed = f"{'an integer' if integer else 'a finite number'}{' ' + ' and '.join(parts) if parts else ''}" \
               + (f" ({unit})" if unit else "")
 

@@ -16,10 +16,14 @@ import tempfile
 import threading
 from pathlib import Path
 
-from ._args import add_force, check_new_file
+from ._args import BAUDRATE, POSITIVE_S, SEED, add_force, check_new_file, number
 from ._outputs import Outputs
 
 ORDER = 62
+
+FRAME_FRACTION = number(ge=0.0, le=1.0, unit="a fraction of frames")
+FRAMES = number(ge=0, le=10**12, integer=True, unit="frames")
+SPEED = number(ge=0.0, le=1.0e6, unit="time scale: 1 = real time, 0 = as fast as possible")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,30 +38,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--pty", action="store_true", help="stream to a new pseudo-terminal (default)")
     where.add_argument("--port", metavar="PORT", help="stream to this serial device or pyserial URL instead")
     src = p.add_mutually_exclusive_group(required=True)
+    from localizer.emulator import MAX_FAULT_BYTES
     from localizer.scenarios import SCENARIOS
+
+    fault_bytes = number(ge=1, le=MAX_FAULT_BYTES, integer=True, unit="bytes")
 
     src.add_argument("--scenario", metavar="NAME", help=f"scenario to simulate: {', '.join(SCENARIOS)}")
     src.add_argument("--capture", type=Path, metavar="FILE.h5", help="replay this int16 capture file instead")
-    p.add_argument("--seed", type=int, default=0, help="simulation seed (default 0)")
-    p.add_argument("--duration", type=float, metavar="S", help="seconds of radar time (default: the scenario's)")
+    p.add_argument("--seed", type=SEED, default=0, help="simulation seed (default 0)")
+    p.add_argument("--duration", type=POSITIVE_S, metavar="S", help="seconds of radar time (default: the scenario's)")
     p.add_argument("--sim-out", type=Path, metavar="FILE.h5",
                    help="where the simulated capture goes (default: a new temporary directory; kept)")
-    p.add_argument("--speed", type=float, default=1.0,
+    p.add_argument("--speed", type=SPEED, default=1.0,
                    help="time scale: 1 = the radar's real rate (default), 2 = twice as fast, 0 = as fast as possible")
-    p.add_argument("--corrupt", type=float, default=0.0, metavar="RATE",
+    p.add_argument("--corrupt", type=FRAME_FRACTION, default=0.0, metavar="RATE",
                    help="fraction of frames with one byte flipped")
-    p.add_argument("--drop", type=float, default=0.0, metavar="RATE",
+    p.add_argument("--drop", type=FRAME_FRACTION, default=0.0, metavar="RATE",
                    help="fraction of frames losing a run of bytes")
-    p.add_argument("--drop-max-bytes", type=int, default=64, metavar="N", help="longest dropped run (default 64)")
-    p.add_argument("--garbage", type=float, default=0.0, metavar="RATE",
+    p.add_argument("--drop-max-bytes", type=fault_bytes, default=64, metavar="N", help="longest dropped run (default 64)")
+    p.add_argument("--garbage", type=FRAME_FRACTION, default=0.0, metavar="RATE",
                    help="fraction of frames preceded by a burst of random bytes")
-    p.add_argument("--garbage-max-bytes", type=int, default=256, metavar="N", help="longest burst (default 256)")
-    p.add_argument("--disconnect-after", type=int, metavar="N", help="hang up after N frames, mid-frame")
-    p.add_argument("--fault-seed", type=int, default=0, help="seed of the fault generator (default 0)")
+    p.add_argument("--garbage-max-bytes", type=fault_bytes, default=256, metavar="N", help="longest burst (default 256)")
+    p.add_argument("--disconnect-after", type=FRAMES, metavar="N", help="hang up after N frames, mid-frame")
+    p.add_argument("--fault-seed", type=SEED, default=0, help="seed of the fault generator (default 0)")
     p.add_argument("--ledger", type=Path, metavar="FILE.json",
                    help="write what was sent and injected, and the counts a correct reader must report")
-    p.add_argument("--reader-timeout", type=float, metavar="S", help="give up if no reader connects within S seconds")
-    p.add_argument("--baudrate", type=int, default=3_000_000, help="line rate for --port on a real UART (bit/s)")
+    p.add_argument("--reader-timeout", type=POSITIVE_S, metavar="S", help="give up if no reader connects within S seconds")
+    p.add_argument("--baudrate", type=BAUDRATE, default=3_000_000, help="line rate for --port on a real UART (bit/s)")
     add_force(p, "the --sim-out capture and the --ledger file")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     from ..live_dca1000 import add_emulate_arguments
@@ -81,8 +88,6 @@ def run(args: argparse.Namespace) -> int:
     faults = FaultPlan(corrupt_rate=args.corrupt, drop_rate=args.drop, drop_max_bytes=args.drop_max_bytes,
                        garbage_rate=args.garbage, garbage_max_bytes=args.garbage_max_bytes,
                        disconnect_after=args.disconnect_after, seed=args.fault_seed)
-    if args.duration is not None and not args.duration > 0:
-        raise LocalizerError(f"--duration {args.duration}; allowed: > 0 seconds")
     force = getattr(args, "force", False)
     if args.ledger is not None:   # refused before the slow simulation, written at the end
         check_new_file(args.ledger, "--ledger", force)

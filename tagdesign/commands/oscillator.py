@@ -8,7 +8,15 @@ import json
 from firmware_config.ltc6906 import (CELLS, SERIES, Tolerances, choose_setting, format_ohms, get_cell,
                                      parse_frequency, power_budget)
 
+from ._args import number
+
 ORDER = 60
+
+SUPPLY_V = number(gt=0.0, le=5.5, unit="V; the LTC6906 maximum is 5.5 V, below 2.25 V a warning")
+TOLERANCE_PCT = number(gt=0.0, le=20.0, unit="%")
+TEMP_C = number(ge=-273.15, le=300.0, unit="°C")
+CAPACITY_MAH = number(gt=0.0, le=1.0e6, unit="mAh")
+LOAD_PF = number(ge=0.0, le=1.0e6, unit="pF")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,15 +26,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "tag power and battery life. Exit 2 on bad input (e.g. a frequency outside 10 kHz-1 MHz).")
     p.add_argument("frequency", help="target frequency: 250k, 250kHz, 0.25MHz or 250000 (Hz)")
     p.add_argument("--series", default="E96", type=str.upper, choices=list(SERIES), help="R_SET series (default E96)")
-    p.add_argument("--supply-v", type=float, default=1.8, help="oscillator supply in V (default 1.8, as in the paper)")
+    p.add_argument("--supply-v", type=SUPPLY_V, default=1.8, help="oscillator supply in V (default 1.8, as in the paper)")
     p.add_argument("--prefer", choices=("power", "error"), default="power",
                    help="power: smallest N whose error is within the series' step (default); error: smallest error")
-    p.add_argument("--resistor-tolerance-pct", type=float, default=None, help="R_SET tolerance (default: the series')")
-    p.add_argument("--temp-min-c", type=float, default=0.0, help="lowest temperature in °C (default 0)")
-    p.add_argument("--temp-max-c", type=float, default=70.0, help="highest temperature in °C (default 70)")
+    p.add_argument("--resistor-tolerance-pct", type=TOLERANCE_PCT, default=None, help="R_SET tolerance (default: the series')")
+    p.add_argument("--temp-min-c", type=TEMP_C, default=0.0, help="lowest temperature in °C (default 0)")
+    p.add_argument("--temp-max-c", type=TEMP_C, default=70.0, help="highest temperature in °C (default 70)")
     p.add_argument("--cell", default="CR2032", choices=list(CELLS), help="battery for the life estimate")
-    p.add_argument("--cell-capacity-mah", type=float, default=None, help="override the cell's capacity (mAh)")
-    p.add_argument("--load-pf", type=float, default=0.0, help="capacitance the output drives, pF (default 0)")
+    p.add_argument("--cell-capacity-mah", type=CAPACITY_MAH, default=None, help="override the cell's capacity (mAh)")
+    p.add_argument("--load-pf", type=LOAD_PF, default=0.0, help="capacitance the output drives, pF (default 0)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)
 
@@ -35,10 +43,9 @@ def run(args: argparse.Namespace) -> int:
     from firmware_config.errors import FirmwareConfigError
 
     f = parse_frequency(args.frequency)
-    if args.resistor_tolerance_pct is not None and not 0 < args.resistor_tolerance_pct <= 20:
-        raise FirmwareConfigError(f"--resistor-tolerance-pct = {args.resistor_tolerance_pct:g}; allowed: > 0 and <= 20")
-    if args.load_pf < 0:
-        raise FirmwareConfigError(f"--load-pf = {args.load_pf:g}; allowed: >= 0")
+    if args.temp_max_c < args.temp_min_c:
+        raise FirmwareConfigError(f"--temp-max-c {args.temp_max_c:g} is below --temp-min-c {args.temp_min_c:g}; "
+                                  "allowed: --temp-min-c <= --temp-max-c")
     tol = Tolerances(resistor_tolerance=None if args.resistor_tolerance_pct is None else args.resistor_tolerance_pct / 100,
                      temp_min_c=args.temp_min_c, temp_max_c=args.temp_max_c)
     s = choose_setting(f, args.series, args.supply_v, tol, prefer=args.prefer, warn=False)
