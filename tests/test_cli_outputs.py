@@ -126,6 +126,32 @@ def test_track_out_refuses_an_existing_csv_and_its_stats_unless_force(cli, tmp_p
     _no_scratch(tmp_path)
 
 
+def test_track_force_on_a_capture_without_truth_leaves_no_stale_stats(cli, tmp_path):
+    """Every track --out writes its CSV, .stats.json and .png: an earlier run's statistics against a ground truth
+    never sit beside the CSV of a capture that has none (refused without --force, replaced with it)."""
+    from fault_inputs import small_capture
+
+    bare = small_capture(tmp_path / "bare.h5", truth=False)
+    out = tmp_path / "t.csv"
+    out.write_text("t_s,tag\n")                            # an earlier run on a capture with truth (as written)
+    (tmp_path / "t.stats.json").write_text(json.dumps({"ground_truth": True, "n_fixes": 1}))
+    png = b"\x89PNG\r\n\x1a\nearlier"
+    (tmp_path / "t.png").write_bytes(png)
+    rc, _, se = cli("track", bare, "--out", out, "--tags", "A=250k")
+    assert rc == 2 and str(out) in _one_error(se)       # the CSV first; the stats and plot are refused alike
+    out.unlink()
+    rc, _, se = cli("track", bare, "--out", out, "--tags", "A=250k")
+    assert rc == 2 and "t.stats.json" in _one_error(se)
+    rc, so, se = cli("track", bare, "--out", out, "--tags", "A=250k", "--force")
+    assert rc == 0, se
+    st = json.loads((tmp_path / "t.stats.json").read_text())
+    n_rows = len(out.read_text().splitlines()) - 1
+    assert st["ground_truth"] is False and st["error_statistics"] is None and st["n_fixes"] == n_rows
+    assert sum(st["fixes_per_tag"].values()) == n_rows and "no ground truth" in so
+    assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (tmp_path / "t.png").read_bytes() != png
+    _no_scratch(tmp_path)
+
+
 def test_force_replaces_regular_files_only(cli, tmp_path, capture):
     d = tmp_path / "t.csv"
     d.mkdir()

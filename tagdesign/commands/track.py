@@ -7,9 +7,13 @@ Structure, so that other sources and methods slot in:
   :data:`SOURCES` (today ``capture``; a live ``--port`` source adds an entry);
 * a *method* turns a source into an iterator of :class:`localizer.pipeline.Fix`:
   :data:`METHODS` (today ``dragonfly``; ``millimetro`` / ``hawkeye`` add entries);
-* the fixes stream to the CSV; with ground truth the error statistics
-  (:func:`localizer.evaluate.error_statistics`) are printed and saved (``<out>.stats.json``) and the
-  trajectory is plotted against the truth (:func:`localizer.plots.plot_trajectory`, ``<out>.png``).
+* the fixes stream to the CSV; every run also writes ``<out>.stats.json`` and the trajectory plot
+  (:func:`localizer.plots.plot_trajectory`, ``<out>.png``, against the truth where there is one). With
+  ground truth the statistics are :func:`localizer.evaluate.error_statistics`' (``"ground_truth": true``,
+  printed too); without, the file says so (``"ground_truth": false``, fixes per tag and time span, see
+  :func:`untruthed_statistics`). Writing all three every time means a stale file of an earlier run
+  (statistics against a truth this capture does not have) never sits beside a new CSV: it is refused
+  without ``--force`` and replaced with it, like the CSV.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
@@ -141,6 +146,31 @@ _ROWS = (("range_m", "range", 100, "cm"), ("azimuth_deg", "azimuth", 1, "deg"), 
          ("x_m", "x", 100, "cm"), ("y_m", "y", 100, "cm"), ("z_m", "z", 100, "cm"), ("3d_m", "3D", 100, "cm"))
 
 
+def untruthed_statistics(fixes: list[Fix], has_truth: bool = False) -> dict[str, Any]:
+    """The ``.stats.json`` of a run without error statistics: the fix counts and time span.
+
+    Parameters
+    ----------
+    fixes : list of Fix
+    has_truth : bool
+        The capture has a ground truth (but no fix could be compared with it, e.g. no tag was detected).
+
+    Returns
+    -------
+    dict
+        ``ground_truth`` (``has_truth``), ``n_fixes``, ``fixes_per_tag``, ``t_first_s``/``t_last_s`` (None without fixes)
+        and ``error_statistics`` None.
+    """
+    per_tag: dict[str, int] = {}
+    for f in fixes:
+        per_tag[f.tag] = per_tag.get(f.tag, 0) + 1
+    ts = [f.t_s for f in fixes]
+    return {"ground_truth": bool(has_truth), "n_fixes": len(fixes), "fixes_per_tag": dict(sorted(per_tag.items())),
+            "t_first_s": min(ts) if ts else None, "t_last_s": max(ts) if ts else None, "error_statistics": None,
+            "note": ("no fix to compare with the ground truth" if has_truth else
+                     "the capture has no ground truth") + ": no error statistics"}
+
+
 def identity_statistics(fixes: list[Fix], truth: Any) -> dict[str, Any] | None:
     """Detection and identity of the fixes against every tag's truth (:func:`localizer.evaluate.score_fixes`).
 
@@ -174,8 +204,9 @@ def print_statistics(st: dict[str, Any]) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("track", help="localize the tags of a radar capture in 3D (CSV, error statistics, plot)",
                        description="Track every tag of a capture chirp by chirp with the DragonFly pipeline "
-                       "(paper section 3) and write one row per tag and chirp. With ground truth in the "
-                       "capture, print and save the error statistics and plot the trajectory. Exit 2 on bad input.")
+                       "(paper section 3) and write one row per tag and chirp, OUT.stats.json and the trajectory plot "
+                       "OUT.png. With ground truth in the capture, the error statistics are printed and saved; "
+                       "without, the stats file says so. Exit 2 on bad input.")
     p.add_argument("file", type=Path, nargs="?", help="capture file (.h5, tagdesign-capture format)")
     p.add_argument("--out", type=Path, help="output CSV (t_s, tag, range_m, azimuth_deg, ...); required for a capture file")
     p.add_argument("--plan", type=Path, help="frequency plan JSON (default: the capture's own plan)")
@@ -242,17 +273,16 @@ def run(args: argparse.Namespace) -> int:
         if total and (done == total or done % 2048 < cfg.chirps_per_chunk):
             print(f"  {done}/{total} {what}", flush=True)
 
-    # the CSV, and with ground truth its statistics and plot, are written all together or not at all
+    # the CSV, its statistics and its plot are written all together or not at all; every run writes all three, so
+    # no file of an earlier run (e.g. statistics against a ground truth this capture does not have) stays beside them
     with Outputs(force=force) as outs, src(args) as reader:
         print(f"{args.file}: {len(reader)} chirps, radar {reader.profile.name!r}; method {args.method}")
         from localizer.evaluate import read_truth
 
         truth = read_truth(reader)
         csv_tmp = outs.file(out, "--out")
-        stats_tmp = png_tmp = None
-        if truth is not None:
-            stats_tmp = outs.file(out.with_suffix(".stats.json"), "--out (its .stats.json)")
-            png_tmp = outs.file(args.plot or out.with_suffix(".png"), "--plot" if args.plot else "--out (its .png)")
+        stats_tmp = outs.file(out.with_suffix(".stats.json"), "--out (its .stats.json)")
+        png_tmp = outs.file(args.plot or out.with_suffix(".png"), "--plot" if args.plot else "--out (its .png)")
 
         def keep(it: Iterable[Fix]) -> Iterator[Fix]:
             for f in it:
@@ -264,18 +294,18 @@ def run(args: argparse.Namespace) -> int:
         n = write_track_csv(csv_tmp, keep(gen))
         ident = identity_statistics(fixes, truth)
         from localizer.evaluate import error_statistics
+        from localizer.plots import plot_trajectory
 
         st = error_statistics(fixes)
         if st is not None:
-            from localizer.plots import plot_trajectory
-
-            if stats_tmp is None:  # fixes with truth from a capture read_truth found none in: still checked
-                stats_tmp = outs.file(out.with_suffix(".stats.json"), "--out (its .stats.json)")
-                png_tmp = outs.file(args.plot or out.with_suffix(".png"), "--plot" if args.plot else "--out (its .png)")
-
+            st = {"ground_truth": True, **st}
             if ident is not None:
                 st["identity"] = ident
             stats_tmp.write_text(json.dumps(st, indent=2))
+        else:
+            stats_tmp.write_text(json.dumps(untruthed_statistics(fixes, truth is not None), indent=2))
+        with warnings.catch_warnings():  # no fix: an empty plot, without matplotlib's empty-legend warning
+            warnings.simplefilter("ignore", UserWarning)
             plot_trajectory(fixes, png_tmp, method=args.method)
     per_tag: dict[str, int] = {}
     for f in fixes:
@@ -287,5 +317,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"  identity ({len({f.tag for f in fixes})} tags): detection {ident['detection_rate']:.3f}, "
                   f"right identity {ident['identity_rate']:.3f} of the detections "
                   f"({ident['n_fixes']} fixes, {ident['expected_fixes']} expected)")
-        print(f"wrote {outs.final(stats_tmp)} and {outs.final(png_tmp)}")
+    else:
+        print("no fix to compare with the ground truth: no error statistics" if truth is not None else
+              "no ground truth in the capture: no error statistics")
+    print(f"wrote {outs.final(stats_tmp)} and {outs.final(png_tmp)}")
     return 0
