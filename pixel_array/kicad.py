@@ -138,7 +138,8 @@ def schematic_uuid(name: str) -> str:
 
 def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag", rules: FabRules = FabRules()
                         ) -> dict[str, Path]:
-    """Write ``{name}.kicad_pcb``, ``{name}.kicad_sch`` and ``{name}.kicad_pro`` into ``out_dir``.
+    """Write ``{name}.kicad_pcb``, ``{name}.kicad_sch``, ``{name}.kicad_pro`` and the project's symbol library
+    (``tagdesign.kicad_sym`` + ``sym-lib-table``) into ``out_dir``.
 
     Parameters
     ----------
@@ -153,7 +154,7 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
     Returns
     -------
     dict
-        ``pcb``, ``sch`` and ``pro`` paths.
+        ``pcb``, ``sch``, ``pro``, ``sym_lib`` and ``sym_lib_table`` paths.
     """
     from kiutils.board import Board
     from kiutils.footprint import DrillDefinition, Footprint, Pad
@@ -284,7 +285,7 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
     out.mkdir(parents=True, exist_ok=True)
     pcb = out / f"{name}.kicad_pcb"
     b.to_file(str(pcb))
-    from .kicad_sch import write_schematic
+    from .kicad_sch import write_schematic, write_symbol_library
 
     sch = write_schematic(list(comp.values()), out / f"{name}.kicad_sch", root_uuid=schematic_uuid(name),
                           symbol_uuid=symbol_uuid, pixel_xy=dict(zip(layout.pixel_ids, map(tuple, layout.pixel_xy_m))),
@@ -294,7 +295,7 @@ def write_kicad_project(layout, circuit, out_dir: str | Path, name: str = "tag",
                           notes=tuple(circuit.notes))
     pro = out / f"{name}.kicad_pro"
     pro.write_text(json.dumps(_project(name, rules, clearance), indent=2) + "\n", encoding="utf-8")
-    return {"pcb": pcb, "sch": sch, "pro": pro}
+    return {"pcb": pcb, "sch": sch, "pro": pro, **write_symbol_library(list(comp.values()), out)}
 
 
 def _project(name: str, rules: FabRules, plane_clearance_m: float) -> dict[str, Any]:

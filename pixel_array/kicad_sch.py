@@ -15,7 +15,9 @@ footprints and nets of the board:
   a PWR_FLAG on every power net that no power-output pin drives (ERC), no-connect flags on the pads
   that are on no net (the connector's mounting pads);
 * every symbol embedded in ``lib_symbols`` (no external library is needed to open the sheet) and the
-  KiCad 6 ``symbol_instances`` (references); each symbol's uuid is the PCB footprint's ``path``, so
+  KiCad 6 ``symbol_instances`` (references); the same symbols in the project's own library
+  ``tagdesign.kicad_sym`` with its ``sym-lib-table`` (:func:`write_symbol_library`), so that KiCad's ERC
+  finds the library every symbol names; each symbol's uuid is the PCB footprint's ``path``, so
   KiCad links symbol and footprint (Tools > Update PCB from Schematic finds every part).
 
 Coordinates are KiCad's schematic millimetres (y down) on a 2.54 mm (100 mil) grid; library symbols
@@ -45,6 +47,8 @@ POWER_NETS = ("GND", "VBAT", "VDD")
 """Nets drawn with power symbols (ground and the supplies); every other net has net labels."""
 SCH_VERSION = "20211123"
 """The schematic format version KiCad 6.0 writes (KiCad 6 opens this and every earlier version)."""
+SYM_LIB_VERSION = "20211014"
+"""The symbol-library format version KiCad 6.0 writes (``.kicad_sym``)."""
 FONT_MM = 1.27
 LIB = "tagdesign"
 
@@ -83,7 +87,7 @@ class SymDef:
 
     @property
     def lib_id(self) -> str:
-        return f"{'power' if self.power else LIB}:{self.name}"
+        return f"{LIB}:{self.name}"
 
     def bbox(self) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of body and pins in library coordinates (mm, y up)."""
@@ -424,7 +428,7 @@ def _layout(comps, pixel_xy: dict[str, tuple[float, float]], lib: dict[str, SymD
 _PAPERS = (("A4", 297, 210), ("A3", 420, 297), ("A2", 594, 420), ("A1", 841, 594), ("A0", 1189, 841))
 
 
-def _kiutils_symbol(s: SymDef):
+def _kiutils_symbol(s: SymDef, nickname: str | None = LIB):
     from kiutils.items.common import Effects, Fill, Font, Position, Property, Stroke
     from kiutils.items.syitems import SyCircle, SyPolyLine, SyRect
     from kiutils.symbol import Symbol, SymbolPin
@@ -432,7 +436,7 @@ def _kiutils_symbol(s: SymDef):
     def eff(hide=False):
         return Effects(font=Font(height=FONT_MM, width=FONT_MM), hide=hide)
 
-    sym = Symbol(libraryNickname="power" if s.power else LIB, entryName=s.name, inBom=True, onBoard=True,
+    sym = Symbol(libraryNickname=nickname, entryName=s.name, inBom=True, onBoard=True,
                  isPower=s.power, hidePinNumbers=not s.show_pin_numbers, pinNames=True,
                  pinNamesHide=not s.show_pin_names, pinNamesOffset=0.254 if s.show_pin_names else 0)
     sym.properties = [Property(key="Reference", value=s.prefix, id=0, position=Position(0, 5.08, 0), effects=eff(s.power)),
@@ -526,7 +530,7 @@ def write_schematic(comps, path: str | Path, *, root_uuid: str, symbol_uuid, pix
         ref = sym["ref"]
         uid = symbol_uuid(ref) if c is not None else _uid("sch", "power", ref)
         x, y = sym["pos"]
-        ss = SchematicSymbol(libraryNickname="power" if s.power else LIB, entryName=s.name,
+        ss = SchematicSymbol(libraryNickname=LIB, entryName=s.name,
                              position=_pos(x, y, sym["angle"]), unit=1, inBom=sym["in_bom"], onBoard=sym["on_board"],
                              uuid=uid)
         f = sym["fields"]
@@ -564,3 +568,40 @@ def write_schematic(comps, path: str | Path, *, root_uuid: str, symbol_uuid, pix
     out = Path(path)
     out.write_text(sch.to_sexpr(), encoding="utf-8")
     return out
+
+
+def write_symbol_library(comps, out_dir: str | Path) -> dict[str, Path]:
+    """The project's own symbol library: ``tagdesign.kicad_sym`` and the ``sym-lib-table`` that names it.
+
+    The same symbols as the schematic's ``lib_symbols`` (power symbols included), so that KiCad finds the
+    library every symbol names (ERC: no "library not in the configuration" warning) and the symbol editor
+    can open them.
+
+    Parameters
+    ----------
+    comps : list of pixel_array.kicad.Component
+    out_dir : str or Path
+        The project directory.
+
+    Returns
+    -------
+    dict
+        ``sym_lib`` and ``sym_lib_table`` paths.
+    """
+    from kiutils.symbol import SymbolLib
+
+    lib = symbol_library()
+    names = list(lib)
+    for c in comps:
+        s = symbol_for(c, lib)
+        if s.name not in names:
+            names.append(s.name)
+    sl = SymbolLib(version=SYM_LIB_VERSION, generator="kicad_symbol_editor")
+    sl.symbols = [_kiutils_symbol(lib[n], nickname=None) for n in names]
+    d = Path(out_dir)
+    p = d / f"{LIB}.kicad_sym"
+    p.write_text(sl.to_sexpr(), encoding="utf-8")
+    t = d / "sym-lib-table"
+    t.write_text(f'(sym_lib_table\n  (lib (name "{LIB}")(type "KiCad")(uri "${{KIPRJMOD}}/{LIB}.kicad_sym")(options "")'
+                 '(descr "tagdesign: the tag board\'s symbols"))\n)\n', encoding="utf-8")
+    return {"sym_lib": p, "sym_lib_table": t}

@@ -32,6 +32,7 @@ def test_fab_step_writes_the_package(built):
     f = res.summary
     assert f["fit_ok"] and f["drc_violations"] == 0 and f["parts_on_board"] == 29 + 12
     for rel in ("fab/gerber/board-F_Cu.gbr", "fab/gerber/board-blind-2-3.drl", "fab/kicad/dragonfly-24ghz.kicad_pcb",
+                "fab/kicad/dragonfly-24ghz.kicad_sch", "fab/kicad/tagdesign.kicad_sym", "fab/kicad/sym-lib-table",
                 "fab/fab-drawing.pdf", "fab/bom.csv", "fab/pick-and-place.csv", "lens/lens-drawing.pdf",
                 "lens/holder-drawing.svg", "fab/dxf/board-drill-blind.dxf"):
         assert (out / rel).is_file() and rel in res.artifacts, rel

@@ -212,6 +212,22 @@ def test_schematic_file_is_kicad6(project):
     assert not inst
     pro = json.loads(files["pro"].read_text())
     assert pro["sheets"] == [[str(one(root, "uuid")[1]), ""]]
+    # the project's own library holds the same symbols (same pins), and its table names it (ERC finds every library)
+    table = parse_sexpr(files["sym_lib_table"].read_text())
+    (entry,) = kids(table, "lib")
+    assert str(one(entry, "name")[1]) == "tagdesign" and str(one(entry, "uri")[1]) == "${KIPRJMOD}/tagdesign.kicad_sym"
+    assert files["sym_lib"].parent == files["sch"].parent and files["sym_lib"].name == "tagdesign.kicad_sym"
+    slib = parse_sexpr(files["sym_lib"].read_text())
+    assert slib[0] == "kicad_symbol_lib" and one(slib, "version")[1] == "20211014"
+
+    def pins(sym):
+        return sorted((str(one(p, "number")[1]), p[1], tuple(one(p, "at")[1:])) for u in kids(sym, "symbol")
+                      for p in kids(u, "pin"))
+
+    in_lib = {str(s[1]): pins(s) for s in kids(slib, "symbol")}
+    for s in one(root, "lib_symbols")[1:]:
+        nick, name = str(s[1]).split(":")
+        assert nick == "tagdesign" and in_lib[name] == pins(s), name
     assert dt < 1.0  # PCB + schematic + project
 
 
@@ -269,40 +285,72 @@ def test_schematic_passes_the_basic_electrical_rules(project):
         assert types.count("output") + types.count("power_out") <= 1, (name, types)
 
 
+def _xdo(env, *args):
+    return subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, timeout=30).stdout
+
+
+def _titles(env):
+    return _xdo(env, "search", "--name", ".", "getwindowname", "%@")
+
+
+def _wait_for(env, pred, tries=60):
+    for _ in range(tries):
+        time.sleep(0.5)
+        t = _titles(env)
+        if "Configure KiCad Settings" in t:  # first start: take the defaults
+            _xdo(env, "key", "Return")
+        if pred(t):
+            return t
+    return _titles(env)
+
+
 @pytest.mark.skipif(os.environ.get("TAGDESIGN_KICAD_GUI") != "1" or not all(
     shutil.which(x) for x in ("eeschema", "Xvfb", "xdotool")), reason="set TAGDESIGN_KICAD_GUI=1 with KiCad 6, Xvfb "
-                    "and xdotool installed to have eeschema itself open the schematic (~10 s)")
-def test_eeschema_opens_the_schematic(project, tmp_path):
-    """KiCad 6 has no command line for schematics: open the file in eeschema on a virtual display and read the
-    window titles (a load error shows an 'Error' dialog and '[no schematic loaded]')."""
+                    "and xdotool installed to have eeschema itself open the schematic and run its ERC (~15 s)")
+def test_eeschema_opens_the_schematic_and_its_erc_is_clean(project, tmp_path):
+    """KiCad 6 has no command line for schematics: open the file in eeschema on a virtual display, read the window
+    titles (a load error shows an 'Error' dialog and '[no schematic loaded]'), run the ERC from its dialog and save
+    its report through the dialog's Save button (found from the dialog's geometry)."""
     files = project[0]
     home = tmp_path / "home"
     (home / ".config/kicad/6.0").mkdir(parents=True)
-    (home / ".config/kicad/6.0/sym-lib-table").write_text("(sym_lib_table)\n")
+    (home / ".config/kicad/6.0/sym-lib-table").write_text("(sym_lib_table)\n")  # only the project's own library
     (home / ".config/kicad/6.0/fp-lib-table").write_text("(fp_lib_table)\n")
     disp = ":%d" % (90 + os.getpid() % 100)
     env = dict(os.environ, DISPLAY=disp, HOME=str(home))
-    xvfb = subprocess.Popen(["Xvfb", disp, "-screen", "0", "1280x1024x24"], stdout=subprocess.DEVNULL,
+    xvfb = subprocess.Popen(["Xvfb", disp, "-screen", "0", "1600x1200x24"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     ee = None
+    rpt = tmp_path / "erc.rpt"
     try:
         time.sleep(1.0)
         ee = subprocess.Popen(["eeschema", str(files["sch"])], env=env, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
-        titles = ""
-        for _ in range(60):
-            time.sleep(0.5)
-            titles = subprocess.run(["xdotool", "search", "--name", ".", "getwindowname", "%@"], env=env,
-                                    capture_output=True, text=True).stdout
-            if "Configure KiCad Settings" in titles:  # first start: take the defaults
-                subprocess.run(["xdotool", "key", "Return"], env=env)
-            if "Schematic Editor" in titles and "Loading" not in titles:
-                break
+        titles = _wait_for(env, lambda t: "Schematic Editor" in t and "Loading" not in t)
         time.sleep(1.0)
-        titles = subprocess.run(["xdotool", "search", "--name", ".", "getwindowname", "%@"], env=env,
-                                capture_output=True, text=True).stdout
+        titles = _titles(env)
         assert "tag [" in titles and "— Schematic Editor" in titles, titles
         assert "Error" not in titles and "no schematic loaded" not in titles, titles
+        _xdo(env, "key", "alt+i")                  # Inspect > Electrical Rules Checker
+        time.sleep(0.7)
+        _xdo(env, "key", "Return")
+        _wait_for(env, lambda t: "Electrical Rules Checker" in t, 20)
+        _xdo(env, "key", "Return")                 # Run ERC is the dialog's default button
+        time.sleep(4.0)
+        win = _xdo(env, "search", "--name", "Electrical Rules Checker").split()[0]
+        geo = _xdo(env, "getwindowgeometry", win)
+        (x, y), (w, h) = [tuple(map(int, m)) for m in re.findall(r"(\d+)[,x](\d+)", geo)[:2]]
+        _xdo(env, "mousemove", str(x + w - 62), str(y + h - 77), "click", "1")  # Save...
+        _wait_for(env, lambda t: "Save Report to File" in t, 20)
+        _xdo(env, "key", "ctrl+a")
+        _xdo(env, "type", "--delay", "10", str(rpt))
+        _xdo(env, "key", "Return")
+        for _ in range(20):
+            if rpt.exists() and "ERC messages" in rpt.read_text():
+                break
+            time.sleep(0.5)
+        text = rpt.read_text()
+        assert re.search(r"ERC messages: 0\s+Errors 0\s+Warnings 0", text), text
     finally:
         for p in (ee, xvfb):
             if p is not None:
