@@ -250,7 +250,8 @@ def _outward(p: SymPin) -> tuple[float, float]:
 
 def _dir_angle(d: tuple[float, float]) -> float:
     """Screen direction -> KiCad angle (0 right, 90 up, 180 left, 270 down)."""
-    return {(1.0, 0.0): 0.0, (0.0, -1.0): 90.0, (-1.0, 0.0): 180.0, (0.0, 1.0): 270.0}[(abs(d[0]) and d[0], abs(d[1]) and d[1])]
+    key = (d[0] or 0.0, d[1] or 0.0)  # -0.0 -> 0.0
+    return {(1.0, 0.0): 0.0, (0.0, -1.0): 90.0, (-1.0, 0.0): 180.0, (0.0, 1.0): 270.0}[key]
 
 
 def _power(sh: _Sheet, net: str, pt: tuple[float, float], d: tuple[float, float]) -> None:
@@ -563,7 +564,8 @@ def write_schematic(comps, path: str | Path, *, root_uuid: str, symbol_uuid, pix
         sch.labels.append(LocalLabel(text=net, position=_pos(x, y, ang), uuid=_uid("sch", "l", k),
                                      effects=eff(False, "right" if ang in (180.0, 270.0) else "left")))
     for k, (t, x, y, ang) in enumerate(sh.texts):
-        sch.texts.append(Text(text=t.replace("\n", "\\n"), position=_pos(x, y, ang), uuid=_uid("sch", "t", k), effects=eff(False, "left")))
+        sch.texts.append(Text(text=t.replace("\n", "\\n"), position=_pos(x, y, ang), uuid=_uid("sch", "t", k),
+                              effects=eff(False, "left")))  # KiCad 6 reads newlines in a text as "\n" only
     sch.sheetInstances = [HierarchicalSheetInstance(instancePath="/", page="1")]
     out = Path(path)
     out.write_text(sch.to_sexpr(), encoding="utf-8")

@@ -113,7 +113,8 @@ def add_emulate_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--reorder", type=packet_fraction, default=0.0, help="with --dca1000: fraction of packets swapped")
     g.add_argument("--packet-bytes", type=number(ge=2, le=65496, integer=True, unit="bytes, even"), default=1456,
                    help="with --dca1000: ADC bytes per packet (1456)")
-    g.add_argument("--rate-mbps", type=number(gt=0.0, le=1.0e5, unit="Mbit/s"), default=200.0, help="with --dca1000: send rate, Mbit/s (200)")
+    g.add_argument("--rate-mbps", type=number(gt=0.0, le=1.0e5, unit="Mbit/s"), default=200.0,
+                   help="with --dca1000: send rate, Mbit/s (200)")
 
 
 def run_emulate(args: argparse.Namespace) -> int:

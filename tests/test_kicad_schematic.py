@@ -134,7 +134,7 @@ def read_schematic(path):
                         "pins": [p[0] for p in lib["pins"]], "etypes": {p[0]: p[1] for p in lib["pins"]}}
         for num, _, px, py in lib["pins"]:
             if (px, py) != (0.0, 0.0):
-                assert ang == 0 and not kids(s, "mirror"), f"{ref}: this reader handles rotated symbols only with pins at the origin"
+                assert ang == 0 and not kids(s, "mirror"), f"{ref}: rotated symbols only with their pins at the origin"
             n = node((x + px, y - py))
             pin_nodes[(ref, num)] = n
             if lib["power"] and lib["pins"][0][1] == "power_in":
