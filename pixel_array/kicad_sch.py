@@ -415,7 +415,7 @@ def _layout(comps, pixel_xy: dict[str, tuple[float, float]], lib: dict[str, SymD
             sh.symbols.append({"lib": "PWR_FLAG", "ref": f"#FLG{k + 1:02d}", "value": "PWR_FLAG", "pos": pt,
                                "angle": 0.0 if net == "GND" else 180.0,
                                "fields": {"Value": (pt[0] + 1.27, pt[1] - 4.5 * d[1])}, "in_bom": False, "on_board": True})
-        gy = _snap(gy + 9 * U)
+        gy = _snap(gy + 11 * U)
     if notes:
         lines = [ln for n in notes for ln in textwrap.wrap(n, 90, initial_indent="• ", subsequent_indent="  ")]
         sh.texts.append(("Circuit notes:\n" + "\n".join(lines), gx, gy, 0))
