@@ -27,7 +27,7 @@ def _no_scratch(d) -> None:
     assert not left, f"scratch left behind: {left}"
 
 
-# --- bounded numbers: plan, sweep, verify, link ---------------------------------------------------
+# --- bounded numbers: plan, sweep, verify, link, emulate, oscillator ---------------------------------------------------
 HOSTILE = [
     # (command prefix, option, value, words the one error line must hold besides option and value)
     (("plan",), "--tags", "0", "integer >= 1"),
@@ -60,7 +60,30 @@ HOSTILE = [
     (("verify", "D", "--capture", "C", "--distance-m", "3"), "--min-detection-fraction", "1.5", "<= 1"),
     (("verify", "D", "--capture", "C", "--distance-m", "3"), "--s11-max-db", "3", "<= 0"),
     (("verify", "D", "--capture", "C", "--distance-m", "3"), "--rcs-tolerance-db", "nan", "> 0"),
-    (("verify", "D", "--capture", "C", "--distance-m", "3"), "--f-mod-tolerance-pct", "0", "> 0"),
+    (("verify", "D", "--capture", "C", "--distance-m", "3"), "--f-mod-tolerance-pct", "0", "> 0"),    (("emulate", "--pty", "--scenario", "static"), "--corrupt", "2", "<= 1 (a fraction of frames)"),
+    (("emulate", "--pty", "--scenario", "static"), "--drop", "nan", ">= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--garbage", "-0.1", ">= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--drop-max-bytes", "0", "integer >= 1 and <= 16777216"),
+    (("emulate", "--pty", "--scenario", "static"), "--garbage-max-bytes", "1e3", "not an integer"),
+    (("emulate", "--pty", "--scenario", "static"), "--seed", "-1", "integer >= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--fault-seed", "1.5", "not an integer"),
+    (("emulate", "--pty", "--scenario", "static"), "--duration", "0", "> 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--speed", "-1", ">= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--disconnect-after", "-1", "integer >= 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--reader-timeout", "inf", "> 0"),
+    (("emulate", "--pty", "--scenario", "static"), "--baudrate", "0", "integer >= 50"),
+    (("emulate", "--dca1000", "--capture", "C"), "--loss", "1", "< 1"),
+    (("emulate", "--dca1000", "--capture", "C"), "--reorder", "nan", ">= 0"),
+    (("emulate", "--dca1000", "--capture", "C"), "--packet-bytes", "1", "integer >= 2"),
+    (("emulate", "--dca1000", "--capture", "C"), "--rate-mbps", "0", "> 0"),
+    (("oscillator", "250k"), "--supply-v", "6", "<= 5.5"),
+    (("oscillator", "250k"), "--supply-v", "0", "> 0"),
+    (("oscillator", "250k"), "--resistor-tolerance-pct", "0", "> 0"),
+    (("oscillator", "250k"), "--resistor-tolerance-pct", "21", "<= 20"),
+    (("oscillator", "250k"), "--temp-min-c", "-300", ">= -273.15"),
+    (("oscillator", "250k"), "--temp-max-c", "nan", "<= 300"),
+    (("oscillator", "250k"), "--cell-capacity-mah", "0", "> 0"),
+    (("oscillator", "250k"), "--load-pf", "-1", ">= 0"),
 ]
 
 
@@ -100,6 +123,32 @@ def test_track_out_refuses_an_existing_csv_and_its_stats_unless_force(cli, tmp_p
     rc, so, se = cli("track", capture, "--out", out, "--force")
     assert rc == 0, se
     assert out.read_text().startswith("t_s,") and json.loads((tmp_path / "t.stats.json").read_text())["n_fixes"] > 0
+    _no_scratch(tmp_path)
+
+
+def test_track_force_on_a_capture_without_truth_leaves_no_stale_stats(cli, tmp_path):
+    """Every track --out writes its CSV, .stats.json and .png: an earlier run's statistics against a ground truth
+    never sit beside the CSV of a capture that has none (refused without --force, replaced with it)."""
+    from fault_inputs import small_capture
+
+    bare = small_capture(tmp_path / "bare.h5", truth=False)
+    out = tmp_path / "t.csv"
+    out.write_text("t_s,tag\n")                            # an earlier run on a capture with truth (as written)
+    (tmp_path / "t.stats.json").write_text(json.dumps({"ground_truth": True, "n_fixes": 1}))
+    png = b"\x89PNG\r\n\x1a\nearlier"
+    (tmp_path / "t.png").write_bytes(png)
+    rc, _, se = cli("track", bare, "--out", out, "--tags", "A=250k")
+    assert rc == 2 and str(out) in _one_error(se)       # the CSV first; the stats and plot are refused alike
+    out.unlink()
+    rc, _, se = cli("track", bare, "--out", out, "--tags", "A=250k")
+    assert rc == 2 and "t.stats.json" in _one_error(se)
+    rc, so, se = cli("track", bare, "--out", out, "--tags", "A=250k", "--force")
+    assert rc == 0, se
+    st = json.loads((tmp_path / "t.stats.json").read_text())
+    n_rows = len(out.read_text().splitlines()) - 1
+    assert st["ground_truth"] is False and st["error_statistics"] is None and st["n_fixes"] == n_rows
+    assert sum(st["fixes_per_tag"].values()) == n_rows and "no ground truth" in so
+    assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (tmp_path / "t.png").read_bytes() != png
     _no_scratch(tmp_path)
 
 
