@@ -7,9 +7,13 @@ Structure, so that other sources and methods slot in:
   :data:`SOURCES` (today ``capture``; a live ``--port`` source adds an entry);
 * a *method* turns a source into an iterator of :class:`localizer.pipeline.Fix`:
   :data:`METHODS` (today ``dragonfly``; ``millimetro`` / ``hawkeye`` add entries);
-* the fixes stream to the CSV; with ground truth the error statistics
-  (:func:`localizer.evaluate.error_statistics`) are printed and saved (``<out>.stats.json``) and the
-  trajectory is plotted against the truth (:func:`localizer.plots.plot_trajectory`, ``<out>.png``).
+* the fixes stream to the CSV; every run also writes ``<out>.stats.json`` and the trajectory plot
+  (:func:`localizer.plots.plot_trajectory`, ``<out>.png``, against the truth where there is one). With
+  ground truth the statistics are :func:`localizer.evaluate.error_statistics`' (``"ground_truth": true``,
+  printed too); without, the file says so (``"ground_truth": false``, fixes per tag and time span, see
+  :func:`untruthed_statistics`). Writing all three every time means a stale file of an earlier run
+  (statistics against a truth this capture does not have) never sits beside a new CSV: it is refused
+  without ``--force`` and replaced with it, like the CSV.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
@@ -25,7 +30,8 @@ from typing import Any, Callable, Iterable, Iterator
 from localizer.errors import LocalizerError
 from localizer.pipeline import Fix, PipelineConfig, iter_track, write_track_csv
 
-from ._args import SNR_DB, add_force, check_new_file
+from ._args import SNR_DB, add_force, check_new_file, number
+from ._outputs import Outputs
 
 ORDER = 70
 
@@ -140,6 +146,31 @@ _ROWS = (("range_m", "range", 100, "cm"), ("azimuth_deg", "azimuth", 1, "deg"), 
          ("x_m", "x", 100, "cm"), ("y_m", "y", 100, "cm"), ("z_m", "z", 100, "cm"), ("3d_m", "3D", 100, "cm"))
 
 
+def untruthed_statistics(fixes: list[Fix], has_truth: bool = False) -> dict[str, Any]:
+    """The ``.stats.json`` of a run without error statistics: the fix counts and time span.
+
+    Parameters
+    ----------
+    fixes : list of Fix
+    has_truth : bool
+        The capture has a ground truth (but no fix could be compared with it, e.g. no tag was detected).
+
+    Returns
+    -------
+    dict
+        ``ground_truth`` (``has_truth``), ``n_fixes``, ``fixes_per_tag``, ``t_first_s``/``t_last_s`` (None without fixes)
+        and ``error_statistics`` None.
+    """
+    per_tag: dict[str, int] = {}
+    for f in fixes:
+        per_tag[f.tag] = per_tag.get(f.tag, 0) + 1
+    ts = [f.t_s for f in fixes]
+    return {"ground_truth": bool(has_truth), "n_fixes": len(fixes), "fixes_per_tag": dict(sorted(per_tag.items())),
+            "t_first_s": min(ts) if ts else None, "t_last_s": max(ts) if ts else None, "error_statistics": None,
+            "note": ("no fix to compare with the ground truth" if has_truth else
+                     "the capture has no ground truth") + ": no error statistics"}
+
+
 def identity_statistics(fixes: list[Fix], truth: Any) -> dict[str, Any] | None:
     """Detection and identity of the fixes against every tag's truth (:func:`localizer.evaluate.score_fixes`).
 
@@ -173,8 +204,9 @@ def print_statistics(st: dict[str, Any]) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("track", help="localize the tags of a radar capture in 3D (CSV, error statistics, plot)",
                        description="Track every tag of a capture chirp by chirp with the DragonFly pipeline "
-                       "(paper section 3) and write one row per tag and chirp. With ground truth in the "
-                       "capture, print and save the error statistics and plot the trajectory. Exit 2 on bad input.")
+                       "(paper section 3) and write one row per tag and chirp, OUT.stats.json and the trajectory plot "
+                       "OUT.png. With ground truth in the capture, the error statistics are printed and saved; "
+                       "without, the stats file says so. Exit 2 on bad input.")
     p.add_argument("file", type=Path, nargs="?", help="capture file (.h5, tagdesign-capture format)")
     p.add_argument("--out", type=Path, help="output CSV (t_s, tag, range_m, azimuth_deg, ...); required for a capture file")
     p.add_argument("--plan", type=Path, help="frequency plan JSON (default: the capture's own plan)")
@@ -198,7 +230,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     from ..live_dca1000 import add_track_arguments
 
     add_track_arguments(p)
-    add_force(p, "the --record capture")
+    add_force(p, "the --out CSV, its .stats.json and plot, or the --record capture")
     p.set_defaults(func=run)
 
 
@@ -209,25 +241,6 @@ def _config(args: argparse.Namespace) -> PipelineConfig:
     if args.min_snr_db is not None:
         cfg = replace(cfg, min_snr_db=float(args.min_snr_db))
     return cfg
-
-
-def _write_csv_atomically(out: Path, fixes: Iterable[Fix]) -> int:
-    """Stream the fixes to a temporary file next to ``out`` and rename it to ``out`` only on success.
-
-    A track that fails part way (a damaged capture, Ctrl-C) leaves neither a header-only nor a
-    partial CSV, and an existing ``out`` is untouched; the temporary file (ours) is removed.
-    """
-    import os
-    import secrets
-
-    tmp = out.with_name(f".{out.name}.{os.getpid()}-{secrets.token_hex(4)}.partial")
-    try:
-        n = write_track_csv(tmp, fixes)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return n
 
 
 def run(args: argparse.Namespace) -> int:
@@ -250,8 +263,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         raise LocalizerError("track: --out FILE.csv is required when tracking a capture file")
     out = Path(args.out)
-    if out.parent and not out.parent.exists():
-        raise LocalizerError(f"--out {out}: directory {out.parent} does not exist")
+    force = getattr(args, "force", False)
+    check_new_file(out, "--out", force)           # before the capture is even opened
     src = SOURCES[source_name(args)]
     method = METHODS[args.method]
     fixes: list[Fix] = []
@@ -260,8 +273,16 @@ def run(args: argparse.Namespace) -> int:
         if total and (done == total or done % 2048 < cfg.chirps_per_chunk):
             print(f"  {done}/{total} {what}", flush=True)
 
-    with src(args) as reader:
+    # the CSV, its statistics and its plot are written all together or not at all; every run writes all three, so
+    # no file of an earlier run (e.g. statistics against a ground truth this capture does not have) stays beside them
+    with Outputs(force=force) as outs, src(args) as reader:
         print(f"{args.file}: {len(reader)} chirps, radar {reader.profile.name!r}; method {args.method}")
+        from localizer.evaluate import read_truth
+
+        truth = read_truth(reader)
+        csv_tmp = outs.file(out, "--out")
+        stats_tmp = outs.file(out.with_suffix(".stats.json"), "--out (its .stats.json)")
+        png_tmp = outs.file(args.plot or out.with_suffix(".png"), "--plot" if args.plot else "--out (its .png)")
 
         def keep(it: Iterable[Fix]) -> Iterator[Fix]:
             for f in it:
@@ -270,28 +291,34 @@ def run(args: argparse.Namespace) -> int:
 
         gen = (method(reader, tags, cfg, progress, args) if args.method != "dragonfly"
                else method(reader, tags, cfg, progress))
-        n = _write_csv_atomically(out, keep(gen))
-        from localizer.evaluate import read_truth
+        n = write_track_csv(csv_tmp, keep(gen))
+        ident = identity_statistics(fixes, truth)
+        from localizer.evaluate import error_statistics
+        from localizer.plots import plot_trajectory
 
-        ident = identity_statistics(fixes, read_truth(reader))
+        st = error_statistics(fixes)
+        if st is not None:
+            st = {"ground_truth": True, **st}
+            if ident is not None:
+                st["identity"] = ident
+            stats_tmp.write_text(json.dumps(st, indent=2))
+        else:
+            stats_tmp.write_text(json.dumps(untruthed_statistics(fixes, truth is not None), indent=2))
+        with warnings.catch_warnings():  # no fix: an empty plot, without matplotlib's empty-legend warning
+            warnings.simplefilter("ignore", UserWarning)
+            plot_trajectory(fixes, png_tmp, method=args.method)
     per_tag: dict[str, int] = {}
     for f in fixes:
         per_tag[f.tag] = per_tag.get(f.tag, 0) + 1
     print(f"wrote {out}: {n} fixes ({', '.join(f'{k}: {v}' for k, v in sorted(per_tag.items())) or 'no tag detected'})")
-    from localizer.evaluate import error_statistics
-
-    st = error_statistics(fixes)
     if st is not None:
-        from localizer.plots import plot_trajectory
-
         print_statistics(st)
         if ident is not None:
-            st["identity"] = ident
             print(f"  identity ({len({f.tag for f in fixes})} tags): detection {ident['detection_rate']:.3f}, "
                   f"right identity {ident['identity_rate']:.3f} of the detections "
                   f"({ident['n_fixes']} fixes, {ident['expected_fixes']} expected)")
-        stats_path = out.with_suffix(".stats.json")
-        stats_path.write_text(json.dumps(st, indent=2))
-        png = plot_trajectory(fixes, args.plot or out.with_suffix(".png"), method=args.method)
-        print(f"wrote {stats_path} and {png}")
+    else:
+        print("no fix to compare with the ground truth: no error statistics" if truth is not None else
+              "no ground truth in the capture: no error statistics")
+    print(f"wrote {outs.final(stats_tmp)} and {outs.final(png_tmp)}")
     return 0
