@@ -327,10 +327,47 @@ class TagBeamModel:
                        pixel_xy_m=self.pixel_xy_m[k], pixel_ids=ids, **per)
 
 
+FULLWAVE_BEAM_PULL_PER_RAD2 = 0.228
+"""Measured pull of the beams towards the axis, a in δθ = a θ³ (rad⁻²): Meep on the default lens.
+
+Least squares over the 7 distinct pixels (weighted by orbit size) of the ray-traced off-axis angle
+minus the full-wave −3 dB beam centre's, at 2.0 cells/mm (0.217 at 1.5; the beam centres moved
+< 0.8° between the two): the full-wave beams sit 0.8° / 1.9° / 4.1° / 2.9° nearer the axis than the
+ray trace at 25° / 28° / 36° (corner pixel) / 38° (edge pixel); with the correction every pixel is
+within 1° (docs/fullwave.md, ``benchmarks/fullwave_series.py``). The
+feed sits 1.6 λ behind the lens, in its near field, where the ray picture is marginal.
+"""
+
+
+def pull_to_axis(u: np.ndarray, pull_per_rad2: float) -> np.ndarray:
+    """Beam directions moved towards +z by a θ³ (θ each one's off-axis angle, rad), azimuth kept.
+
+    Parameters
+    ----------
+    u : ndarray (..., 3)
+        Unit beam directions (tag frame).
+    pull_per_rad2 : float
+        a (rad⁻²); 0 leaves the directions unchanged.
+
+    Returns
+    -------
+    ndarray (..., 3)
+        Unit directions with off-axis angle θ − a θ³ (never below 0).
+    """
+    u = np.asarray(u, float)
+    if pull_per_rad2 == 0:
+        return u
+    th = np.arccos(np.clip(u[..., 2], -1.0, 1.0))
+    th2 = np.clip(th - pull_per_rad2 * th**3, 0.0, None)
+    rho = np.hypot(u[..., 0], u[..., 1])
+    scale = np.where(rho > 1e-15, np.sin(th2) / np.where(rho > 1e-15, rho, 1.0), 0.0)
+    return np.stack([u[..., 0] * scale, u[..., 1] * scale, np.cos(th2)], axis=-1)
+
+
 def tag_beam_model(geom, beam_map, pixel_xy_m, wavelength_m: float, board_distance_m: float, *,
                    taper: str = "feed", feed_q: float = 1.0, patch_efficiency: float = 1.0,
                    element_directivity: float | None = None, pixel_ids=None,
-                   power_bound: bool = True) -> TagBeamModel:
+                   power_bound: bool = True, beam_pull_per_rad2: float = 0.0) -> TagBeamModel:
     """Build a :class:`TagBeamModel` from the lens package's geometry and per-pixel beam map.
 
     Parameters
@@ -349,6 +386,9 @@ def tag_beam_model(geom, beam_map, pixel_xy_m, wavelength_m: float, board_distan
         Patch plane distance behind the lens (m).
     taper, feed_q, patch_efficiency, element_directivity, pixel_ids
         As in :meth:`TagBeamModel.from_parameters`.
+    beam_pull_per_rad2 : float
+        Measured correction of the ray-traced beam directions, :func:`pull_to_axis` (rad⁻²); the
+        design's ``[lens] beam_pull_per_rad2`` (default :data:`FULLWAVE_BEAM_PULL_PER_RAD2`).
 
     Returns
     -------
@@ -360,10 +400,11 @@ def tag_beam_model(geom, beam_map, pixel_xy_m, wavelength_m: float, board_distan
         per = dict(pixel_spillover=beam_map.spillover, pixel_taper=beam_map.taper, pixel_fresnel=beam_map.feed_fresnel)
         eff = np.clip(np.asarray(beam_map.phase_efficiency), 0.0, 1.0)
     return TagBeamModel.from_parameters(
-        wavelength_m, float(geom.aperture_m), pixel_xy_m, np.asarray(beam_map.direction),
+        wavelength_m, float(geom.aperture_m), pixel_xy_m, pull_to_axis(beam_map.direction, beam_pull_per_rad2),
         eff, board_distance_m=board_distance_m, taper=taper, feed_q=feed_q,
         patch_efficiency=patch_efficiency, element_directivity=element_directivity, pixel_ids=pixel_ids,
-        sag_m=float(geom.sag_m), power_bound=power_bound, **per, info={"lens": type(geom).__name__})
+        sag_m=float(geom.sag_m), power_bound=power_bound, **per,
+        info={"lens": type(geom).__name__, "beam_pull_per_rad2": float(beam_pull_per_rad2)})
 
 
 # --------------------------------------------------------------------------------------------

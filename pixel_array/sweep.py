@@ -89,6 +89,8 @@ class SweepSpec:
         Extra keyword arguments for ``lens_geometry``.
     power_bound : bool
         Cap the pixels' summed gain at the aperture's power bound (as the beam model).
+    beam_pull_per_rad2 : float
+        Measured pull of the beams towards the axis (rad⁻²), as :func:`pixel_array.beams.pull_to_axis`.
     """
 
     pitches_m: tuple[float, ...]
@@ -107,6 +109,7 @@ class SweepSpec:
     obliquity: bool = True
     lens_kwargs: dict = field(default_factory=dict)
     power_bound: bool = True
+    beam_pull_per_rad2: float = 0.0
 
     @property
     def n_points(self) -> int:
@@ -169,10 +172,14 @@ class RadialMap:
 
 def radial_map(eps_r: float, focal_length_m: float, aperture_m: float, board_distance_m: float,
                wavelength_m: float, r_max_m: float, *, rim_m: float = 0.0, n: int = 24,
-               lens_kwargs: dict | None = None, feed_q: float | None = None) -> RadialMap:
+               lens_kwargs: dict | None = None, feed_q: float | None = None,
+               beam_pull_per_rad2: float = 0.0) -> RadialMap:
     """Trace the lens once along a radius: θ(r) and efficiency η(r) for pixels at 0..r_max.
 
     Pixels whose rays no longer pass the lens end the table (``max_radius_m``).
+
+    beam_pull_per_rad2 : float
+        Measured pull of the beams towards the axis (rad⁻²): θ → θ − a θ³ (:func:`pixel_array.beams.pull_to_axis`).
 
     Returns
     -------
@@ -199,13 +206,15 @@ def radial_map(eps_r: float, focal_length_m: float, aperture_m: float, board_dis
             if len(r) <= 2:
                 raise
             r = r[:-max(1, len(r) // 6)]
+    th = np.asarray(bm.off_axis_rad, float)
+    th = np.clip(th - beam_pull_per_rad2 * th**3, 0.0, None)  # as beams.pull_to_axis
     if feed_q is not None:
-        return RadialMap(radius_m=r, off_axis_rad=np.asarray(bm.off_axis_rad, float),
+        return RadialMap(radius_m=r, off_axis_rad=th,
                          efficiency=np.clip(np.asarray(bm.aperture_efficiency, float), 0.0, 1.0),
                          max_radius_m=min(float(r[-1]), 0.5 * aperture_m),
                          taper=np.clip(np.asarray(bm.taper, float), 0.0, 1.0),
                          fresnel=np.clip(np.asarray(bm.feed_fresnel, float), 0.0, 1.0))
-    return RadialMap(radius_m=r, off_axis_rad=np.asarray(bm.off_axis_rad, float),
+    return RadialMap(radius_m=r, off_axis_rad=th,
                      efficiency=np.clip(np.asarray(bm.efficiency, float), 0.0, 1.0),
                      max_radius_m=min(float(r[-1]), 0.5 * aperture_m))
 
@@ -520,7 +529,8 @@ def run_sweep(spec: SweepSpec, progress: ProgressFn = _no_progress, chunk: int =
         progress(k, len(lenses), "sweep: lens ray traces")
         try:
             maps[(f, d)] = radial_map(spec.eps_r, f, d, spec.board_distance_ratio * f, spec.wavelength_m, r_max,
-                                      rim_m=spec.rim_m, lens_kwargs=spec.lens_kwargs, feed_q=spec.feed_q)
+                                      rim_m=spec.rim_m, lens_kwargs=spec.lens_kwargs, feed_q=spec.feed_q,
+                                      beam_pull_per_rad2=spec.beam_pull_per_rad2)
         except ValueError:
             maps[(f, d)] = None  # this lens cannot be built (LensError): its points are marked invalid
     progress(len(lenses), len(lenses), "sweep: lens ray traces")

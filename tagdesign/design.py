@@ -78,6 +78,9 @@ class LensSpec:
     radius_from: str = "eq13"
     edge_thickness_m: float = 1.0e-3
     center_thickness_m: float | None = None
+    beam_pull_per_rad2: float | None = None
+    """Full-wave pull of the beams towards the axis (rad⁻²); None = the measured default,
+    :data:`pixel_array.beams.FULLWAVE_BEAM_PULL_PER_RAD2`."""
 
 
 @dataclass(frozen=True)
@@ -522,7 +525,8 @@ def _lens(src: str, d: dict[str, Any]) -> LensSpec:
     spec = LensSpec(material=mat, focal_length_m=d["focal_length_mm"] * 1e-3, aperture_m=d["aperture_mm"] * 1e-3,
                     rim_m=d.get("rim_mm", 0.0) * 1e-3, radius_from=d.get("radius_from", "eq13"),
                     edge_thickness_m=d.get("edge_thickness_mm", 1.0) * 1e-3,
-                    center_thickness_m=d["center_thickness_mm"] * 1e-3 if "center_thickness_mm" in d else None)
+                    center_thickness_m=d["center_thickness_mm"] * 1e-3 if "center_thickness_mm" in d else None,
+                    beam_pull_per_rad2=d.get("beam_pull_per_rad2"))
     # An impossible lens (aperture wider than the sphere, negative edge thickness, unreachable focal
     # length) is bad input: report it against the design-file key it comes from.
     try:

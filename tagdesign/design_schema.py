@@ -84,6 +84,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "eps_r": Key(NUM, ge=1.0, le=100.0, doc="relative permittivity of a custom material"),
         "loss_tangent": Key(NUM, ge=0.0, le=1.0, doc="loss tangent of a custom material"),
         "density_g_cm3": Key(NUM, gt=0.0, le=25.0, doc="density of a custom material (g/cm³)"),
+        "beam_pull_per_rad2": Key(NUM, ge=0.0, le=2.0,
+                                  doc="measured full-wave correction of the ray-traced beam directions: each "
+                                  "pixel's beam moves a·θ³ towards the axis (θ its off-axis angle, rad; a in "
+                                  "rad⁻²); default 0.228, measured with Meep on the default lens "
+                                  "(docs/fullwave.md); 0 = the ray trace alone; `tagdesign fullwave` fits "
+                                  "it for your lens"),
     },
     "array": {
         "pitch_mm": Key(NUM, required=True, ge=MIN_FEATURE_MM, le=2000.0, doc="grid pitch (mm)"),

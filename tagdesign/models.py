@@ -216,13 +216,21 @@ def _grid(design: Design, geom: Any, dist: float, pitch_m: float | None, pixel_c
     return g
 
 
+def beam_pull(design: Design) -> float:
+    """The design's full-wave beam-direction correction a (rad⁻²): ``[lens] beam_pull_per_rad2`` or the measured default."""
+    from pixel_array import beams
+
+    a = design.lens.beam_pull_per_rad2
+    return float(beams.FULLWAVE_BEAM_PULL_PER_RAD2 if a is None else a)
+
+
 def _beam_model(design: Design, geom: Any, dist: float, pt: Any, g: Any) -> "TagBeamModel":
     from pixel_array import beams
 
     b = design.board
     model = beams.tag_beam_model(geom, g.beam_map, g.xy_m, design.tag.wavelength_m, dist, feed_q=pt.feed_q,
                                  patch_efficiency=pt.efficiency, element_directivity=pt.directivity,
-                                 pixel_ids=g.ids)
+                                 pixel_ids=g.ids, beam_pull_per_rad2=beam_pull(design))
     model.info.update(patch_efficiency_source=(
         f"pixel_array.patch: Balanis cavity-model Q factors of the {pt.width_m * 1e3:.3f} mm square patch on "
         f"{b.substrate.name} (h = {b.thickness_m * 1e3:g} mm, tan δ = {b.substrate.loss_tangent:g}; conductor and "
@@ -289,5 +297,5 @@ def default_sweep_spec(design: Design, parts: TagParts | None = None) -> "SweepS
     return SweepSpec(pitches_m=pitches, pixel_counts=counts, focal_lengths_m=fs, apertures_m=ds,
                      wavelength_m=design.tag.wavelength_m, eps_r=L.material.eps_r, rim_m=L.rim_m,
                      board_distance_ratio=parts.board_distance_m / L.focal_length_m, feed_q=parts.patch.feed_q,
-                     patch_efficiency=parts.patch.efficiency,
+                     patch_efficiency=parts.patch.efficiency, beam_pull_per_rad2=beam_pull(design),
                      lens_kwargs={"radius_from": L.radius_from, "edge_thickness_m": L.edge_thickness_m})

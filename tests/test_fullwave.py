@@ -203,3 +203,21 @@ def test_beam_centre_of_a_gaussian_beam_and_of_a_two_humped_one():
     g3 = g + 0.6 * np.exp(-((az - 40) ** 2 + el**2) / (2 * 3.0**2))
     a3 = math.degrees(float(beams.azel_from_direction(C.beam_centre(ga, ga, g3))[0]))
     assert a3 == pytest.approx(-20.0, abs=0.3)
+
+
+def test_beam_pull_fit_recovers_a_known_pull():
+    from tagdesign.fullwave import compare as C
+
+    class M:
+        info = {"beam_pull_per_rad2": 0.1}
+
+    a_true = 0.3  # the "full-wave" beams: theta - 0.2 theta^3 further in than the model's
+    rows = []
+    for name, az, mult in (("p0", 0.0, 1), ("p1", -12.0, 4), ("p2", -25.0, 4), ("p3", -38.0, 4)):
+        th = math.radians(abs(az))
+        tf = th - (a_true - 0.1) * th**3
+        rows.append({"pixel": name, "multiplicity": mult, "analytic_centre_az_deg": az, "analytic_centre_el_deg": 0.0,
+                     "fullwave_centre_az_deg": -math.degrees(tf), "fullwave_centre_el_deg": 0.0})
+    fit = C.fit_beam_pull(M, rows)
+    assert fit["fitted_pull_per_rad2"] == pytest.approx(a_true, rel=1e-9)
+    assert fit["max_abs_residual_deg"] < 1e-9

@@ -135,3 +135,23 @@ def test_one_radar_equation_and_no_local_constants():
             if name.startswith(("tagdesign.link", "localizer.simulate", "firmware_config")):
                 assert "299_792_458" not in text and "299792458" not in text, name
                 assert "(4 * np.pi) ** 3" not in text and "(4 * math.pi) ** 3" not in text, name
+
+
+def test_the_design_s_beam_pull_reaches_the_beam_model_and_the_sweep(design, models):
+    from pixel_array.sweep import radial_map
+
+    raw = dataclasses.replace(design, lens=dataclasses.replace(design.lens, beam_pull_per_rad2=0.0))
+    m0 = build_models(raw).beam_model
+    a = beams.FULLWAVE_BEAM_PULL_PER_RAD2
+    assert models.beam_model.info["beam_pull_per_rad2"] == a and m0.info["beam_pull_per_rad2"] == 0.0
+    th0 = np.arccos(m0.directions[:, 2])
+    th = np.arccos(models.beam_model.directions[:, 2])
+    assert np.allclose(th, th0 - a * th0**3, atol=1e-9)
+    # the sweep's radial map applies the same pull to the same ray trace
+    spec = default_sweep_spec(design)
+    assert spec.beam_pull_per_rad2 == a
+    kw = dict(rim_m=design.lens.rim_m, lens_kwargs=spec.lens_kwargs, feed_q=spec.feed_q, n=6)
+    args = (spec.eps_r, design.lens.focal_length_m, design.lens.aperture_m, models.board_distance_m,
+            spec.wavelength_m, 20e-3)
+    r0, r1 = radial_map(*args, **kw), radial_map(*args, **kw, beam_pull_per_rad2=a)
+    assert np.allclose(r1.off_axis_rad, r0.off_axis_rad - a * r0.off_axis_rad**3)

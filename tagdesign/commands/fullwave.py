@@ -118,6 +118,11 @@ def run(args: argparse.Namespace) -> int:
     print(compare.markdown_table(doc["rows"]))
     if "boresight_rcs_fullwave_minus_analytic_db" in doc:
         print(f"boresight RCS, full-wave minus analytic: {doc['boresight_rcs_fullwave_minus_analytic_db']:+.2f} dB")
+    if "beam_pull" in doc:
+        bp = doc["beam_pull"]
+        print(f"beam directions: the full-wave beam centres fit [lens] beam_pull_per_rad2 = "
+              f"{bp['fitted_pull_per_rad2']:.3f} (the model used {bp['model_pull_per_rad2']:.3f}; residual at most "
+              f"{bp['max_abs_residual_deg']:.2f} deg after the fit)")
     if "feed_alone" in doc:
         fa = doc["feed_alone"]
         print(f"feed alone: full-wave {fa['fullwave_directivity_dbi']:.2f} dBi, patch model "

@@ -145,9 +145,54 @@ def compare(model, fw: dict[str, dict], rows: list[dict]) -> dict[str, Any]:
         res["max_beam_direction_error_deg"] = max(r["beam_direction_error_deg"] for r in out_rows)
         if all("beam_centre_error_deg" in r for r in out_rows):
             res["max_beam_centre_error_deg"] = max(r["beam_centre_error_deg"] for r in out_rows)
+        pull = fit_beam_pull(model, out_rows) if len(out_rows) > 1 else None
+        if pull is not None:
+            res["beam_pull"] = pull
         if all("delta_rel_centre_db" in r for r in out_rows):
             res["max_abs_delta_rel_centre_db"] = max(abs(r["delta_rel_centre_db"]) for r in out_rows)
     return res
+
+
+def fit_beam_pull(model, rows: list[dict]) -> dict[str, Any] | None:
+    """Least-squares beam pull a (rad⁻²) that maps the model's off-axis angles onto the full-wave beam centres.
+
+    δθ_n = θ_model,n − θ_fullwave,n is fitted as a_res θ_model,n³ over the compared pixels, weighted
+    by orbit size; the model already carries ``a0`` (``model.info["beam_pull_per_rad2"]``), so the
+    suggested value for ``[lens] beam_pull_per_rad2`` is a0 + a_res (first order in a θ²).
+
+    Parameters
+    ----------
+    model : pixel_array.beams.TagBeamModel
+    rows : list of dict
+        :func:`compare` rows with the −3 dB beam centres.
+
+    Returns
+    -------
+    dict or None
+        ``model_pull_per_rad2`` (a0), ``fitted_pull_per_rad2``, ``residual_deg`` per pixel after the
+        fit and ``max_abs_residual_deg``; None without off-axis pixels or beam centres.
+    """
+    from pixel_array import beams
+
+    th_m, th_f, w, names = [], [], [], []
+    for r in rows:
+        if "fullwave_centre_az_deg" not in r:
+            return None
+        um = beams.direction_from_azel(math.radians(r["analytic_centre_az_deg"]), math.radians(r["analytic_centre_el_deg"]))
+        uf = beams.direction_from_azel(math.radians(r["fullwave_centre_az_deg"]), math.radians(r["fullwave_centre_el_deg"]))
+        th_m.append(math.acos(float(np.clip(um[2], -1, 1))))
+        th_f.append(math.acos(float(np.clip(uf[2], -1, 1))))
+        w.append(r["multiplicity"])
+        names.append(r["pixel"])
+    tm, tf, ww = np.array(th_m), np.array(th_f), np.array(w, float)
+    den = float(np.sum(ww * tm**6))
+    if den <= 0:
+        return None
+    a_res = float(np.sum(ww * tm**3 * (tm - tf)) / den)
+    a0 = float(model.info.get("beam_pull_per_rad2", 0.0))
+    res = np.degrees(tm - a_res * tm**3 - tf)
+    return {"model_pull_per_rad2": a0, "fitted_pull_per_rad2": max(0.0, a0 + a_res),
+            "residual_deg": dict(zip(names, map(float, res))), "max_abs_residual_deg": float(np.max(np.abs(res)))}
 
 
 def convergence_rows(model, fw: dict[str, dict], rows: list[dict], lo: float, hi: float) -> list[dict[str, Any]]:
