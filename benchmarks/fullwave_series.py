@@ -56,9 +56,13 @@ def main(argv: list[str] | None = None) -> int:
     from tagdesign.fullwave import run as R
     from tagdesign.models import build_models
 
+    import dataclasses
+
     d = load_design(a.design)
     models = build_models(d)
     model, geom, dist, pt = models.beam_model, models.lens_geometry, models.board_distance_m, models.patch
+    # the ray trace alone (no full-wave beam pull), to show what the correction does
+    raw = build_models(dataclasses.replace(d, lens=dataclasses.replace(d.lens, beam_pull_per_rad2=0.0))).beam_model
     b = d.board
     board = {"width_m": b.width_m, "height_m": b.height_m, "thickness_m": b.thickness_m, "eps_r": b.substrate.eps_r}
     distinct = R.distinct_positions(model.pixel_xy_m)
@@ -72,8 +76,8 @@ def main(argv: list[str] | None = None) -> int:
                      progress=lambda s: print(s, file=sys.stderr, flush=True))
     out: dict = {"design": d.name, "resolutions_per_mm": res_list, "pixels": []}
     print(f"{d.name}: analytic (lossless) vs Meep per pixel and resolution (no holder)")
-    print("| pixel | x, y (mm) | cells/mm | full-wave peak (dBi) | change (dB) | analytic − full-wave (dB) | "
-          "beam-centre error (deg) |")
+    print(f"| pixel | x, y (mm) | cells/mm | full-wave peak (dBi) | change (dB) | analytic − full-wave (dB) | "
+          f"beam-centre error (deg), ray trace alone / with the pull a = {model.info['beam_pull_per_rad2']:g} |")
     print("|---|---|---|---|---|---|---|")
     for i in pix:
         r0 = rows[i]
@@ -81,9 +85,11 @@ def main(argv: list[str] | None = None) -> int:
         for r in res_list:
             f = fw[f"px{i}_r{r:g}"]
             cmp = C.compare(model, {"px0": f}, [r0])["rows"][0]
+            cmp_raw = C.compare(raw, {"px0": f}, [r0])["rows"][0]
             series.append({"resolution_per_mm": r, "peak_dbi": f["peak_directivity_dbi"],
                            "delta_db": cmp["delta_peak_gain_db"], "peak_direction_error_deg": cmp["beam_direction_error_deg"],
                            "beam_centre_error_deg": cmp.get("beam_centre_error_deg", math.nan),
+                           "beam_centre_error_raytrace_deg": cmp_raw.get("beam_centre_error_deg", math.nan),
                            "fullwave_centre_az_el_deg": [cmp.get("fullwave_centre_az_deg"), cmp.get("fullwave_centre_el_deg")],
                            "time_total_s": f.get("time_total_s")})
         lim = extrapolate([s["peak_dbi"] for s in series])
@@ -92,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             ch = "—" if prev is None else f"{s['peak_dbi'] - prev:+.2f}"
             prev = s["peak_dbi"]
             print(f"| {r0['pixel']} | {r0['x_mm']:.4g}, {r0['y_mm']:.4g} | {s['resolution_per_mm']:g} | {s['peak_dbi']:.2f} | "
-                  f"{ch} | {s['delta_db']:+.2f} | {s['beam_centre_error_deg']:.2f} |")
+                  f"{ch} | {s['delta_db']:+.2f} | {s['beam_centre_error_raytrace_deg']:.2f} / {s['beam_centre_error_deg']:.2f} |")
         if lim is not None:
             print(f"| {r0['pixel']} | | limit | {lim:.2f} | | {r0['analytic_peak_gain_dbi'] - lim:+.2f} | |")
         last = C.compare(model, {"px0": fw[f"px{i}_r{res_list[-1]:g}"]}, [r0])["rows"][0]
