@@ -1,0 +1,335 @@
+"""The exact model of a windowed tone and its least-squares fit (frequency, direction, leakage).
+
+The interpolation stage of :mod:`localizer.spectrum`, in numpy: the cosine-sum windows and their
+analytic DTFT (:func:`window_kernel`), the Newton refinements of a peak's frequency
+(:func:`refine_frequency`) and direction cosine (:func:`refine_direction`), and the local model of
+the clutter's leakage into an unwindowed spectrum with the joint tone-and-leakage fit
+(:func:`leakage_basis`, :func:`fit_tone_with_leakage`; issue 16, docs/localizer.md). The pipeline
+runs the same computations compiled, peak by peak (:mod:`localizer.peak_kernels`); these are the
+reference they are tested against, and the building blocks of the other users.
+
+Every name here is also importable from :mod:`localizer.spectrum`.
+
+References
+----------
+DragonFly paper, section 3.1 (eq. 3, Figure 2).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from .errors import LocalizerError
+
+WINDOW_COEFFS: dict[str, tuple[float, ...]] = {
+    "hann": (0.5, 0.5),
+    "hamming": (0.54, 0.46),
+    "blackman": (0.42, 0.5, 0.08),
+    "rect": (1.0,),
+}
+"""Cosine-sum windows w_t = sum_m (-1)^m a_m cos(2 pi m t / N), periodic (t = 0..N-1)."""
+
+
+def _coeffs(name: str) -> tuple[float, ...]:
+    try:
+        return WINDOW_COEFFS[name]
+    except KeyError:
+        raise LocalizerError(f"window = {name!r}; allowed: {', '.join(WINDOW_COEFFS)}") from None
+
+
+def cosine_window(name: str, n: int) -> np.ndarray:
+    """A periodic cosine-sum window.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`WINDOW_COEFFS` (``hann``, ``hamming``, ``blackman``, ``rect``).
+    n : int
+        Length (samples).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Window values (dimensionless).
+    """
+    a = _coeffs(name)
+    t = np.arange(n)
+    w = np.zeros(n)
+    for m, am in enumerate(a):
+        w += (-1) ** m * am * np.cos(2 * np.pi * m * t / n)
+    return w
+
+
+def enbw_bins(name: str, n: int) -> float:
+    """Equivalent noise bandwidth of a window, N sum(w^2) / (sum w)^2 (bins); 1.5 for Hann."""
+    w = cosine_window(name, n)
+    return float(n * np.sum(w * w) / np.sum(w) ** 2)
+
+
+def _dirichlet_c(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred Dirichlet kernel sin(pi x) / sin(pi x / n) (n at x = 0)."""
+    s = np.sin(np.pi * x / n)
+    small = np.abs(s) < 1e-12
+    if not small.any():  # the usual case: no bin at the tone itself
+        return np.sin(np.pi * x) / s
+    safe = np.where(small, 1.0, s)
+    return np.where(small, float(n), np.sin(np.pi * x) / safe)
+
+
+def window_kernel(x: np.ndarray, n: int, name: str = "hann") -> np.ndarray:
+    """Centred DTFT of the window: sum_t w_t exp(2 pi i x (t - (n-1)/2) / n).
+
+    This is the spectrum, at a bin ``x`` bins below the tone, of a unit complex tone whose phase
+    is referenced to the middle of the chirp (the exact model used to interpolate peaks).
+
+    Parameters
+    ----------
+    x : ndarray
+        Tone frequency minus bin frequency (bins, any shape).
+    n : int
+        Transform length (samples).
+    name : str
+        Window name.
+
+    Returns
+    -------
+    ndarray of complex, same shape as x
+    """
+    a = _coeffs(name)
+    x = np.asarray(x, dtype=float)
+    k = a[0] * _dirichlet_c(x, n).astype(complex)
+    for m in range(1, len(a)):
+        ph = np.exp(1j * np.pi * m / n)
+        k = k + 0.5 * a[m] * (np.conj(ph) * _dirichlet_c(x + m, n) + ph * _dirichlet_c(x - m, n))
+    return k
+
+
+@functools.lru_cache(maxsize=None)
+def leakage_basis(n: int, span: int, half: int, degree: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Local leakage basis around a peak, in centred bins, and its least-squares projector.
+
+    A tone f_c far from bin k leaks X_k = A (1 - e^{2 pi i f_c}) / (1 - e^{2 pi i (f_c - k) / N}) into an
+    unwindowed spectrum whose phase is referenced to the chirp start: a smooth function of k (the
+    record-boundary discontinuity of the clutter, 1/f). Centred (phase at mid-chirp) it is
+    e^{i pi s (N-1)/N} times a smooth function of the offset s from the peak's bin; any sum of
+    distant tones (and their real-sampling images) has the same form. The basis is that factor
+    times (s / L)^d, d = 0..degree.
+
+    Parameters
+    ----------
+    n : int
+        FFT length N.
+    span : int
+        L: offsets s = -L..L.
+    half : int
+        h: the fit uses |s| <= h; the leakage is fitted on h + 2 <= |s| <= L.
+    degree : int
+        Polynomial degree (2: the leakage of a tone D bins away is modelled to ~(L/D)^3).
+
+    Returns
+    -------
+    basis : ndarray of complex, shape (2L+1, degree+1)
+    projector : ndarray of complex, shape (degree+1, 2L+1)
+        Least-squares coefficients from the outer bins (zero weight on |s| <= h + 1).
+    outer : ndarray of bool, shape (2L+1,)
+    """
+    s = np.arange(-span, span + 1)
+    b = np.exp(1j * np.pi * s * (n - 1) / n)[:, None] * (s[:, None] / span) ** np.arange(degree + 1)[None, :]
+    outer = np.abs(s) >= half + 2
+    bo = b[outer]
+    proj = np.zeros((degree + 1, s.size), dtype=complex)
+    proj[:, outer] = np.linalg.solve(bo.conj().T @ bo, bo.conj().T)
+    return b, proj, outer
+
+
+def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, n: int,
+                          window: str, basis: np.ndarray, iterations: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint least-squares fit of one tone and a smooth leakage, per channel, on all 2L+1 bins of each peak.
+
+    The data of channel n at offsets s = -L..L is modelled as A_n K(x - s) + B(s) c_n: the tone
+    (:func:`window_kernel`) plus the leakage basis B of :func:`leakage_basis` with free per-channel
+    coefficients c_n. Projecting every channel onto the complement of B's columns removes the
+    leakage whatever its size; the tone's frequency then maximises the beamformed projected
+    periodogram |sum_s conj(K_perp(x, s)) z_perp(s)|^2 / sum_s |K_perp|^2 (a 1/8-bin grid over +-1 bin,
+    then Newton), its direction the per-channel projected amplitudes (:func:`refine_direction`).
+    Unlike fitting the leakage on the outer bins and subtracting it, this needs no starting tone: a
+    leakage far above the tag does not pull the fit (the strong-clutter scenes of issue 16 leak up
+    to +17 dB above a 20 dB tag's peak, docs/simulator.md).
+
+    Parameters
+    ----------
+    zz : ndarray of complex, shape (P, n_rx, 2L+1)
+        Centred bins around each coarse peak (other known tones already subtracted).
+    x0, u0 : ndarray, shape (P,)
+        Starting frequency offset (bins; only its sign-free use: the grid covers +-1 bin) and direction cosine.
+    kappa : ndarray, shape (P, n_rx)
+        -sign * 2 pi x_n / lambda (see :func:`refine_direction`).
+    n : int
+        FFT length.
+    window : str
+        Window of the bins (``rect`` in the pipeline).
+    basis : ndarray of complex, shape (2L+1, D)
+        Leakage basis (:func:`leakage_basis`).
+    iterations : int
+        Newton iterations.
+
+    Returns
+    -------
+    x, u, amp : ndarray, shape (P,)
+        Frequency offset (bins), direction cosine and per-channel tone amplitude (phase at mid-chirp).
+    """
+    m = basis.shape[0]
+    half = (m - 1) // 2
+    s = np.arange(-half, half + 1)
+    # Hermitian projector onto the complement of the leakage subspace, and the start grid's projected
+    # kernels (constant for a basis: cached)
+    perp_t, grid, kgc_t, kg_norm = _leakage_projector(basis.tobytes(), basis.shape, n, window)
+    zp = zz @ perp_t
+    n_rx = zz.shape[1]
+
+    def kern(xx: np.ndarray) -> np.ndarray:
+        return window_kernel(xx[:, None] - s, n, window) @ perp_t
+
+    def score(xx: np.ndarray, zb: np.ndarray) -> np.ndarray:
+        k = kern(xx)
+        return np.abs(np.sum(np.conj(k) * zb, axis=-1)) ** 2 / np.sum(np.abs(k) ** 2, axis=-1)
+
+    u = np.asarray(u0, dtype=float).copy()
+    eps = 1e-3
+    for _ in range(2):  # frequency given direction, direction given frequency
+        zb = np.einsum("pnm,pn->pm", zp, np.exp(1j * kappa * u[:, None]))
+        gg = np.abs(zb @ kgc_t) ** 2 / kg_norm
+        x = grid[np.argmax(gg, axis=1)]
+        for _ in range(iterations):
+            gm, g0, gp = score(x - eps, zb), score(x, zb), score(x + eps, zb)
+            d1 = (gp - gm) / (2 * eps)
+            d2 = (gp - 2 * g0 + gm) / eps ** 2
+            step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), np.sign(d1) * 0.05)
+            x = np.minimum(np.maximum(x + np.minimum(np.maximum(step, -0.125), 0.125), -1.0), 1.0)
+        k = kern(x)
+        y = np.einsum("pnm,pm->pn", zp, np.conj(k)) / np.sum(np.abs(k) ** 2, axis=-1)[:, None]
+        u = refine_direction(y, u, kappa, iterations + 1)
+    amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx
+    return x, u, amp
+
+
+@functools.lru_cache(maxsize=16)
+def _leakage_projector(basis_bytes: bytes, shape: tuple, n: int, window: str
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(perp^T, start grid, conj(K_perp(grid))^T, |K_perp(grid)|^2) of :func:`fit_tone_with_leakage` (cached)."""
+    basis = np.frombuffer(basis_bytes, dtype=complex).reshape(shape)
+    m = shape[0]
+    half = (m - 1) // 2
+    s = np.arange(-half, half + 1)
+    q, _ = np.linalg.qr(basis)
+    perp = np.eye(m) - q @ q.conj().T
+    grid = np.linspace(-1.0, 1.0, 17)
+    kg = window_kernel(grid[:, None] - s, n, window) @ perp.T  # (G, M)
+    out = (perp.T, grid, np.conj(kg).T, np.sum(np.abs(kg) ** 2, axis=-1)[None, :])
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterations: int = 3,
+                     grid_start: bool = True) -> np.ndarray:
+    """Frequency of a windowed tone from bins around its peak (Newton on the exact model).
+
+    Maximises |sum_j conj(K(x - j)) z_j|^2 / sum_j |K(x - j)|^2, the least-squares fit of one
+    windowed tone (:func:`window_kernel`) to the bins z_j at offsets j = -h..h from the coarse bin.
+
+    Parameters
+    ----------
+    z : ndarray of complex, shape (P, 2h+1)
+        Centred-phase bins around each coarse peak.
+    x0 : ndarray, shape (P,)
+        Starting offset (bins) from the central bin.
+    n : int
+        FFT length (samples).
+    window : str
+        Window name.
+    iterations : int
+        Newton iterations.
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        Offset of the tone from the central bin (bins), clipped to +-1.
+    """
+    h = (z.shape[-1] - 1) // 2
+    j = np.arange(-h, h + 1)
+    eps = 1e-3
+    x = np.asarray(x0, dtype=float).copy()
+
+    p = x.size
+
+    def g3(xx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # the objective at x - eps, x, x + eps in one evaluation (rows stacked)
+        k = window_kernel(np.concatenate((xx - eps, xx, xx + eps))[:, None] - j, n, window).reshape(3, p, -1)
+        v = np.abs((np.conj(k) * z).sum(axis=-1)) ** 2 / (np.abs(k) ** 2).sum(axis=-1)
+        return v[0], v[1], v[2]
+
+    # start from the best of a 1/8-bin grid: a narrow (rectangular) main lobe is concave only
+    # within ~0.4 bin of the tone, where Newton then converges in a few steps
+    if grid_start:
+        grid, kgc, kgn = _grid_kernel(n, window, h)
+        gg = np.abs(np.einsum("gj,pj->pg", kgc, z)) ** 2 / kgn
+        x = grid[np.argmax(gg, axis=1)]
+    for _ in range(iterations):
+        gm, g0, gp = g3(x)
+        d1 = (gp - gm) / (2 * eps)
+        d2 = (gp - 2 * g0 + gm) / eps ** 2
+        step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), np.sign(d1) * 0.05)
+        x = np.minimum(np.maximum(x + np.minimum(np.maximum(step, -0.125), 0.125), -1.0), 1.0)
+    return x
+
+
+@functools.lru_cache(maxsize=32)
+def _grid_kernel(n: int, window: str, h: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 1/8-bin start grid of :func:`refine_frequency`, its conjugated kernels and their norms (cached)."""
+    j = np.arange(-h, h + 1)
+    grid = np.linspace(-1.0, 1.0, 17)
+    kg = window_kernel(grid[None, :, None] - j[None, None, :], n, window)  # (1, G, J)
+    out = (grid, np.conj(kg[0]), np.sum(np.abs(kg[0]) ** 2, axis=-1))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iterations: int = 3) -> np.ndarray:
+    """Direction cosine maximising |sum_n y_n exp(i kappa_n u)|^2 (Newton, analytic derivatives).
+
+    Parameters
+    ----------
+    y : ndarray of complex, shape (P, n_rx)
+        Per-channel peak values.
+    u0 : ndarray, shape (P,)
+        Starting direction cosines.
+    kappa : ndarray, shape (P, n_rx) or (n_rx,)
+        -sign * 2 pi x_n / lambda (rad per unit direction cosine), so that exp(i kappa u)
+        undoes the steering phase.
+    iterations : int
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        Direction cosines, clipped to [-1, 1].
+    """
+    u = np.asarray(u0, dtype=float).copy()
+    ik = 1j * kappa
+    ky1 = ik * y  # the u-independent factors of the derivatives' terms (same products, same order)
+    ky2 = -(kappa ** 2) * y
+    for _ in range(iterations):
+        e = np.exp(ik * u[:, None])
+        b0 = (y * e).sum(axis=-1)
+        b1 = (ky1 * e).sum(axis=-1)
+        b2 = (ky2 * e).sum(axis=-1)
+        cb0 = np.conj(b0)
+        f1 = 2 * (cb0 * b1).real
+        f2 = 2 * (np.abs(b1) ** 2 + (cb0 * b2).real)
+        # Newton inside the main lobe; outside it (not concave) climb by a fixed step
+        step = np.where(f2 < 0, -f1 / np.where(f2 < 0, f2, -1.0), 0.05 * np.sign(f1))
+        u = np.minimum(np.maximum(u + np.minimum(np.maximum(step, -0.1), 0.1), -1.0), 1.0)
+    return u
