@@ -41,7 +41,6 @@ channels, zero padded to 16384 x 1024).
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,8 +48,8 @@ import scipy.fft as sfft
 
 from .errors import LocalizerError
 from .tone_fit import (WINDOW_COEFFS, _coeffs, _dirichlet_c, _grid_kernel, _leakage_projector, cosine_window,  # noqa: F401
-                       enbw_bins, fit_tone_with_leakage, leakage_basis, refine_direction, refine_frequency,
-                       window_kernel)
+                       enbw_bins, fit_peaks_compiled, fit_peaks_reference, fit_tone_with_leakage, leakage_basis,
+                       refine_direction, refine_frequency, window_kernel)
 
 
 def raw_spectra(samples: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:
@@ -264,7 +263,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                   min_snr_db: float = 15.0, n_beams: int = 24, half_bins: int = 2, guard_bins: int = 2,
                   iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
                   refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None,
-                  deflate: bool = True, preselect: int = 4, leakage_span: int = 12) -> PeakPairs:
+                  deflate: bool = True, preselect: int = 4, leakage_span: int = 12, compiled: bool = True) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
@@ -319,6 +318,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         smooth in the uncentred bins; it is fitted per channel, after removing the tag's own two
         tones, on the bins h+2..L either side of each peak, and subtracted from the fit's bins when
         it stands out of the noise (a chi-square test). 0 disables it.
+    compiled : bool
+        Fit the peaks with the compiled kernel (:func:`localizer.tone_fit.fit_peaks_compiled`, numba);
+        False: the numpy reference (:func:`localizer.tone_fit.fit_peaks_reference`). Same results to
+        ~1e-15 relative (the order of floating-point sums differs).
 
     Returns
     -------
@@ -480,72 +483,16 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     k0 = k0i.astype(float)
     kappa = -sgn[:, None] * 2 * np.pi * xr[None, :] / wavelength_m
     search_window, window = window, refine_window or window
-    x = np.zeros(k0.size)
-
-    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int, grid_start: bool = True):
-        for _ in range(passes):  # alternate frequency (beamformed) and direction (frequency-matched)
-            zb = np.einsum("pnj,pn->pj", zz, np.exp(1j * kappa * u[:, None]))
-            x = refine_frequency(zb, x, n_samples, window, iterations, grid_start)
-            kern = window_kernel(x[:, None] - j, n_samples, window)
-            y = np.einsum("pnj,pj->pn", zz, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
-            u = refine_direction(y, u, kappa, iterations + 1)
-        amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
-        return x, u, amp
-
-    x, u, amp = fit(z, x, u, 1)  # frequency and direction are decoupled for one tone: one pass
-    partner = None
+    partner = np.full(npk, -1)
+    conv = np.ones((npk, n_rx), dtype=complex)
     if same:
-        partner = np.empty(npk, dtype=int)
         partner[pos_up] = pos_lo
         partner[pos_lo] = pos_up
         # partner data calibrated by g (upper) or conj(g) (lower): convert to this peak's calibration
         conv = np.where(sgn[partner][:, None] < 0, (g / np.conj(g))[None, :], (np.conj(g) / g)[None, :])
-
-    def tone(xx, uu, aa, offs, q=None):
-        """Model of peak q's tone (default: each peak's own) in each peak's bins at offsets ``offs``."""
-        if q is None:
-            kern = window_kernel(xx[:, None] - offs, n_samples, window)
-            return (aa[:, None] * np.exp(-1j * kappa * uu[:, None]))[:, :, None] * kern[:, None, :]
-        kern = window_kernel((k0[q] + xx[q])[:, None] - (k0[:, None] + offs), n_samples, window)
-        return (aa[q][:, None] * np.exp(-1j * kappa[q] * uu[q][:, None]) * conv)[:, :, None] * kern[:, None, :]
-
-    zfit = z
-    if same and deflate:
-        # Real sampling: each sideband leaks into its partner's bins (2 f_b away), most with a
-        # rectangular refinement window. Subtract the partner's fitted tone and fit again.
-        zfit = z - tone(x, u, amp, j, partner)
-        x, u, amp = fit(zfit, x, u, 1, grid_start=False)
-    rect_var = noise / (n_rx * float(sum(a0 * a0 for a0 in _coeffs(search_window)[:1])
-                                     + sum(0.5 * am * am for am in _coeffs(search_window)[1:])))
-    leak_ratio = np.zeros(npk)  # leakage power per bin left in the fit's bins / noise per bin
-    leak_meas = np.full(npk, -np.inf)
-    if use_leak:
-        basis, proj, outer = leakage_basis(n_samples, span, h)
-        n_out = int(outer.sum())
-        dof = proj.shape[0] * n_rx
-        for _ in range(3):
-            resid = zs - tone(x, u, amp, jspan)
-            if partner is not None:
-                resid = resid - tone(x, u, amp, jspan, partner)
-            coef = resid @ proj.T  # (P, n_rx, D)
-            fitted = coef @ basis[outer].T
-            lp = np.sum(fitted.real ** 2 + fitted.imag ** 2, axis=(1, 2))  # fitted leakage power, outer bins
-            # noise alone gives lp ~ rect_var * dof (chi-square with 2 dof degrees of freedom)
-            excess = lp / np.maximum(rect_var * dof, 1e-300)
-            on = excess > 1.0 + 4.0 / math.sqrt(dof)
-            leak_meas = np.where(on, 10 * np.log10(np.maximum(lp - rect_var * dof, 1e-300)
-                                                    / (n_rx * n_out * np.maximum(rect_var, 1e-300))), -np.inf)
-            if not on.any():
-                break
-            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins
-            # (fit_tone_with_leakage), the partner's current tone subtracted first
-            sel = np.nonzero(on)[0]
-            zj = zs[sel] - (tone(x, u, amp, jspan, partner)[sel] if partner is not None else 0.0)
-            xs, us, amps = fit_tone_with_leakage(zj, x[sel], u[sel], kappa[sel], n_samples, window, basis, iterations)
-            x, u, amp = x.copy(), u.copy(), amp.copy()
-            x[sel], u[sel], amp[sel] = xs, us, amps
-        # what is left below the test's threshold stays in the floor
-        leak_ratio = np.where(on, 0.0, np.maximum(excess - 1.0, 0.0) * dof / (n_rx * n_out))
+    fit = fit_peaks_compiled if compiled else fit_peaks_reference
+    x, u, amp, leak_meas, leak_ratio = fit(zs, k0, u, kappa, partner, conv, noise, n_samples, window, search_window,
+                                           iterations, h, same and deflate, use_leak)
     k0c = window_kernel(np.zeros(1), n_samples, search_window)[0]  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise * (1.0 + leak_ratio), 1e-30))

@@ -18,6 +18,7 @@ DragonFly paper, section 3.1 (eq. 3, Figure 2).
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -333,3 +334,154 @@ def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iteration
         step = np.where(f2 < 0, -f1 / np.where(f2 < 0, f2, -1.0), 0.05 * np.sign(f1))
         u = np.minimum(np.maximum(u + np.minimum(np.maximum(step, -0.1), 0.1), -1.0), 1.0)
     return u
+
+
+def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
+                        conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
+                        h: int, deflate: bool, use_leak: bool
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The interpolation stage of :func:`localizer.spectrum.measure_peaks` for a block of peaks, in numpy.
+
+    Per peak: one pass of the tone fit on its 2h+1 bins (grid start, frequency Newton on the
+    beamformed bins, direction Newton on the frequency-matched channel values); with real
+    sampling (``deflate``) the partner sideband's fitted tone subtracted and one more pass; with
+    the leakage model (``use_leak``), up to three rounds of a chi-square test of the leakage fitted on
+    the outer bins and, where it fires, the joint tone-and-leakage fit (:func:`fit_tone_with_leakage`).
+    :func:`localizer.peak_kernels.fit_peaks` computes the same, compiled, pair by pair.
+
+    Parameters
+    ----------
+    zs : ndarray of complex, shape (P, n_rx, 2L+1)
+        Centred, calibrated bins around each coarse peak (offsets -L..L; L = h without the leakage model).
+    k0, u0 : ndarray, shape (P,)
+        Coarse bins and direction cosines.
+    kappa : ndarray, shape (P, n_rx)
+        -sign 2 pi x_n / lambda per peak (:func:`refine_direction`).
+    partner : ndarray of int, shape (P,)
+        The other sideband's peak of the same chirp and tag, or -1 (complex sampling).
+    conv : ndarray of complex, shape (P, n_rx)
+        Converts the partner's calibration to this peak's.
+    noise : ndarray of float32, shape (P,)
+        Noise power of one beamformed bin of the search spectrum.
+    n : int
+        FFT length.
+    window, search_window : str
+        Window of ``zs`` and of the search spectrum (``noise``).
+    iterations, h : int
+        Newton iterations; fit half-width (bins).
+    deflate, use_leak : bool
+
+    Returns
+    -------
+    x, u, amp, leak_meas, leak_ratio : ndarray, shape (P,)
+        Offsets from k0 (bins), direction cosines, per-channel amplitudes (complex, phase at
+        mid-chirp), the measured leakage over the noise per bin (dB, -inf if none) and the leakage
+        left in the floor (fraction of the noise per bin).
+    """
+    npk, n_rx, m = zs.shape
+    span = (m - 1) // 2
+    j = np.arange(-h, h + 1)
+    jspan = np.arange(-span, span + 1)
+    z = zs[:, :, span - h:span + h + 1]  # the fit's bins (P, n_rx, 2h+1)
+    x = np.zeros(npk)
+    u = np.asarray(u0, dtype=float)
+
+    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int, grid_start: bool = True):
+        for _ in range(passes):  # alternate frequency (beamformed) and direction (frequency-matched)
+            zb = np.einsum("pnj,pn->pj", zz, np.exp(1j * kappa * u[:, None]))
+            x = refine_frequency(zb, x, n, window, iterations, grid_start)
+            kern = window_kernel(x[:, None] - j, n, window)
+            y = np.einsum("pnj,pj->pn", zz, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
+            u = refine_direction(y, u, kappa, iterations + 1)
+        amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
+        return x, u, amp
+
+    x, u, amp = fit(z, x, u, 1)  # frequency and direction are decoupled for one tone: one pass
+    paired = bool(np.all(partner >= 0)) and npk > 0
+
+    def tone(xx, uu, aa, offs, q=None):
+        """Model of peak q's tone (default: each peak's own) in each peak's bins at offsets ``offs``."""
+        if q is None:
+            kern = window_kernel(xx[:, None] - offs, n, window)
+            return (aa[:, None] * np.exp(-1j * kappa * uu[:, None]))[:, :, None] * kern[:, None, :]
+        kern = window_kernel((k0[q] + xx[q])[:, None] - (k0[:, None] + offs), n, window)
+        return (aa[q][:, None] * np.exp(-1j * kappa[q] * uu[q][:, None]) * conv)[:, :, None] * kern[:, None, :]
+
+    if paired and deflate:
+        # Real sampling: each sideband leaks into its partner's bins (2 f_b away), most with a
+        # rectangular refinement window. Subtract the partner's fitted tone and fit again.
+        zfit = z - tone(x, u, amp, j, partner)
+        x, u, amp = fit(zfit, x, u, 1, grid_start=False)
+    rect_var = noise / (n_rx * _mean_square(search_window))
+    leak_ratio = np.zeros(npk)  # leakage power per bin left in the fit's bins / noise per bin
+    leak_meas = np.full(npk, -np.inf)
+    if use_leak:
+        basis, proj, outer = leakage_basis(n, span, h)
+        n_out = int(outer.sum())
+        dof = proj.shape[0] * n_rx
+        for _ in range(3):
+            resid = zs - tone(x, u, amp, jspan)
+            if paired:
+                resid = resid - tone(x, u, amp, jspan, partner)
+            coef = resid @ proj.T  # (P, n_rx, D)
+            fitted = coef @ basis[outer].T
+            lp = np.sum(fitted.real ** 2 + fitted.imag ** 2, axis=(1, 2))  # fitted leakage power, outer bins
+            # noise alone gives lp ~ rect_var * dof (chi-square with 2 dof degrees of freedom)
+            excess = lp / np.maximum(rect_var * dof, 1e-300)
+            on = excess > 1.0 + 4.0 / math.sqrt(dof)
+            leak_meas = np.where(on, 10 * np.log10(np.maximum(lp - rect_var * dof, 1e-300)
+                                                    / (n_rx * n_out * np.maximum(rect_var, 1e-300))), -np.inf)
+            if not on.any():
+                break
+            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins
+            # (fit_tone_with_leakage), the partner's current tone subtracted first
+            sel = np.nonzero(on)[0]
+            zj = zs[sel] - (tone(x, u, amp, jspan, partner)[sel] if paired else 0.0)
+            xs, us, amps = fit_tone_with_leakage(zj, x[sel], u[sel], kappa[sel], n, window, basis, iterations)
+            x, u, amp = x.copy(), u.copy(), amp.copy()
+            x[sel], u[sel], amp[sel] = xs, us, amps
+        # what is left below the test's threshold stays in the floor
+        leak_ratio = np.where(on, 0.0, np.maximum(excess - 1.0, 0.0) * dof / (n_rx * n_out))
+    return x, u, amp, leak_meas, leak_ratio
+
+
+def _mean_square(window: str) -> float:
+    """Mean square of a cosine-sum window, a_0^2 + sum_m a_m^2 / 2 (0.375 for Hann)."""
+    a = _coeffs(window)
+    return float(sum(a0 * a0 for a0 in a[:1]) + sum(0.5 * am * am for am in a[1:]))
+
+
+def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
+                       conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
+                       h: int, deflate: bool, use_leak: bool
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`fit_peaks_reference`, compiled (:func:`localizer.peak_kernels.fit_peaks`; same arguments and results)."""
+    from .peak_kernels import fit_peaks  # numba: imported (and compiled or loaded from its cache) on first use
+
+    npk, n_rx, m = zs.shape
+    span = (m - 1) // 2
+    c = np.ascontiguousarray
+    return fit_peaks(c(zs, dtype=np.complex128), c(k0, dtype=float), c(u0, dtype=float), c(kappa, dtype=float),
+                     c(partner, dtype=np.int64), c(conv, dtype=np.complex128), c(noise, dtype=np.float32), int(n),
+                     int(iterations), int(h), bool(deflate), bool(use_leak), float(n_rx * _mean_square(search_window)),
+                     *_compiled_constants(int(n), window, int(h), int(span), bool(use_leak)))
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_constants(n: int, window: str, h: int, span: int, use_leak: bool) -> tuple[np.ndarray, ...]:
+    """The constant arrays of :func:`localizer.peak_kernels.fit_peaks`, C-contiguous and read-only (one compiled signature)."""
+    ph = np.array([np.exp(1j * np.pi * m / n) for m in range(len(_coeffs(window)))])
+    grid, kgc, kgn = _grid_kernel(n, window, h)
+    if use_leak:
+        basis, proj, outer = leakage_basis(n, span, h)
+        _, lgrid, kgc_t, kg_norm = _leakage_projector(basis.tobytes(), basis.shape, n, window)
+        q, _ = np.linalg.qr(basis)  # perp = I - q q^H, as in _leakage_projector
+        leak = (basis[outer], proj, q, np.conj(q), lgrid, kgc_t.T, kg_norm[0])
+    else:
+        z = np.zeros((1, 1), dtype=complex)
+        leak = (z, z, z, z, np.zeros(1), z, np.zeros(1))
+    out = tuple(np.array(v, order="C") for v in (np.array(_coeffs(window), dtype=float), ph.real, ph.imag) + leak
+                + (grid, kgc, kgn))
+    for v in out:
+        v.flags.writeable = False
+    return out

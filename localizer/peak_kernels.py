@@ -1,0 +1,360 @@
+"""Compiled per-peak fit of :func:`localizer.spectrum.measure_peaks` (numba).
+
+The interpolation stage of the pipeline -- each peak's frequency and direction Newton steps, the
+deflation of the partner sideband, the chi-square test of the local leakage model and the joint
+tone-and-leakage fit -- runs here peak pair by peak pair in one compiled call, instead of ~100
+numpy calls on arrays of a few peaks (whose per-call overhead was most of the live chirp's time,
+issue 16 item 6, docs/localizer.md "Speed"). The arithmetic is that of the numpy reference in
+:mod:`localizer.tone_fit` (same formulas, same step rules, same clipping); only the order of the
+floating-point sums differs, so results agree to ~1e-15 relative (``tests/test_peak_kernels.py``).
+
+Compiled on first use and cached on disk (``cache=True``, no fastmath); importing this module
+imports numba, so :mod:`localizer.spectrum` imports it only when the pipeline first fits a peak.
+
+References
+----------
+DragonFly paper, section 3.1 (eq. 3); :mod:`localizer.tone_fit` for the model.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_EPS = 1e-3  # finite-difference step of the frequency Newton (bins), as in localizer.tone_fit
+_JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
+
+
+@njit(**_JIT)
+def _dirichlet(num, x, n):
+    """sin(pi x) / sin(pi x / n) (n at x = 0), the numerator sin(pi x) given."""
+    s = math.sin(math.pi * x / n)
+    return float(n) if abs(s) < 1e-12 else num / s
+
+
+@njit(**_JIT)
+def _kernel_row(x0, offs, n, a, phr, phi, out):
+    """out[c] = window_kernel(x0 - offs[c], n, window) for integer offsets (a = window coefficients,
+    ph = exp(i pi m / n)); sin(pi (x0 - j)) = (-1)^j sin(pi x0), so one numerator sine per row."""
+    sx = math.sin(math.pi * x0)
+    for c in range(offs.size):
+        x = x0 - offs[c]
+        num = -sx if (int(offs[c]) & 1) else sx
+        re = a[0] * _dirichlet(num, x, n)
+        im = 0.0
+        for m in range(1, a.size):
+            nm = -num if (m & 1) else num
+            d1 = _dirichlet(nm, x + m, n)
+            d2 = _dirichlet(nm, x - m, n)
+            cm = 0.5 * a[m]
+            re = re + cm * (phr[m] * d1 + phr[m] * d2)
+            im = im + cm * (-phi[m] * d1 + phi[m] * d2)
+        out[c] = complex(re, im)
+
+
+@njit(**_JIT)
+def _tone_sub(out, e, amp, x, u, kappa, base_q, base_p, conv, offs, n, a, phr, phi, w, k):
+    """out[e, i, s] -= amp exp(-i kappa_i u) conv_i K((base_q + x) - (base_p + offs_s)): a fitted tone's model in a
+    peak's bins (its own: bases 0 and conv 1; its partner's: the coarse bins and the calibration change).
+    w (n_rx,), k (M,): work arrays."""
+    for i in range(out.shape[1]):
+        t = -(kappa[i] * u)
+        w[i] = amp * complex(math.cos(t), math.sin(t)) * conv[i]
+    _kernel_row((base_q + x) - base_p, offs, n, a, phr, phi, k)
+    for s in range(offs.size):
+        for i in range(out.shape[1]):
+            out[e, i, s] -= w[i] * k[s]
+
+
+@njit(**_JIT)
+def _fit_tone(zz, e, x, u, kappa, offs, passes, use_grid, project, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr,
+              phi, d, zb, k, kp, y, t_d):
+    """Least-squares fit of one tone to the bins zz[e] (n_rx, M) at offsets ``offs``, from (x, u); returns (x, u, amp).
+
+    Per pass (:func:`localizer.tone_fit.refine_frequency`, :func:`~localizer.tone_fit.refine_direction`): the
+    bins beamformed at u; the frequency from the best point of the start grid (``use_grid``), then Newton
+    on |sum conj(K) zb|^2 / sum |K|^2 (central differences); the channel values matched to K; the
+    direction by Newton on |sum y exp(i kappa u)|^2. With ``project`` the data and the kernel are first
+    projected onto the complement of the leakage subspace (orthonormal basis q_l (M, D), qc_l its conjugate:
+    the joint tone-and-leakage fit, :func:`localizer.tone_fit.fit_tone_with_leakage`). d (n_rx, M), zb, k,
+    kp (M), y (n_rx), t_d (D): work arrays.
+    """
+    n_rx = zz.shape[1]
+    m = offs.size
+    nd = q_l.shape[1]
+    for i in range(n_rx):
+        for c in range(m):
+            d[i, c] = zz[e, i, c]
+        if project:  # d = zz perp^T = zz - (zz conj(Q)) Q^T, Q an orthonormal basis of the leakage subspace
+            for b in range(nd):
+                s = 0j
+                for r in range(m):
+                    s += zz[e, i, r] * qc_l[r, b]
+                t_d[b] = s
+            for c in range(m):
+                s = 0j
+                for b in range(nd):
+                    s += q_l[c, b] * t_d[b]
+                d[i, c] -= s
+    g = np.empty(3)
+    for _ in range(passes):
+        for i in range(n_rx):
+            t = kappa[i] * u
+            y[i] = complex(math.cos(t), math.sin(t))  # y: the steering undone, for now
+        for c in range(m):
+            s = 0j
+            for i in range(n_rx):
+                s += d[i, c] * y[i]
+            zb[c] = s
+        if use_grid:
+            best = -1.0
+            for q in range(grid.size):
+                s = 0j
+                for c in range(m):
+                    s += kgc[q, c] * zb[c]
+                v = abs(s) ** 2 / kgn[q]
+                if v > best:
+                    best = v
+                    x = grid[q]
+        nrm = 1.0
+        n_eval = 3 * iterations + 1  # three objective values per Newton step, then the kernel at the result
+        for it in range(n_eval):
+            last = it == n_eval - 1
+            xx = x if last else x + ((it % 3) - 1.0) * _EPS
+            _kernel_row(xx, offs, n, a, phr, phi, k)
+            if project:
+                for b in range(nd):
+                    s = 0j
+                    for r in range(m):
+                        s += k[r] * qc_l[r, b]
+                    t_d[b] = s
+            nrm = 0.0
+            for c in range(m):
+                kp[c] = k[c]
+                if project:
+                    s = 0j
+                    for b in range(nd):
+                        s += q_l[c, b] * t_d[b]
+                    kp[c] -= s
+                nrm += abs(kp[c]) ** 2
+            if last:
+                break
+            s = 0j
+            for c in range(m):
+                s += kp[c].conjugate() * zb[c]
+            g[it % 3] = abs(s) ** 2 / nrm
+            if it % 3 == 2:
+                d1 = (g[2] - g[0]) / (2 * _EPS)
+                d2 = (g[2] - 2 * g[1] + g[0]) / _EPS ** 2
+                if d2 < 0:
+                    step = -d1 / d2
+                else:
+                    step = 0.05 if d1 > 0 else (-0.05 if d1 < 0 else 0.0)
+                x = min(max(x + min(max(step, -0.125), 0.125), -1.0), 1.0)
+        for i in range(n_rx):
+            s = 0j
+            for c in range(m):
+                s += d[i, c] * kp[c].conjugate()
+            y[i] = s / nrm
+        for _ in range(iterations + 1):
+            b0 = 0j
+            b1 = 0j
+            b2 = 0j
+            for i in range(n_rx):
+                t = kappa[i] * u
+                ei = complex(math.cos(t), math.sin(t))
+                b0 += y[i] * ei
+                b1 += complex(-kappa[i] * y[i].imag, kappa[i] * y[i].real) * ei
+                b2 += (-(kappa[i] ** 2) * y[i]) * ei
+            cb0 = b0.conjugate()
+            f1 = 2 * (cb0 * b1).real
+            f2 = 2 * (abs(b1) ** 2 + (cb0 * b2).real)
+            # Newton inside the main lobe; outside it (not concave) climb by a fixed step
+            if f2 < 0:
+                step = -f1 / f2
+            else:
+                step = 0.05 if f1 > 0 else (-0.05 if f1 < 0 else 0.0)
+            u = min(max(u + min(max(step, -0.1), 0.1), -1.0), 1.0)
+    amp = 0j
+    for i in range(n_rx):
+        t = kappa[i] * u
+        amp += y[i] * complex(math.cos(t), math.sin(t))
+    return x, u, amp / n_rx
+
+
+@njit(**_JIT)
+def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak, rect_var_den, a, phr, phi,
+              basis_outer, proj, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn):
+    """Fit every peak of a block: :func:`localizer.tone_fit.fit_peaks_reference`, pair by pair.
+
+    Parameters
+    ----------
+    zs : ndarray of complex128, shape (P, n_rx, 2L+1)
+        Centred, calibrated bins around each coarse peak (offsets -L..L).
+    k0, u0 : ndarray of float, shape (P,)
+        Coarse bins and direction cosines.
+    kappa : ndarray of float, shape (P, n_rx)
+        -sign 2 pi x_n / lambda per peak.
+    partner : ndarray of int64, shape (P,)
+        The other sideband's peak of the same chirp and tag (real sampling), or -1.
+    conv : ndarray of complex128, shape (P, n_rx)
+        Converts the partner's calibration to this peak's.
+    noise : ndarray of float32, shape (P,)
+        Noise power of one beamformed bin of the search spectrum.
+    n : int
+        FFT length.
+    iterations, h : int
+        Newton iterations; fit half-width (bins).
+    deflate, use_leak : bool
+        Partner deflation; leakage model.
+    rect_var_den : float
+        n_rx times the search window's mean square.
+    a, phr, phi : ndarray of float
+        Refinement window coefficients and cos, sin (pi m / n).
+    basis_outer, proj : ndarray of complex128
+        Leakage basis on the outer bins (n_out, D) and its least-squares projector (D, 2L+1).
+    q_l, qc_l, lgrid, lkgc, lkgn : ndarray
+        Orthonormal basis of the leakage subspace (2L+1, D) and its conjugate, start grid, its conjugated
+        projected kernels (G, 2L+1) and their norms (the joint tone-and-leakage fit).
+    grid, kgc, kgn : ndarray
+        Start grid of the plain fit, its conjugated kernels (G, 2h+1) and norms.
+
+    Returns
+    -------
+    x, u, amp, leak_meas, leak_ratio : ndarray, shape (P,)
+        As :func:`localizer.tone_fit.fit_peaks_reference`.
+    """
+    npk, n_rx, m = zs.shape
+    span = (m - 1) // 2
+    nj = 2 * h + 1
+    # run-time flags and counts: a literal argument (True, 1, 2) would compile _fit_tone once per value
+    yes = npk >= 0
+    n_pass = np.empty(2, dtype=np.int64)
+    n_pass[0] = 1
+    n_pass[1] = 2
+    offs_fit = np.empty(nj)
+    for j in range(nj):
+        offs_fit[j] = j - h
+    offs_span = np.empty(m)
+    for j in range(m):
+        offs_span[j] = j - span
+    one = np.ones(n_rx, dtype=np.complex128)
+    x_o = np.zeros(npk)
+    u_o = np.empty(npk)
+    a_o = np.empty(npk, dtype=np.complex128)
+    lm_o = np.empty(npk)
+    lr_o = np.zeros(npk)
+    zf = np.empty((2, n_rx, nj), dtype=np.complex128)
+    res = np.empty((2, n_rx, m), dtype=np.complex128)
+    d = np.empty((n_rx, m), dtype=np.complex128)
+    zb = np.empty(m, dtype=np.complex128)
+    k = np.empty(m, dtype=np.complex128)
+    kp = np.empty(m, dtype=np.complex128)
+    y = np.empty(n_rx, dtype=np.complex128)
+    w = np.empty(n_rx, dtype=np.complex128)
+    xs = np.empty(2)
+    us = np.empty(2)
+    amps = np.empty(2, dtype=np.complex128)
+    pk = np.empty(2, dtype=np.int64)
+    excess = np.zeros(2)
+    on = np.zeros(2, dtype=np.bool_)
+    n_out = basis_outer.shape[0]
+    nd = proj.shape[0]
+    dof = nd * n_rx
+    coef = np.empty(nd, dtype=np.complex128)
+    t_d = np.empty(q_l.shape[1], dtype=np.complex128)
+    thr = 1.0 + 4.0 / math.sqrt(dof)
+    for p in range(npk):
+        lm_o[p] = -np.inf
+        u_o[p] = u0[p]
+    for p0 in range(npk):
+        q0 = partner[p0]
+        if q0 >= 0 and q0 < p0:
+            continue  # fitted with its pair
+        npair = 1 if q0 < 0 else 2
+        pk[0] = p0
+        pk[1] = q0
+        # stage 0: the fit's 2h+1 bins from the start grid (frequency and direction are decoupled for one
+        # tone: one pass); stage 1 (real sampling): each sideband leaks into its partner's bins, so the
+        # partner's fitted tone is subtracted and the fit repeated from where it was
+        for stage in range(2 if (npair == 2 and deflate) else 1):
+            for e in range(npair):
+                p = pk[e]
+                xs[e], us[e], amps[e] = x_o[p], u_o[p], a_o[p]
+                for i in range(n_rx):
+                    for j in range(nj):
+                        zf[e, i, j] = zs[p, i, span - h + j]
+            if stage == 1:
+                for e in range(2):
+                    p, q = pk[e], pk[1 - e]
+                    _tone_sub(zf, e, amps[1 - e], xs[1 - e], us[1 - e], kappa[q], k0[q], k0[p], conv[p], offs_fit,
+                              n, a, phr, phi, w, k)
+            for e in range(npair):
+                p = pk[e]
+                x_o[p], u_o[p], a_o[p] = _fit_tone(zf, e, xs[e], us[e], kappa[p], offs_fit, n_pass[0], stage == 0,
+                                                   not yes, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi,
+                                                   d, zb, k, kp, y, t_d)
+        if not use_leak:
+            continue
+        for _ in range(3):
+            any_on = False
+            for e in range(npair):
+                p = pk[e]
+                for i in range(n_rx):
+                    for j in range(m):
+                        res[e, i, j] = zs[p, i, j]
+                _tone_sub(res, e, a_o[p], x_o[p], u_o[p], kappa[p], 0.0, 0.0, one, offs_span, n, a, phr, phi, w, k)
+                if npair == 2:
+                    q = pk[1 - e]
+                    _tone_sub(res, e, a_o[q], x_o[q], u_o[q], kappa[q], k0[q], k0[p], conv[p], offs_span, n, a,
+                              phr, phi, w, k)
+                # the leakage fitted on the outer bins; the noise figures in single precision, as measured
+                rv = np.float32(noise[p] / np.float32(rect_var_den))
+                rvd = np.float32(rv * np.float32(dof))
+                lp = 0.0
+                for i in range(n_rx):
+                    for c in range(nd):
+                        s = 0j
+                        for j in range(m):
+                            s += res[e, i, j] * proj[c, j]
+                        coef[c] = s
+                    for o in range(n_out):
+                        f = 0j
+                        for c in range(nd):
+                            f += coef[c] * basis_outer[o, c]
+                        lp += f.real ** 2 + f.imag ** 2
+                # noise alone gives lp ~ rect_var * dof (chi-square with 2 dof degrees of freedom)
+                excess[e] = lp / float(max(rvd, np.float32(0.0)))
+                on[e] = excess[e] > thr
+                if on[e]:
+                    den = np.float32(np.float32(n_rx * n_out) * max(rv, np.float32(0.0)))
+                    lm_o[p] = 10 * math.log10(max(lp - float(rvd), 1e-300) / float(den))
+                    any_on = True
+                else:
+                    lm_o[p] = -np.inf
+            if not any_on:
+                break
+            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins, the partner's
+            # current tone subtracted first (both partners' data before either is refitted)
+            for e in range(npair):
+                if on[e]:
+                    p = pk[e]
+                    for i in range(n_rx):
+                        for j in range(m):
+                            res[e, i, j] = zs[p, i, j]
+                    if npair == 2:
+                        q = pk[1 - e]
+                        _tone_sub(res, e, a_o[q], x_o[q], u_o[q], kappa[q], k0[q], k0[p], conv[p], offs_span, n, a,
+                                  phr, phi, w, k)
+            for e in range(npair):
+                if on[e]:
+                    p = pk[e]
+                    x_o[p], u_o[p], a_o[p] = _fit_tone(res, e, 0.0, u_o[p], kappa[p], offs_span, n_pass[1], yes, yes, q_l,
+                                                       qc_l, lgrid, lkgc, lkgn, iterations, n, a, phr, phi, d, zb, k,
+                                                       kp, y, t_d)
+        for e in range(npair):
+            if not on[e]:  # what is left below the test's threshold stays in the floor
+                lr_o[pk[e]] = max(excess[e] - 1.0, 0.0) * dof / (n_rx * n_out)
+    return x_o, u_o, a_o, lm_o, lr_o
