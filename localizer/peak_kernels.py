@@ -28,26 +28,28 @@ _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as
 
 
 @njit(**_JIT)
-def _dirichlet(num, x, n):
-    """sin(pi x) / sin(pi x / n) (n at x = 0), the numerator sin(pi x) given."""
-    s = math.sin(math.pi * x / n)
-    return float(n) if abs(s) < 1e-12 else num / s
+def _kernel_row(x0, half, n, a, phr, phi, ct, st, out):
+    """out[c] = window_kernel(x0 - j, n, window) for the offsets j = c - half = -half..half.
 
-
-@njit(**_JIT)
-def _kernel_row(x0, offs, n, a, phr, phi, out):
-    """out[c] = window_kernel(x0 - offs[c], n, window) for integer offsets (a = window coefficients,
-    ph = exp(i pi m / n)); sin(pi (x0 - j)) = (-1)^j sin(pi x0), so one numerator sine per row."""
+    a: window coefficients; ph = exp(i pi m / n); ct, st: cos and sin(pi j / n) for j = -T..T (index j + T).
+    sin(pi (x0 - j)) = (-1)^j sin(pi x0) and sin(pi (x0 - j) / n) by the angle sum: three sines per row.
+    """
+    t0 = (ct.size - 1) // 2
     sx = math.sin(math.pi * x0)
-    for c in range(offs.size):
-        x = x0 - offs[c]
-        num = -sx if (int(offs[c]) & 1) else sx
-        re = a[0] * _dirichlet(num, x, n)
+    sa = math.sin(math.pi * x0 / n)
+    ca = math.cos(math.pi * x0 / n)
+    for c in range(2 * half + 1):
+        j = c - half
+        num = -sx if (j & 1) else sx
+        den = sa * ct[t0 + j] - ca * st[t0 + j]
+        re = a[0] * (float(n) if abs(den) < 1e-12 else num / den)
         im = 0.0
         for m in range(1, a.size):
             nm = -num if (m & 1) else num
-            d1 = _dirichlet(nm, x + m, n)
-            d2 = _dirichlet(nm, x - m, n)
+            den1 = sa * ct[t0 + j - m] - ca * st[t0 + j - m]  # x + m
+            den2 = sa * ct[t0 + j + m] - ca * st[t0 + j + m]  # x - m
+            d1 = float(n) if abs(den1) < 1e-12 else nm / den1
+            d2 = float(n) if abs(den2) < 1e-12 else nm / den2
             cm = 0.5 * a[m]
             re = re + cm * (phr[m] * d1 + phr[m] * d2)
             im = im + cm * (-phi[m] * d1 + phi[m] * d2)
@@ -55,39 +57,39 @@ def _kernel_row(x0, offs, n, a, phr, phi, out):
 
 
 @njit(**_JIT)
-def _tone_sub(out, e, amp, x, u, kappa, base_q, base_p, conv, offs, n, a, phr, phi, w, k):
-    """out[e, i, s] -= amp exp(-i kappa_i u) conv_i K((base_q + x) - (base_p + offs_s)): a fitted tone's model in a
-    peak's bins (its own: bases 0 and conv 1; its partner's: the coarse bins and the calibration change).
-    w (n_rx,), k (M,): work arrays."""
+def _tone_sub(out, e, amp, x, u, kappa, base_q, base_p, conv, half, n, a, phr, phi, ct, st, w, k):
+    """out[e, i, s] -= amp exp(-i kappa_i u) conv_i K((base_q + x) - (base_p + s)), s = -half..half: the partner's
+    fitted tone (coarse bin base_q) in a peak's bins (coarse bin base_p). w (n_rx,), k (2 half + 1,): work arrays."""
     for i in range(out.shape[1]):
         t = -(kappa[i] * u)
         w[i] = amp * complex(math.cos(t), math.sin(t)) * conv[i]
-    _kernel_row((base_q + x) - base_p, offs, n, a, phr, phi, k)
-    for s in range(offs.size):
-        for i in range(out.shape[1]):
+    _kernel_row((base_q + x) - base_p, half, n, a, phr, phi, ct, st, k)
+    for i in range(out.shape[1]):
+        for s in range(2 * half + 1):
             out[e, i, s] -= w[i] * k[s]
 
 
 @njit(**_JIT)
-def _fit_tone(zz, e, x, u, kappa, offs, passes, use_grid, project, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr,
-              phi, d, zb, k, kp, y, t_d):
-    """Least-squares fit of one tone to the bins zz[e] (n_rx, M) at offsets ``offs``, from (x, u); returns (x, u, amp).
+def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr,
+              phi, ct, st, d, zb, k, y, t_d):
+    """Least-squares fit of one tone to the bins zz[e] (n_rx, 2 half + 1), from (x, u); returns (x, u, amp).
 
     Per pass (:func:`localizer.tone_fit.refine_frequency`, :func:`~localizer.tone_fit.refine_direction`): the
     bins beamformed at u; the frequency from the best point of the start grid (``use_grid``), then Newton
     on |sum conj(K) zb|^2 / sum |K|^2 (central differences); the channel values matched to K; the
-    direction by Newton on |sum y exp(i kappa u)|^2. With ``project`` the data and the kernel are first
-    projected onto the complement of the leakage subspace (orthonormal basis q_l (M, D), qc_l its conjugate:
-    the joint tone-and-leakage fit, :func:`localizer.tone_fit.fit_tone_with_leakage`). d (n_rx, M), zb, k,
-    kp (M), y (n_rx), t_d (D): work arrays.
+    direction by Newton on |sum y exp(i kappa u)|^2. With ``project`` the data are first projected onto
+    the complement of the leakage subspace (orthonormal basis q_l (M, D), qc_l its conjugate: the joint
+    tone-and-leakage fit, :func:`localizer.tone_fit.fit_tone_with_leakage`); the kernel's projection then
+    only enters its norm (|P K|^2 = |K|^2 - |Q^H K|^2; conj(P K) . zb = conj(K) . zb for projected data).
+    d (n_rx, M), zb, k (M), y (n_rx), t_d (D): work arrays.
     """
     n_rx = zz.shape[1]
-    m = offs.size
+    m = 2 * half + 1
     nd = q_l.shape[1]
     for i in range(n_rx):
         for c in range(m):
             d[i, c] = zz[e, i, c]
-        if project:  # d = zz perp^T = zz - (zz conj(Q)) Q^T, Q an orthonormal basis of the leakage subspace
+        if project:  # d = zz perp^T = zz - (zz conj(Q)) Q^T
             for b in range(nd):
                 s = 0j
                 for r in range(m):
@@ -114,7 +116,7 @@ def _fit_tone(zz, e, x, u, kappa, offs, passes, use_grid, project, q_l, qc_l, gr
                 s = 0j
                 for c in range(m):
                     s += kgc[q, c] * zb[c]
-                v = abs(s) ** 2 / kgn[q]
+                v = (s.real * s.real + s.imag * s.imag) / kgn[q]
                 if v > best:
                     best = v
                     x = grid[q]
@@ -123,28 +125,22 @@ def _fit_tone(zz, e, x, u, kappa, offs, passes, use_grid, project, q_l, qc_l, gr
         for it in range(n_eval):
             last = it == n_eval - 1
             xx = x if last else x + ((it % 3) - 1.0) * _EPS
-            _kernel_row(xx, offs, n, a, phr, phi, k)
+            _kernel_row(xx, half, n, a, phr, phi, ct, st, k)
+            nrm = 0.0
+            for c in range(m):
+                nrm += k[c].real * k[c].real + k[c].imag * k[c].imag
             if project:
                 for b in range(nd):
                     s = 0j
                     for r in range(m):
-                        s += k[r] * qc_l[r, b]
-                    t_d[b] = s
-            nrm = 0.0
-            for c in range(m):
-                kp[c] = k[c]
-                if project:
-                    s = 0j
-                    for b in range(nd):
-                        s += q_l[c, b] * t_d[b]
-                    kp[c] -= s
-                nrm += abs(kp[c]) ** 2
+                        s += qc_l[r, b] * k[r]
+                    nrm -= s.real * s.real + s.imag * s.imag
             if last:
                 break
             s = 0j
             for c in range(m):
-                s += kp[c].conjugate() * zb[c]
-            g[it % 3] = abs(s) ** 2 / nrm
+                s += k[c].conjugate() * zb[c]
+            g[it % 3] = (s.real * s.real + s.imag * s.imag) / nrm
             if it % 3 == 2:
                 d1 = (g[2] - g[0]) / (2 * _EPS)
                 d2 = (g[2] - 2 * g[1] + g[0]) / _EPS ** 2
@@ -156,7 +152,7 @@ def _fit_tone(zz, e, x, u, kappa, offs, passes, use_grid, project, q_l, qc_l, gr
         for i in range(n_rx):
             s = 0j
             for c in range(m):
-                s += d[i, c] * kp[c].conjugate()
+                s += d[i, c] * k[c].conjugate()
             y[i] = s / nrm
         for _ in range(iterations + 1):
             b0 = 0j
@@ -170,7 +166,7 @@ def _fit_tone(zz, e, x, u, kappa, offs, passes, use_grid, project, q_l, qc_l, gr
                 b2 += (-(kappa[i] ** 2) * y[i]) * ei
             cb0 = b0.conjugate()
             f1 = 2 * (cb0 * b1).real
-            f2 = 2 * (abs(b1) ** 2 + (cb0 * b2).real)
+            f2 = 2 * (b1.real * b1.real + b1.imag * b1.imag + (cb0 * b2).real)
             # Newton inside the main lobe; outside it (not concave) climb by a fixed step
             if f2 < 0:
                 step = -f1 / f2
@@ -186,7 +182,7 @@ def _fit_tone(zz, e, x, u, kappa, offs, passes, use_grid, project, q_l, qc_l, gr
 
 @njit(**_JIT)
 def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak, rect_var_den, a, phr, phi,
-              basis_outer, proj, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn):
+              ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn):
     """Fit every peak of a block: :func:`localizer.tone_fit.fit_peaks_reference`, pair by pair.
 
     Parameters
@@ -213,8 +209,12 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         n_rx times the search window's mean square.
     a, phr, phi : ndarray of float
         Refinement window coefficients and cos, sin (pi m / n).
-    basis_outer, proj : ndarray of complex128
-        Leakage basis on the outer bins (n_out, D) and its least-squares projector (D, 2L+1).
+    ct, st : ndarray of float
+        cos and sin (pi j / n), j = -T..T (T >= L + number of window terms).
+    proj, gram : ndarray of complex128
+        Leakage coefficients' least-squares projector (D, 2L+1) and the Gram matrix B^H B (D, D) of the
+        leakage basis on its n_out outer bins (the fitted leakage power is c^H G c).
+    n_out : int
     q_l, qc_l, lgrid, lkgc, lkgn : ndarray
         Orthonormal basis of the leakage subspace (2L+1, D) and its conjugate, start grid, its conjugated
         projected kernels (G, 2L+1) and their norms (the joint tone-and-leakage fit).
@@ -234,12 +234,6 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     n_pass = np.empty(2, dtype=np.int64)
     n_pass[0] = 1
     n_pass[1] = 2
-    offs_fit = np.empty(nj)
-    for j in range(nj):
-        offs_fit[j] = j - h
-    offs_span = np.empty(m)
-    for j in range(m):
-        offs_span[j] = j - span
     one = np.ones(n_rx, dtype=np.complex128)
     x_o = np.zeros(npk)
     u_o = np.empty(npk)
@@ -251,7 +245,6 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     d = np.empty((n_rx, m), dtype=np.complex128)
     zb = np.empty(m, dtype=np.complex128)
     k = np.empty(m, dtype=np.complex128)
-    kp = np.empty(m, dtype=np.complex128)
     y = np.empty(n_rx, dtype=np.complex128)
     w = np.empty(n_rx, dtype=np.complex128)
     xs = np.empty(2)
@@ -260,10 +253,10 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     pk = np.empty(2, dtype=np.int64)
     excess = np.zeros(2)
     on = np.zeros(2, dtype=np.bool_)
-    n_out = basis_outer.shape[0]
     nd = proj.shape[0]
     dof = nd * n_rx
-    coef = np.empty(nd, dtype=np.complex128)
+    coef = np.empty((n_rx, nd), dtype=np.complex128)
+    pkern = np.empty(nd, dtype=np.complex128)
     t_d = np.empty(q_l.shape[1], dtype=np.complex128)
     thr = 1.0 + 4.0 / math.sqrt(dof)
     for p in range(npk):
@@ -289,43 +282,54 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             if stage == 1:
                 for e in range(2):
                     p, q = pk[e], pk[1 - e]
-                    _tone_sub(zf, e, amps[1 - e], xs[1 - e], us[1 - e], kappa[q], k0[q], k0[p], conv[p], offs_fit,
-                              n, a, phr, phi, w, k)
+                    _tone_sub(zf, e, amps[1 - e], xs[1 - e], us[1 - e], kappa[q], k0[q], k0[p], conv[p], h, n, a,
+                              phr, phi, ct, st, w, k)
             for e in range(npair):
                 p = pk[e]
-                x_o[p], u_o[p], a_o[p] = _fit_tone(zf, e, xs[e], us[e], kappa[p], offs_fit, n_pass[0], stage == 0,
-                                                   not yes, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi,
-                                                   d, zb, k, kp, y, t_d)
+                x_o[p], u_o[p], a_o[p] = _fit_tone(zf, e, xs[e], us[e], kappa[p], h, n_pass[0], stage == 0, not yes,
+                                                   q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi, ct, st, d,
+                                                   zb, k, y, t_d)
         if not use_leak:
             continue
         for _ in range(3):
             any_on = False
+            # each peak's bins less its partner's current tone (the joint fit's data, for both partners before
+            # either is refitted); the test's residual also less its own tone
             for e in range(npair):
                 p = pk[e]
                 for i in range(n_rx):
                     for j in range(m):
                         res[e, i, j] = zs[p, i, j]
-                _tone_sub(res, e, a_o[p], x_o[p], u_o[p], kappa[p], 0.0, 0.0, one, offs_span, n, a, phr, phi, w, k)
                 if npair == 2:
                     q = pk[1 - e]
-                    _tone_sub(res, e, a_o[q], x_o[q], u_o[q], kappa[q], k0[q], k0[p], conv[p], offs_span, n, a,
-                              phr, phi, w, k)
-                # the leakage fitted on the outer bins; the noise figures in single precision, as measured
-                rv = np.float32(noise[p] / np.float32(rect_var_den))
-                rvd = np.float32(rv * np.float32(dof))
+                    _tone_sub(res, e, a_o[q], x_o[q], u_o[q], kappa[q], k0[q], k0[p], conv[p], span, n, a, phr, phi,
+                              ct, st, w, k)
+            for e in range(npair):
+                p = pk[e]
+                # the leakage coefficients of the residual: proj (res - own tone) = proj res - w_i proj K
+                _kernel_row(x_o[p], span, n, a, phr, phi, ct, st, k)
+                for b in range(nd):
+                    s = 0j
+                    for j in range(m):
+                        s += proj[b, j] * k[j]
+                    pkern[b] = s
                 lp = 0.0
                 for i in range(n_rx):
-                    for c in range(nd):
+                    t = -(kappa[p, i] * u_o[p])
+                    wi = a_o[p] * complex(math.cos(t), math.sin(t))
+                    for b in range(nd):
                         s = 0j
                         for j in range(m):
-                            s += res[e, i, j] * proj[c, j]
-                        coef[c] = s
-                    for o in range(n_out):
-                        f = 0j
-                        for c in range(nd):
-                            f += coef[c] * basis_outer[o, c]
-                        lp += f.real ** 2 + f.imag ** 2
-                # noise alone gives lp ~ rect_var * dof (chi-square with 2 dof degrees of freedom)
+                            s += res[e, i, j] * proj[b, j]
+                        coef[i, b] = s - wi * pkern[b]
+                    for b in range(nd):  # |B c|^2 on the outer bins = c^H G c
+                        s = 0j
+                        for b2 in range(nd):
+                            s += gram[b, b2] * coef[i, b2]
+                        lp += (coef[i, b].conjugate() * s).real
+                # the noise figures in single precision, as measured; noise alone gives lp ~ rect_var * dof
+                rv = np.float32(noise[p] / np.float32(rect_var_den))
+                rvd = np.float32(rv * np.float32(dof))
                 excess[e] = lp / float(max(rvd, np.float32(0.0)))
                 on[e] = excess[e] > thr
                 if on[e]:
@@ -336,24 +340,13 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                     lm_o[p] = -np.inf
             if not any_on:
                 break
-            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins, the partner's
-            # current tone subtracted first (both partners' data before either is refitted)
+            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins
             for e in range(npair):
                 if on[e]:
                     p = pk[e]
-                    for i in range(n_rx):
-                        for j in range(m):
-                            res[e, i, j] = zs[p, i, j]
-                    if npair == 2:
-                        q = pk[1 - e]
-                        _tone_sub(res, e, a_o[q], x_o[q], u_o[q], kappa[q], k0[q], k0[p], conv[p], offs_span, n, a,
-                                  phr, phi, w, k)
-            for e in range(npair):
-                if on[e]:
-                    p = pk[e]
-                    x_o[p], u_o[p], a_o[p] = _fit_tone(res, e, 0.0, u_o[p], kappa[p], offs_span, n_pass[1], yes, yes, q_l,
-                                                       qc_l, lgrid, lkgc, lkgn, iterations, n, a, phr, phi, d, zb, k,
-                                                       kp, y, t_d)
+                    x_o[p], u_o[p], a_o[p] = _fit_tone(res, e, 0.0, u_o[p], kappa[p], span, n_pass[1], yes, yes, q_l,
+                                                       qc_l, lgrid, lkgc, lkgn, iterations, n, a, phr, phi, ct, st, d,
+                                                       zb, k, y, t_d)
         for e in range(npair):
             if not on[e]:  # what is left below the test's threshold stays in the floor
                 lr_o[pk[e]] = max(excess[e] - 1.0, 0.0) * dof / (n_rx * n_out)

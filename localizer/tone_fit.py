@@ -468,20 +468,24 @@ def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled_constants(n: int, window: str, h: int, span: int, use_leak: bool) -> tuple[np.ndarray, ...]:
-    """The constant arrays of :func:`localizer.peak_kernels.fit_peaks`, C-contiguous and read-only (one compiled signature)."""
-    ph = np.array([np.exp(1j * np.pi * m / n) for m in range(len(_coeffs(window)))])
+def _compiled_constants(n: int, window: str, h: int, span: int, use_leak: bool) -> tuple:
+    """The constants of :func:`localizer.peak_kernels.fit_peaks`, arrays C-contiguous and read-only (one compiled signature)."""
+    a = np.array(_coeffs(window), dtype=float)
+    ph = np.exp(1j * np.pi * np.arange(a.size) / n)
+    tt = np.arange(-(span + a.size), span + a.size + 1)
     grid, kgc, kgn = _grid_kernel(n, window, h)
     if use_leak:
         basis, proj, outer = leakage_basis(n, span, h)
         _, lgrid, kgc_t, kg_norm = _leakage_projector(basis.tobytes(), basis.shape, n, window)
         q, _ = np.linalg.qr(basis)  # perp = I - q q^H, as in _leakage_projector
-        leak = (basis[outer], proj, q, np.conj(q), lgrid, kgc_t.T, kg_norm[0])
+        bo = basis[outer]
+        leak = (proj, bo.conj().T @ bo, int(outer.sum()), q, np.conj(q), lgrid, kgc_t.T, kg_norm[0])
     else:
         z = np.zeros((1, 1), dtype=complex)
-        leak = (z, z, z, z, np.zeros(1), z, np.zeros(1))
-    out = tuple(np.array(v, order="C") for v in (np.array(_coeffs(window), dtype=float), ph.real, ph.imag) + leak
-                + (grid, kgc, kgn))
+        leak = (z, z, 1, z, z, np.zeros(1), z, np.zeros(1))
+    out = tuple(v if isinstance(v, int) else np.array(v, order="C")
+                for v in (a, ph.real, ph.imag, np.cos(np.pi * tt / n), np.sin(np.pi * tt / n)) + leak + (grid, kgc, kgn))
     for v in out:
-        v.flags.writeable = False
+        if not isinstance(v, int):
+            v.flags.writeable = False
     return out
