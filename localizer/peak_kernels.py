@@ -351,3 +351,118 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             if not on[e]:  # what is left below the test's threshold stays in the floor
                 lr_o[pk[e]] = max(excess[e] - 1.0, 0.0) * dof / (n_rx * n_out)
     return x_o, u_o, a_o, lm_o, lr_o
+
+
+@njit(**_JIT)
+def search_pairs(xu, xl, psum_u, psum_l, lo, nk, centre, tol, s_up, s_lo, preselect, guard):
+    """The coarse pair search of :func:`localizer.spectrum.measure_peaks` (``preselect`` > 0), every chirp and tag.
+
+    Candidate A: the strongest upper-sideband cell (bin, beam) above f_m - tol among the ``preselect``
+    bins of most channel-summed power, its partner the strongest bin of the lower sideband in the
+    same beam, at least ``guard`` bins below and with (f_up + f_lo)/2 within tol + 1/2 bin of f_m;
+    candidate B the same from the lower sideband. The pair whose weaker peak is stronger wins.
+
+    Parameters
+    ----------
+    xu, xl : ndarray of complex64, shape (B, n_rx, T, W)
+        Calibrated, centred search-window bins of each tag (padded to W; xl may be xu).
+    psum_u, psum_l : ndarray of float32, shape (B, T, W)
+        Their channel-summed powers.
+    lo, nk : ndarray of int64, shape (T,)
+        First bin and width of each window.
+    centre, tol : ndarray of float, shape (T,)
+        f_m and its tolerance (bins).
+    s_up, s_lo : ndarray of complex64, shape (n_beams, n_rx)
+        Beamformers.
+    preselect, guard : int
+
+    Returns
+    -------
+    score : ndarray of float32, shape (B, T)
+        Beamformed power of the pair's weaker peak (-1 if none).
+    i1, k1, k2, sgn : ndarray of int64, shape (B, T)
+        Beam, column of the first and of the second peak, +1 if the first is the upper sideband.
+    """
+    bsz, n_rx, nt, wd = xu.shape
+    n_beams = s_up.shape[0]
+    score = np.empty((bsz, nt), dtype=np.float32)
+    i1_o = np.zeros((bsz, nt), dtype=np.int64)
+    k1_o = np.zeros((bsz, nt), dtype=np.int64)
+    k2_o = np.zeros((bsz, nt), dtype=np.int64)
+    sg_o = np.ones((bsz, nt), dtype=np.int64)
+    top = np.empty(preselect, dtype=np.int64)
+    topv = np.empty(preselect, dtype=np.float32)
+    neg = np.float32(-1.0)
+    for b in range(bsz):
+        for t in range(nt):
+            best = neg
+            for cand in range(2):
+                upper_first = cand == 0
+                x1 = xu if upper_first else xl
+                x2 = xl if upper_first else xu
+                s1 = s_up if upper_first else s_lo
+                s2 = s_lo if upper_first else s_up
+                ps = psum_u if upper_first else psum_l
+                edge = centre[t] - tol[t] if upper_first else centre[t] + tol[t]
+                # the preselected bins: the largest channel sums in the region (-1 outside it)
+                for q in range(preselect):
+                    topv[q] = np.float32(-np.inf)
+                    top[q] = 0
+                for col in range(wd):
+                    kb = float(lo[t] + col)
+                    inreg = col < nk[t] and (kb >= edge if upper_first else kb <= edge)
+                    v = ps[b, t, col] if inreg else neg
+                    if v > topv[preselect - 1]:
+                        q = preselect - 1
+                        while q > 0 and v > topv[q - 1]:
+                            topv[q] = topv[q - 1]
+                            top[q] = top[q - 1]
+                            q -= 1
+                        topv[q] = v
+                        top[q] = col
+                p1 = neg
+                i1 = 0
+                k1 = top[0]
+                for q in range(preselect):
+                    col = top[q]
+                    kb = float(lo[t] + col)
+                    inreg = col < nk[t] and (kb >= edge if upper_first else kb <= edge)
+                    for beam in range(n_beams):
+                        acc = np.complex64(0)
+                        for i in range(n_rx):
+                            acc += x1[b, i, t, col] * s1[beam, i]
+                        pw = acc.real * acc.real + acc.imag * acc.imag if inreg else neg
+                        if pw > p1:
+                            p1 = pw
+                            i1 = beam
+                            k1 = col
+                # the partner: the strongest bin of the other sideband in the same beam
+                p2 = neg
+                k2 = 0
+                first = True
+                for col in range(wd):
+                    kk = lo[t] + col
+                    k1b = lo[t] + k1
+                    ok = kk <= k1b - guard if upper_first else kk >= k1b + guard
+                    mid = 0.5 * (kk + k1b)
+                    ok = ok and abs(mid - centre[t]) <= tol[t] + 0.5 and col < nk[t]
+                    if ok:
+                        acc = np.complex64(0)
+                        for i in range(n_rx):
+                            acc += s2[i1, i] * x2[b, i, t, col]
+                        pw = acc.real * acc.real + acc.imag * acc.imag
+                    else:
+                        pw = neg
+                    if first or pw > p2:
+                        p2 = pw
+                        k2 = col
+                        first = False
+                sc = min(p1, p2)
+                if cand == 0 or sc > best:
+                    best = sc
+                    score[b, t] = sc
+                    i1_o[b, t] = i1
+                    k1_o[b, t] = k1
+                    k2_o[b, t] = k2
+                    sg_o[b, t] = 1 if upper_first else -1
+    return score, i1_o, k1_o, k2_o, sg_o

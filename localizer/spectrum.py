@@ -401,7 +401,14 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`;
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
         cands = []
-        for x1, x2, s1, s2, region, sgn_first in ((xu, xl, s_up, s_lo, (kk >= c_a - tol_a) & valid, +1),
+        if preselect and compiled:
+            from .peak_kernels import search_pairs
+
+            pl_sum = psum if xl is xu else np.sum(xl.real ** 2 + xl.imag ** 2, axis=1)
+            cands = [search_pairs(xu, xl, psum, pl_sum, np.array(los, dtype=np.int64), nk_a.astype(np.int64),
+                                  c_a[:, 0].astype(float), tol_a[:, 0].astype(float), s_up, s_lo, int(preselect),
+                                  int(guard_bins))] * 2
+        for x1, x2, s1, s2, region, sgn_first in () if cands else ((xu, xl, s_up, s_lo, (kk >= c_a - tol_a) & valid, +1),
                                                    (xl, xu, s_lo, s_up, (kk <= c_a + tol_a) & valid, -1)):
             if preselect:
                 # beamform only the few bins with the most channel-summed power (a tone well above
@@ -438,8 +445,11 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             k2 = m2.argmax(axis=-1)
             p2 = np.take_along_axis(m2, k2[..., None], axis=-1)[..., 0]
             cands.append((np.minimum(p1, p2), i1, k1, k2, np.full((bsz, nw), sgn_first)))
-        take = cands[1][0] > cands[0][0]
-        score_a, i1_a, k1_a, k2_a, sgnf_a = (np.where(take, b, a) for a, b in zip(*cands))
+        if cands[0] is cands[1]:
+            score_a, i1_a, k1_a, k2_a, sgnf_a = cands[0]
+        else:
+            take = cands[1][0] > cands[0][0]
+            score_a, i1_a, k1_a, k2_a, sgnf_a = (np.where(take, b, a) for a, b in zip(*cands))
         k_up_a = np.where(sgnf_a > 0, k1_a, k2_a) + lo_a.T
         k_lo_a = np.where(sgnf_a > 0, k2_a, k1_a) + lo_a.T
         snr_min_a = 10 * np.log10(np.maximum(score_a, 1e-30) / np.maximum(noise_a, 1e-30))
