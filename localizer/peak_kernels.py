@@ -21,10 +21,29 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core.extending import intrinsic
 
 _EPS = 1e-3  # finite-difference step of the frequency Newton (bins), as in localizer.tone_fit
 _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
+
+
+@intrinsic
+def _fma32(typingctx, a, b, c):
+    """a * b + c in single precision, rounded once (LLVM's fma)."""
+    sig = types.float32(types.float32, types.float32, types.float32)
+
+    def codegen(context, builder, signature, args):
+        f = ir.FloatType()
+        return builder.call(builder.module.declare_intrinsic("llvm.fma", [f], ir.FunctionType(f, [f, f, f])), args)
+    return sig, codegen
+
+
+@njit(**_JIT)
+def _cmul64(x, y):
+    """complex64 product as numpy computes it with FMA (x86-64-v3): re = fma(xr, yr, -(xi yi)), im = fma(xr, yi, xi yr)."""
+    return np.complex64(complex(_fma32(x.real, y.real, -(x.imag * y.imag)), _fma32(x.real, y.imag, x.imag * y.real)))
 
 
 @njit(**_JIT)
@@ -466,3 +485,62 @@ def search_pairs(xu, xl, psum_u, psum_l, lo, nk, centre, tol, s_up, s_lo, presel
                     k2_o[b, t] = k2
                     sg_o[b, t] = 1 if upper_first else -1
     return score, i1_o, k1_o, k2_o, sg_o
+
+
+@njit(**_JIT)
+def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med):
+    """The search arrays of :func:`localizer.spectrum.measure_peaks`: calibrated, centred window bins, their
+    channel-summed powers and the noise per beamformed bin (median / ``med``), bit for bit numpy's.
+
+    upper, lower (B, n_rx, n_bins) complex64; fac_u, fac_l (n_rx, n_bins) complex64 (calibration times
+    centring); lo, nk (T,) window starts and widths; wd the padded width; ``separate``: the lower
+    sideband gets its own bins (complex sampling or a calibration with phases). Returns
+    xu, xl (B, n_rx, T, wd) complex64 (xl is xu unless separate), psum_u, psum_l (B, T, wd) float32 and
+    noise (B, T) float32.
+    """
+    bsz, n_rx, _ = upper.shape
+    nt = lo.size
+    xu = np.zeros((bsz, n_rx, nt, wd), dtype=np.complex64)
+    xl = np.zeros((bsz, n_rx, nt, wd), dtype=np.complex64) if separate else xu
+    psum_u = np.zeros((bsz, nt, wd), dtype=np.float32)
+    psum_l = np.zeros((bsz, nt, wd), dtype=np.float32) if separate else psum_u
+    noise = np.empty((bsz, nt), dtype=np.float32)
+    med32 = np.float32(med)
+    for b in range(bsz):
+        for t in range(nt):
+            for i in range(n_rx):
+                for c in range(nk[t]):
+                    k = lo[t] + c
+                    v = _cmul64(upper[b, i, k], fac_u[i, k])
+                    xu[b, i, t, c] = v
+                    pw = v.real * v.real + v.imag * v.imag
+                    psum_u[b, t, c] = pw if i == 0 else psum_u[b, t, c] + pw
+                    if separate:
+                        v = _cmul64(lower[b, i, k], fac_l[i, k])
+                        xl[b, i, t, c] = v
+                        pw = v.real * v.real + v.imag * v.imag
+                        psum_l[b, t, c] = pw if i == 0 else psum_l[b, t, c] + pw
+            srt = np.sort(psum_u[b, t, :nk[t]])
+            noise[b, t] = srt[nk[t] // 2] / med32
+    return xu, xl, psum_u, psum_l, noise
+
+
+@njit(**_JIT)
+def gather_bins(r_up, r_lo, rows, k0, upper_peak, span, g_u, g_l, cvec):
+    """zs[p, i, s] = r[rows_p, i, k_s] g_i cvec[k_s] (complex64 products, then complex128), k_s = clip(k0_p + s - span):
+    the bins of each peak for the fit, from ``r_up`` (upper-sideband peaks, gain g_u) or ``r_lo`` (g_l)."""
+    npk = rows.size
+    n_rx = r_up.shape[1]
+    nb = r_up.shape[2]
+    m = 2 * span + 1
+    zs = np.empty((npk, n_rx, m), dtype=np.complex128)
+    for p in range(npk):
+        for s in range(m):
+            k = min(max(k0[p] + s - span, 0), nb - 1)
+            for i in range(n_rx):
+                if upper_peak[p]:
+                    v = _cmul64(_cmul64(r_up[rows[p], i, k], g_u[i]), cvec[k])
+                else:
+                    v = _cmul64(_cmul64(r_lo[rows[p], i, k], g_l[i]), cvec[k])
+                zs[p, i, s] = complex(v.real, v.imag)
+    return zs

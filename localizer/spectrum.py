@@ -379,18 +379,28 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         tol_a = np.array([windows[t].tol_bins for t in tags])[:, None]
         # calibration and centring of each window's bins, written into the padded array (B, n_rx, T, W);
         # slices, not a gather: a slice's product is the one of the per-tag search, bit for bit
-        xu = np.zeros((bsz, n_rx, nw, wmax), dtype=np.complex64)
-        xl = xu if (same and not cal_phase) else np.zeros_like(xu)
-        for w_i, (lo, nk) in enumerate(zip(los, nks)):
+        if compiled:
+            from .peak_kernels import window_bins
+
+            xu, xl, psum, pl_sum, noise_a = window_bins(
+                upper, lower, (gu * cvec).astype(np.complex64), (gl * cvec).astype(np.complex64),
+                np.array(los, dtype=np.int64), np.array(nks, dtype=np.int64), int(wmax), not (same and not cal_phase), med)
+            if same and not cal_phase:
+                xl = xu
+        else:
+            xu = np.zeros((bsz, n_rx, nw, wmax), dtype=np.complex64)
+            xl = xu if (same and not cal_phase) else np.zeros_like(xu)
+        for w_i, (lo, nk) in enumerate(zip(los, nks) if not compiled else ()):
             np.multiply(upper[:, :, lo:lo + nk], (gu * cvec[lo:lo + nk]).astype(np.complex64), out=xu[:, :, w_i, :nk])
             if xl is not xu:
                 np.multiply(lower[:, :, lo:lo + nk], (gl * cvec[lo:lo + nk]).astype(np.complex64), out=xl[:, :, w_i, :nk])
         # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
-        psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)  # (B, T, W)
-        # median over each window's own bins (upper middle)
-        noise_a = np.empty((bsz, nw), dtype=psum.dtype)
-        for w_i, nk in enumerate(nks):
-            noise_a[:, w_i] = np.partition(psum[:, w_i, :nk], nk // 2, axis=1)[:, nk // 2] / med
+        if not compiled:
+            psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)  # (B, T, W)
+            # median over each window's own bins (upper middle)
+            noise_a = np.empty((bsz, nw), dtype=psum.dtype)
+            for w_i, nk in enumerate(nks):
+                noise_a[:, w_i] = np.partition(psum[:, w_i, :nk], nk // 2, axis=1)[:, nk // 2] / med
         tcol = np.arange(nw)[None, :, None]
         rr = rows[:, None, None]
         if not preselect:
@@ -404,7 +414,6 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         if preselect and compiled:
             from .peak_kernels import search_pairs
 
-            pl_sum = psum if xl is xu else np.sum(xl.real ** 2 + xl.imag ** 2, axis=1)
             cands = [search_pairs(xu, xl, psum, pl_sum, np.array(los, dtype=np.int64), nk_a.astype(np.int64),
                                   c_a[:, 0].astype(float), tol_a[:, 0].astype(float), s_up, s_lo, int(preselect),
                                   int(guard_bins))] * 2
@@ -480,16 +489,12 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     u[pos_up] = u[pos_lo] = ugrid[i1_a[bi, wi]]
     noise = np.empty(npk, dtype=noise_a.dtype)  # single precision, as measured
     noise[pos_up] = noise[pos_lo] = noise_a[bi, wi]
-    kj = np.clip(k0i[:, None] + jspan, 0, n_bins - 1)  # (P, 2L+1)
-    gg = np.where((sgn < 0)[:, None, None], gu[None], gl[None])  # (P, n_rx, 1)
-    if r_lo is r_up:
-        zz = r_up[rows_p[:, None], :, kj]  # (P, 2L+1, n_rx)
+    if compiled:
+        from .peak_kernels import gather_bins
+
+        zs = gather_bins(r_up, r_lo, rows_p, k0i.astype(np.int64), sgn < 0, int(span), gu[:, 0], gl[:, 0], cvec)
     else:
-        zz = np.empty((npk, kj.shape[1], n_rx), dtype=np.result_type(r_up, r_lo))
-        zz[pos_up] = r_up[bi[:, None], :, kj[pos_up]]
-        zz[pos_lo] = r_lo[bi[:, None], :, kj[pos_lo]]
-    zs = (np.swapaxes(zz, 1, 2) * gg * cvec[kj][:, None, :]).astype(np.complex128)  # (P, n_rx, 2L+1)
-    z = zs[:, :, span - h:span + h + 1]  # the fit's bins (P, n_rx, 2h+1)
+        zs = _gather_bins(r_up, r_lo, rows_p, bi, pos_up, pos_lo, k0i, jspan, sgn, gu, gl, cvec, n_bins, n_rx)
     k0 = k0i.astype(float)
     kappa = -sgn[:, None] * 2 * np.pi * xr[None, :] / wavelength_m
     search_window, window = window, refine_window or window
@@ -514,6 +519,19 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         f_a[bi, ti], u_a[bi, ti], ph_a[bi, ti], snr_a[bi, ti], leak_a[bi, ti] = \
             freq[pos], u[pos], phase[pos], snr[pos], leak_meas[pos]
     return out
+
+
+def _gather_bins(r_up, r_lo, rows_p, bi, pos_up, pos_lo, k0i, jspan, sgn, gu, gl, cvec, n_bins, n_rx):
+    """Each peak's bins k0 - L..k0 + L, calibrated and centred (P, n_rx, 2L+1), complex128 (numpy)."""
+    kj = np.clip(k0i[:, None] + jspan, 0, n_bins - 1)  # (P, 2L+1)
+    gg = np.where((sgn < 0)[:, None, None], gu[None], gl[None])  # (P, n_rx, 1)
+    if r_lo is r_up:
+        zz = r_up[rows_p[:, None], :, kj]  # (P, 2L+1, n_rx)
+    else:
+        zz = np.empty((k0i.size, kj.shape[1], n_rx), dtype=np.result_type(r_up, r_lo))
+        zz[pos_up] = r_up[bi[:, None], :, kj[pos_up]]
+        zz[pos_lo] = r_lo[bi[:, None], :, kj[pos_lo]]
+    return (np.swapaxes(zz, 1, 2) * gg * cvec[kj][:, None, :]).astype(np.complex128)
 
 
 def zeropad_peaks(samples: np.ndarray, windows: list[TagWindow], rx_spacing_m: float, wavelength_m: float,
