@@ -509,9 +509,15 @@ class Localizer:
             h = self.config.interp_half_bins + 1
             upper = np.empty_like(refine[0])
             lower = upper if refine[1] is refine[0] else np.empty_like(refine[1])
-            for w in wins:  # only the tags' windows are ever read
-                a = max(m, w.lo_bin - h)
-                b = min(refine[0].shape[-1] - m, w.hi_bin + h)
+            # only the tags' windows are ever read: one call per run of overlapping windows (the same values)
+            spans = sorted((max(m, w.lo_bin - h), min(refine[0].shape[-1] - m, w.hi_bin + h)) for w in wins)
+            runs: list = []
+            for a, b in spans:
+                if runs and a <= runs[-1][1]:
+                    runs[-1][1] = max(runs[-1][1], b)
+                else:
+                    runs.append([a, b])
+            for a, b in runs:
                 window_from_rect(refine[0], self.config.window, a, b, out=upper)
                 if lower is not upper:
                     window_from_rect(refine[1], self.config.window, a, b, out=lower)

@@ -250,6 +250,40 @@ def _beams(xr: tuple, wavelength_m: float, n_beams: int) -> tuple[np.ndarray, np
     return out
 
 
+@functools.lru_cache(maxsize=32)
+def _gains(cal_bytes: bytes | None, n_rx: int, n_samples: int, n_bins: int, centred: bool) -> tuple:
+    """Centring, single-precision Rx gains g, whether they have phases, 1/g and 1/conj(g) (n_rx, 1) and those
+    times the centring (n_rx, n_bins) for :func:`measure_peaks` (cached per calibration; read-only)."""
+    if centred:
+        cvec = np.ones(n_bins, dtype=np.complex64)
+        g = np.ones(n_rx, dtype=np.complex64)
+    else:
+        cvec = _centring(n_samples, n_bins, np.complex64)
+        g = (np.ones(n_rx) if cal_bytes is None else np.frombuffer(cal_bytes, dtype=complex)).astype(np.complex64)
+    cal_phase = bool(np.any(np.abs(np.angle(g)) > 1e-6))  # then the lower sideband needs its own beams
+    gu = (1.0 / g)[:, None]
+    gl = (1.0 / np.conj(g))[:, None]
+    out = (cvec, g, cal_phase, gu, gl, (gu * cvec).astype(np.complex64), (gl * cvec).astype(np.complex64))
+    for a in out:
+        if isinstance(a, np.ndarray):
+            a.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _rx_beams(rx_x: tuple, wavelength_m: float, n_beams: int) -> tuple:
+    """Rx coordinates about their mean and the coarse beams of :func:`_beams` (cached)."""
+    xr = np.asarray(rx_x, dtype=float) - float(np.mean(rx_x))
+    xr.flags.writeable = False
+    return (xr,) + _beams(tuple(xr.tolist()), wavelength_m, n_beams)
+
+
+@functools.lru_cache(maxsize=16)
+def _peak_gain(n: int, window: str) -> complex:
+    """K(0): a unit tone's bin value in the window's spectrum (cached)."""
+    return complex(window_kernel(np.zeros(1), n, window)[0])
+
+
 @functools.lru_cache(maxsize=None)
 def _noise_median_factor(n_rx: int) -> float:
     """Median / mean of a chi-square with 2 n_rx degrees of freedom (channel-summed noise power)."""
@@ -336,17 +370,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         upper, lower = upper[None], lower[None]
     same = lower is upper
     bsz, n_rx, n_bins = upper.shape
-    if centred:
-        cvec = np.ones(n_bins, dtype=np.complex64)
-        g = np.ones(n_rx, dtype=np.complex64)
-    else:
-        cvec = _centring(int(n_samples), int(n_bins), np.complex64)
-        g = (np.ones(n_rx) if calibration is None else np.asarray(calibration, dtype=complex)).astype(np.complex64)
-    cal_phase = bool(np.any(np.abs(np.angle(g)) > 1e-6))  # then the lower sideband needs its own beams
-    gu = (1.0 / g)[:, None]
-    gl = (1.0 / np.conj(g))[:, None]
-    xr = np.asarray(rx_x_m, dtype=float) - float(np.mean(rx_x_m))
-    ugrid, s_up, s_lo = _beams(tuple(xr.tolist()), float(wavelength_m), int(n_beams))
+    cal = None if (centred or calibration is None) else np.asarray(calibration, dtype=complex).reshape(-1)
+    cvec, g, cal_phase, gu, gl, fac_u, fac_l = _gains(None if cal is None else cal.tobytes(), n_rx, int(n_samples),
+                                                      int(n_bins), bool(centred))
+    xr, ugrid, s_up, s_lo = _rx_beams(tuple(np.asarray(rx_x_m, dtype=float).tolist()), float(wavelength_m), int(n_beams))
     med = _noise_median_factor(n_rx)
     nt = len(windows)
     shape = (bsz, nt)
@@ -382,8 +409,9 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         if compiled:
             from .peak_kernels import window_bins
 
+            c = np.ascontiguousarray  # one compiled signature (a copy only for sliced complex-sampling spectra)
             xu, xl, psum, pl_sum, noise_a = window_bins(
-                upper, lower, (gu * cvec).astype(np.complex64), (gl * cvec).astype(np.complex64),
+                c(upper, dtype=np.complex64), c(lower, dtype=np.complex64), fac_u, fac_l,
                 np.array(los, dtype=np.int64), np.array(nks, dtype=np.int64), int(wmax), not (same and not cal_phase), med)
             if same and not cal_phase:
                 xl = xu
@@ -492,7 +520,9 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     if compiled:
         from .peak_kernels import gather_bins
 
-        zs = gather_bins(r_up, r_lo, rows_p, k0i.astype(np.int64), sgn < 0, int(span), gu[:, 0], gl[:, 0], cvec)
+        c = np.ascontiguousarray
+        zs = gather_bins(c(r_up, dtype=np.complex64), c(r_lo, dtype=np.complex64), rows_p.astype(np.int64),
+                         k0i.astype(np.int64), sgn < 0, int(span), c(gu[:, 0]), c(gl[:, 0]), cvec)
     else:
         zs = _gather_bins(r_up, r_lo, rows_p, bi, pos_up, pos_lo, k0i, jspan, sgn, gu, gl, cvec, n_bins, n_rx)
     k0 = k0i.astype(float)
@@ -508,7 +538,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     fit = fit_peaks_compiled if compiled else fit_peaks_reference
     x, u, amp, leak_meas, leak_ratio = fit(zs, k0, u, kappa, partner, conv, noise, n_samples, window, search_window,
                                            iterations, h, same and deflate, use_leak)
-    k0c = window_kernel(np.zeros(1), n_samples, search_window)[0]  # SNR in the search spectrum's units
+    k0c = _peak_gain(int(n_samples), search_window)  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise * (1.0 + leak_ratio), 1e-30))
     freq = (k0 + x) * sample_rate_hz / n_samples
