@@ -544,3 +544,82 @@ def gather_bins(r_up, r_lo, rows, k0, upper_peak, span, g_u, g_l, cvec):
                     v = _cmul64(_cmul64(r_lo[rows[p], i, k], g_l[i]), cvec[k])
                 zs[p, i, s] = complex(v.real, v.imag)
     return zs
+
+
+@njit(**_JIT)
+def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up, r_lo, g_u, g_l, cvec, ugrid, xr,
+                   wavelength_m, conv_u, conv_l, paired, deflate, use_leak, span, n, iterations, h, rect_var_den,
+                   sample_rate_hz, k0c, consts, det_o, f_o, u_o, ph_o, snr_o, leak_o):
+    """Detection, peak bins, fit and results of :func:`localizer.spectrum.measure_peaks` after :func:`search_pairs`.
+
+    A tag is detected on a chirp when its pair's weaker peak is ``min_snr_db`` above the noise (single
+    precision, as numpy has it). Each detected pair's bins are gathered (:func:`gather_bins`) and fitted
+    (:func:`fit_peaks`, pair by pair; ``paired``: real sampling, the partner's tone is deflated), and its
+    frequencies (Hz), direction cosines, phases, SNRs (dB, against noise plus the leakage left) and
+    measured leakage (dB) written into the result arrays ``*_o[0]`` (upper) and ``*_o[1]`` (lower), shape
+    (2, B, n_tags), at column tags[t]; det_o[b, tags[t]] the detections.
+    """
+    bsz, nt = score.shape
+    n_rx = r_up.shape[1]
+    thr = np.float32(min_snr_db)
+    tiny = np.float32(1e-30)
+    npair = 0
+    for t in range(nt):
+        for b in range(bsz):
+            q = max(score[b, t], tiny) / max(noise_a[b, t], tiny)
+            det = np.float32(10.0) * np.log10(q) >= thr
+            det_o[b, tags[t]] = det
+            if det:
+                npair += 1
+    if npair == 0:
+        return
+    npk = 2 * npair
+    rows = np.empty(npk, dtype=np.int64)
+    k0i = np.empty(npk, dtype=np.int64)
+    upper = np.empty(npk, dtype=np.bool_)
+    u0 = np.empty(npk)
+    noise = np.empty(npk, dtype=np.float32)
+    partner = np.full(npk, -1, dtype=np.int64)
+    col = np.empty(npair, dtype=np.int64)
+    p = 0
+    for t in range(nt):
+        for b in range(bsz):
+            if det_o[b, tags[t]]:
+                up_first = sgnf[b, t] > 0
+                for e in range(2):  # upper, then lower
+                    rows[p + e] = b
+                    k0i[p + e] = lo[t] + ((k1[b, t] if up_first else k2[b, t]) if e == 0 else
+                                          (k2[b, t] if up_first else k1[b, t]))
+                    upper[p + e] = e == 0
+                    u0[p + e] = ugrid[i1[b, t]]
+                    noise[p + e] = noise_a[b, t]
+                if paired:
+                    partner[p] = p + 1
+                    partner[p + 1] = p
+                col[p // 2] = tags[t]
+                p += 2
+    zs = gather_bins(r_up, r_lo, rows, k0i, upper, span, g_u, g_l, cvec)
+    kappa = np.empty((npk, n_rx))
+    conv = np.ones((npk, n_rx), dtype=np.complex128)
+    k0 = np.empty(npk)
+    for p in range(npk):
+        s = -1.0 if upper[p] else 1.0
+        k0[p] = float(k0i[p])
+        for i in range(n_rx):
+            kappa[p, i] = (-s * 2) * math.pi * xr[i] / wavelength_m
+            if paired:  # the partner's data are calibrated by g (upper) or conj(g) (lower)
+                conv[p, i] = conv_u[i] if not upper[p] else conv_l[i]
+    (a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn) = consts
+    x, u, amp, lm, lr = fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate and paired,
+                                  use_leak, rect_var_den, a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid,
+                                  lkgc, lkgn, grid, kgc, kgn)
+    for p in range(npk):
+        e = 0 if upper[p] else 1
+        b = rows[p]
+        c = col[p // 2]
+        pw = abs(amp[p] * k0c * n_rx) ** 2
+        snr_o[e, b, c] = 10 * math.log10(max(pw, 1e-30) / max(float(noise[p]) * (1.0 + lr[p]), 1e-30))
+        f_o[e, b, c] = (k0[p] + x[p]) * sample_rate_hz / n
+        u_o[e, b, c] = u[p]
+        ph_o[e, b, c] = math.atan2(amp[p].imag, amp[p].real)
+        leak_o[e, b, c] = lm[p]

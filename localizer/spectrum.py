@@ -483,7 +483,9 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             p2 = np.take_along_axis(m2, k2[..., None], axis=-1)[..., 0]
             cands.append((np.minimum(p1, p2), i1, k1, k2, np.full((bsz, nw), sgn_first)))
         if cands[0] is cands[1]:
-            score_a, i1_a, k1_a, k2_a, sgnf_a = cands[0]
+            return _detect_and_fit_compiled(out, cands[0], noise_a, los, tags, min_snr_db, refine, upper, lower, gu, gl,
+                                            cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak, span, n_samples,
+                                            iterations, h, window, refine_window, sample_rate_hz)
         else:
             take = cands[1][0] > cands[0][0]
             score_a, i1_a, k1_a, k2_a, sgnf_a = (np.where(take, b, a) for a, b in zip(*cands))
@@ -548,6 +550,41 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                                                (out.f_lo_hz, out.u_lo, out.phase_lo, out.snr_lo_db, out.leak_lo_db, pos_lo)):
         f_a[bi, ti], u_a[bi, ti], ph_a[bi, ti], snr_a[bi, ti], leak_a[bi, ti] = \
             freq[pos], u[pos], phase[pos], snr[pos], leak_meas[pos]
+    return out
+
+
+def _detect_and_fit_compiled(out, cand, noise_a, los, tags, min_snr_db, refine, upper, lower, gu, gl, cvec, ugrid, xr,
+                             wavelength_m, g, same, deflate, use_leak, span, n_samples, iterations, h, window,
+                             refine_window, sample_rate_hz) -> PeakPairs:
+    """The compiled rest of :func:`measure_peaks` after the pair search (:func:`localizer.peak_kernels.detect_and_fit`)."""
+    from .peak_kernels import detect_and_fit
+    from .tone_fit import _compiled_constants, _mean_square
+
+    c = np.ascontiguousarray
+    r_up, r_lo = refine if refine is not None else (upper, lower)
+    search_window, fit_window = window, refine_window or window
+    res = np.full((5, 2) + out.detected.shape, np.nan)
+    conv_u, conv_l = _partner_conversion(g.tobytes())
+    detect_and_fit(*cand, noise_a, np.array(los, dtype=np.int64), np.array(tags, dtype=np.int64), float(min_snr_db),
+                   c(r_up, dtype=np.complex64), c(r_lo, dtype=np.complex64), c(gu[:, 0]), c(gl[:, 0]), cvec, ugrid, xr,
+                   float(wavelength_m), conv_u, conv_l, bool(same), bool(deflate), bool(use_leak), int(span),
+                   int(n_samples), int(iterations), int(h), float(g.size * _mean_square(search_window)),
+                   float(sample_rate_hz), _peak_gain(int(n_samples), search_window),
+                   _compiled_constants(int(n_samples), fit_window, int(h), int(span), bool(use_leak)),
+                   out.detected, *res)
+    out.f_up_hz, out.u_up, out.phase_up, out.snr_up_db, out.leak_up_db = res[:, 0]
+    out.f_lo_hz, out.u_lo, out.phase_lo, out.snr_lo_db, out.leak_lo_db = res[:, 1]
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _partner_conversion(g_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """g / conj(g) and conj(g) / g in single precision, as complex128 (cached): a partner's calibration to a lower-
+    or an upper-sideband peak's."""
+    g = np.frombuffer(g_bytes, dtype=np.complex64)
+    out = ((g / np.conj(g)).astype(complex), (np.conj(g) / g).astype(complex))
+    for a in out:
+        a.flags.writeable = False
     return out
 
 
