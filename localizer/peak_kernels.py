@@ -488,11 +488,13 @@ def search_pairs(xu, xl, psum_u, psum_l, lo, nk, centre, tol, s_up, s_lo, presel
 
 
 @njit(**_JIT)
-def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med):
+def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med, n_win, c0, c1, c2):
     """The search arrays of :func:`localizer.spectrum.measure_peaks`: calibrated, centred window bins, their
     channel-summed powers and the noise per beamformed bin (median / ``med``), bit for bit numpy's.
 
-    upper, lower (B, n_rx, n_bins) complex64; fac_u, fac_l (n_rx, n_bins) complex64 (calibration times
+    upper, lower (B, n_rx, n_bins) complex64, windowed on the fly when ``n_win`` > 0: bin k of the
+    cosine-sum-windowed spectrum is c0 X_k + sum_m c_m (X_{k-m} + X_{k+m}) (m < n_win <= 3; c_m = (-1)^m a_m / 2
+    in single precision, the roundings of :func:`localizer.spectrum.window_from_rect`); fac_u, fac_l (n_rx, n_bins) complex64 (calibration times
     centring); lo, nk (T,) window starts and widths; wd the padded width; ``separate``: the lower
     sideband gets its own bins (complex sampling or a calibration with phases). Returns
     xu, xl (B, n_rx, T, wd) complex64 (xl is xu unless separate), psum_u, psum_l (B, T, wd) float32 and
@@ -506,17 +508,43 @@ def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med):
     psum_l = np.zeros((bsz, nt, wd), dtype=np.float32) if separate else psum_u
     noise = np.empty((bsz, nt), dtype=np.float32)
     med32 = np.float32(med)
+    lower_is_upper = lower.ctypes.data == upper.ctypes.data  # real sampling: one windowed value per bin
     for b in range(bsz):
         for t in range(nt):
             for i in range(n_rx):
                 for c in range(nk[t]):
                     k = lo[t] + c
-                    v = _cmul64(upper[b, i, k], fac_u[i, k])
+                    w = upper[b, i, k]
+                    if n_win > 0:
+                        re = c0 * w.real
+                        im = c0 * w.imag
+                        if n_win > 1:
+                            re = re + c1 * (upper[b, i, k - 1].real + upper[b, i, k + 1].real)
+                            im = im + c1 * (upper[b, i, k - 1].imag + upper[b, i, k + 1].imag)
+                        if n_win > 2:
+                            re = re + c2 * (upper[b, i, k - 2].real + upper[b, i, k + 2].real)
+                            im = im + c2 * (upper[b, i, k - 2].imag + upper[b, i, k + 2].imag)
+                        w = np.complex64(complex(re, im))
+                    v = _cmul64(w, fac_u[i, k])
                     xu[b, i, t, c] = v
                     pw = v.real * v.real + v.imag * v.imag
                     psum_u[b, t, c] = pw if i == 0 else psum_u[b, t, c] + pw
                     if separate:
-                        v = _cmul64(lower[b, i, k], fac_l[i, k])
+                        if n_win > 0 and lower_is_upper:
+                            wl = w
+                        else:
+                            wl = lower[b, i, k]
+                            if n_win > 0:
+                                re = c0 * wl.real
+                                im = c0 * wl.imag
+                                if n_win > 1:
+                                    re = re + c1 * (lower[b, i, k - 1].real + lower[b, i, k + 1].real)
+                                    im = im + c1 * (lower[b, i, k - 1].imag + lower[b, i, k + 1].imag)
+                                if n_win > 2:
+                                    re = re + c2 * (lower[b, i, k - 2].real + lower[b, i, k + 2].real)
+                                    im = im + c2 * (lower[b, i, k - 2].imag + lower[b, i, k + 2].imag)
+                                wl = np.complex64(complex(re, im))
+                        v = _cmul64(wl, fac_l[i, k])
                         xl[b, i, t, c] = v
                         pw = v.real * v.real + v.imag * v.imag
                         psum_l[b, t, c] = pw if i == 0 else psum_l[b, t, c] + pw

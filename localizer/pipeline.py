@@ -35,7 +35,7 @@ from firmware_config.radar import C0, RadarProfile
 from .array_geometry import TagArrayState, combine_u, combine_u_sigma_factor, profile_geometry
 from .elevation import ElevationConfig
 from .errors import LocalizerError
-from .spectrum import WINDOW_COEFFS, TagWindow, enbw_bins, measure_peaks, raw_spectra, window_from_rect
+from .spectrum import TagWindow, enbw_bins, measure_peaks, raw_spectra
 from .tracker import Geometry, TagTracker, make_elevation_tracker, solve_positions
 
 
@@ -502,25 +502,11 @@ class Localizer:
         xa = x[active]
         wins = self._tag_windows()
         refine = None
-        if self.config.refine_window == "rect" and self.config.window != "rect":
+        from_rect = self.config.refine_window == "rect" and self.config.window != "rect"
+        if from_rect:
             # one unwindowed FFT; the search window's bins follow from it by a short convolution
             refine = raw_spectra(xa, "rect")
-            m = len(WINDOW_COEFFS[self.config.window]) - 1
-            h = self.config.interp_half_bins + 1
-            upper = np.empty_like(refine[0])
-            lower = upper if refine[1] is refine[0] else np.empty_like(refine[1])
-            # only the tags' windows are ever read: one call per run of overlapping windows (the same values)
-            spans = sorted((max(m, w.lo_bin - h), min(refine[0].shape[-1] - m, w.hi_bin + h)) for w in wins)
-            runs: list = []
-            for a, b in spans:
-                if runs and a <= runs[-1][1]:
-                    runs[-1][1] = max(runs[-1][1], b)
-                else:
-                    runs.append([a, b])
-            for a, b in runs:
-                window_from_rect(refine[0], self.config.window, a, b, out=upper)
-                if lower is not upper:
-                    window_from_rect(refine[1], self.config.window, a, b, out=lower)
+            upper, lower = refine
         else:
             upper, lower = raw_spectra(xa, self.config.window)
             if self.config.refine_window != self.config.window:
@@ -597,6 +583,7 @@ class Localizer:
 
     def _measure(self, upper: np.ndarray, lower: np.ndarray, refine: Any, wins: list[TagWindow],
                  tx: np.ndarray) -> Any:
+        from_rect = self.config.refine_window == "rect" and self.config.window != "rect"
         """Peak pairs of a block; with per-(Tx, Rx) calibration, one call per Tx with its own Rx gains."""
         def run(sel: Any, cal: np.ndarray | None) -> Any:
             rf = None if refine is None else (refine[0][sel], refine[1][sel] if refine[1] is not refine[0]
@@ -607,7 +594,8 @@ class Localizer:
                                  window=self.config.window, min_snr_db=self.config.min_snr_db + self.snr_offset_db,
                                  n_beams=self.config.n_beams, half_bins=self.config.interp_half_bins,
                                  guard_bins=self.config.guard_bins, iterations=self.config.newton_iterations,
-                                 calibration=cal, centred=False, refine=rf, refine_window=self.config.refine_window)
+                                 calibration=cal, centred=False, refine=rf, refine_window=self.config.refine_window,
+                                 search_from_rect=from_rect)
         if self.vcal is None:
             return run(slice(None), self.cal)
         base = np.ones(self.profile.n_rx, dtype=complex) if self.cal is None else self.cal

@@ -297,7 +297,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                   min_snr_db: float = 15.0, n_beams: int = 24, half_bins: int = 2, guard_bins: int = 2,
                   iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
                   refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None,
-                  deflate: bool = True, preselect: int = 4, leakage_span: int = 12, compiled: bool = True) -> PeakPairs:
+                  deflate: bool = True, preselect: int = 4, leakage_span: int = 12, compiled: bool = True,
+                  search_from_rect: bool = False) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
@@ -352,6 +353,9 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         smooth in the uncentred bins; it is fitted per channel, after removing the tag's own two
         tones, on the bins h+2..L either side of each peak, and subtracted from the fit's bins when
         it stands out of the noise (a chi-square test). 0 disables it.
+    search_from_rect : bool
+        ``upper`` and ``lower`` are the unwindowed spectra: the search window's bins are derived from
+        them (:func:`window_from_rect`, the same arithmetic; the pipeline's one-FFT path).
     compiled : bool
         Fit the peaks with the compiled kernel (:func:`localizer.tone_fit.fit_peaks_compiled`, numba);
         False: the numpy reference (:func:`localizer.tone_fit.fit_peaks_reference`). Same results to
@@ -370,6 +374,15 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         upper, lower = upper[None], lower[None]
     same = lower is upper
     bsz, n_rx, n_bins = upper.shape
+    wcoef = np.zeros(3, dtype=np.float32)
+    n_win = 0
+    if search_from_rect and window != "rect":
+        a_w = _coeffs(window)
+        n_win = len(a_w)
+        wcoef[:n_win] = [a_w[0]] + [(-1) ** m * 0.5 * a_w[m] for m in range(1, n_win)]
+        if not (compiled and preselect):  # the numpy search reads windowed arrays
+            upper, lower = _windowed_windows(upper, lower, window, windows, half_bins)
+            same = lower is upper
     cal = None if (centred or calibration is None) else np.asarray(calibration, dtype=complex).reshape(-1)
     cvec, g, cal_phase, gu, gl, fac_u, fac_l = _gains(None if cal is None else cal.tobytes(), n_rx, int(n_samples),
                                                       int(n_bins), bool(centred))
@@ -412,7 +425,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             c = np.ascontiguousarray  # one compiled signature (a copy only for sliced complex-sampling spectra)
             xu, xl, psum, pl_sum, noise_a = window_bins(
                 c(upper, dtype=np.complex64), c(lower, dtype=np.complex64), fac_u, fac_l,
-                np.array(los, dtype=np.int64), np.array(nks, dtype=np.int64), int(wmax), not (same and not cal_phase), med)
+                np.array(los, dtype=np.int64), np.array(nks, dtype=np.int64), int(wmax), not (same and not cal_phase), med,
+                n_win, *(np.float32(v) for v in wcoef))
             if same and not cal_phase:
                 xl = xu
         else:
@@ -586,6 +600,28 @@ def _partner_conversion(g_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
     for a in out:
         a.flags.writeable = False
     return out
+
+
+def _windowed_windows(rect_up: np.ndarray, rect_lo: np.ndarray, window: str, windows: list[TagWindow], h: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The windowed spectra's bins around the tags' windows from the unwindowed ones (:func:`window_from_rect`,
+    one call per run of overlapping windows; other bins are left uninitialised)."""
+    m = len(_coeffs(window)) - 1
+    nb = rect_up.shape[-1]
+    spans = sorted((max(m, w.lo_bin - h - 1), min(nb - m, w.hi_bin + h + 1)) for w in windows)
+    runs: list = []
+    for a, b in spans:
+        if runs and a <= runs[-1][1]:
+            runs[-1][1] = max(runs[-1][1], b)
+        elif a < b:
+            runs.append([a, b])
+    up = np.empty_like(rect_up)
+    lo = up if rect_lo is rect_up else np.empty_like(rect_lo)
+    for a, b in runs:
+        window_from_rect(rect_up, window, a, b, out=up)
+        if lo is not up:
+            window_from_rect(rect_lo, window, a, b, out=lo)
+    return up, lo
 
 
 def _gather_bins(r_up, r_lo, rows_p, bi, pos_up, pos_lo, k0i, jspan, sgn, gu, gl, cvec, n_bins, n_rx):
