@@ -390,7 +390,9 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     med = _noise_median_factor(n_rx)
     nt = len(windows)
     shape = (bsz, nt)
-    out = PeakPairs(np.zeros(shape, dtype=bool), *(np.full(shape, np.nan) for _ in range(10)))
+    # results (quantity, sideband, chirp, tag): frequency, direction cosine, phase, SNR, leakage
+    res = np.full((5, 2) + shape, np.nan)
+    out = PeakPairs(np.zeros(shape, dtype=bool), *res.reshape((10,) + shape))
     h = half_bins
     rows = np.arange(bsz)
     j = np.arange(-h, h + 1)
@@ -412,11 +414,12 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         wmax = max(nks)
         lo_a = np.array(los)[:, None]
         nk_a = np.array(nks)
-        col = np.arange(wmax)[None, :]
-        valid = col < nk_a[:, None]  # (T, W)
-        kk = lo_a + col  # bin numbers (T, W)
         c_a = np.array([windows[t].centre_bin for t in tags])[:, None]
         tol_a = np.array([windows[t].tol_bins for t in tags])[:, None]
+        if not (compiled and preselect):
+            col = np.arange(wmax)[None, :]
+            valid = col < nk_a[:, None]  # (T, W)
+            kk = lo_a + col  # bin numbers (T, W)
         # calibration and centring of each window's bins, written into the padded array (B, n_rx, T, W);
         # slices, not a gather: a slice's product is the one of the per-tag search, bit for bit
         if compiled:
@@ -456,7 +459,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         if preselect and compiled:
             from .peak_kernels import search_pairs
 
-            cands = [search_pairs(xu, xl, psum, pl_sum, np.array(los, dtype=np.int64), nk_a.astype(np.int64),
+            cands = [search_pairs(xu, xl, psum, pl_sum, lo_a[:, 0].astype(np.int64), nk_a.astype(np.int64),
                                   c_a[:, 0].astype(float), tol_a[:, 0].astype(float), s_up, s_lo, int(preselect),
                                   int(guard_bins))] * 2
         for x1, x2, s1, s2, region, sgn_first in () if cands else ((xu, xl, s_up, s_lo, (kk >= c_a - tol_a) & valid, +1),
@@ -497,9 +500,9 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             p2 = np.take_along_axis(m2, k2[..., None], axis=-1)[..., 0]
             cands.append((np.minimum(p1, p2), i1, k1, k2, np.full((bsz, nw), sgn_first)))
         if cands[0] is cands[1]:
-            return _detect_and_fit_compiled(out, cands[0], noise_a, los, tags, min_snr_db, refine, upper, lower, gu, gl,
-                                            cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak, span, n_samples,
-                                            iterations, h, window, refine_window, sample_rate_hz)
+            return _detect_and_fit_compiled(out, res, cands[0], noise_a, lo_a[:, 0], tags, min_snr_db, refine, upper,
+                                            lower, gu, gl, cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak,
+                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz)
         else:
             take = cands[1][0] > cands[0][0]
             score_a, i1_a, k1_a, k2_a, sgnf_a = (np.where(take, b, a) for a, b in zip(*cands))
@@ -567,8 +570,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     return out
 
 
-def _detect_and_fit_compiled(out, cand, noise_a, los, tags, min_snr_db, refine, upper, lower, gu, gl, cvec, ugrid, xr,
-                             wavelength_m, g, same, deflate, use_leak, span, n_samples, iterations, h, window,
+def _detect_and_fit_compiled(out, res, cand, noise_a, los, tags, min_snr_db, refine, upper, lower, gu, gl, cvec, ugrid,
+                             xr, wavelength_m, g, same, deflate, use_leak, span, n_samples, iterations, h, window,
                              refine_window, sample_rate_hz) -> PeakPairs:
     """The compiled rest of :func:`measure_peaks` after the pair search (:func:`localizer.peak_kernels.detect_and_fit`)."""
     from .peak_kernels import detect_and_fit
@@ -577,17 +580,14 @@ def _detect_and_fit_compiled(out, cand, noise_a, los, tags, min_snr_db, refine, 
     c = np.ascontiguousarray
     r_up, r_lo = refine if refine is not None else (upper, lower)
     search_window, fit_window = window, refine_window or window
-    res = np.full((5, 2) + out.detected.shape, np.nan)
     conv_u, conv_l = _partner_conversion(g.tobytes())
-    detect_and_fit(*cand, noise_a, np.array(los, dtype=np.int64), np.array(tags, dtype=np.int64), float(min_snr_db),
+    detect_and_fit(*cand, noise_a, los.astype(np.int64), np.array(tags, dtype=np.int64), float(min_snr_db),
                    c(r_up, dtype=np.complex64), c(r_lo, dtype=np.complex64), c(gu[:, 0]), c(gl[:, 0]), cvec, ugrid, xr,
                    float(wavelength_m), conv_u, conv_l, bool(same), bool(deflate), bool(use_leak), int(span),
                    int(n_samples), int(iterations), int(h), float(g.size * _mean_square(search_window)),
                    float(sample_rate_hz), _peak_gain(int(n_samples), search_window),
                    _compiled_constants(int(n_samples), fit_window, int(h), int(span), bool(use_leak)),
-                   out.detected, *res)
-    out.f_up_hz, out.u_up, out.phase_up, out.snr_up_db, out.leak_up_db = res[:, 0]
-    out.f_lo_hz, out.u_lo, out.phase_lo, out.snr_lo_db, out.leak_lo_db = res[:, 1]
+                   out.detected, *res)  # the results are written into out's arrays (views of res)
     return out
 
 
