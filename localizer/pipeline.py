@@ -515,21 +515,7 @@ class Localizer:
         idx_all = np.nonzero(active)[0]
         outs: list = []
         # every (chirp, tag) at once; the loop below only feeds the trackers
-        snr_up = pk.snr_up_db - self.snr_offset_db
-        snr_lo = pk.snr_lo_db - self.snr_offset_db
-        with np.errstate(invalid="ignore", over="ignore"):  # undetected cells are NaN
-            wu, wl = 10 ** (snr_up / 10), 10 ** (snr_lo / 10)
-            u_a = pk.u_up if self.config.azimuth_from == "upper" else (wu * pk.u_up + wl * pk.u_lo) / (wu + wl)
-            snr_a = 10 * np.log10(0.5 * (wu + wl))
-            sig_r_a = 0.5 * self.range_per_hz * np.sqrt(self.var_f_unit * (1.0 / wu + 1.0 / wl))
-            sig_u_a = np.sqrt(self.var_u_unit / (wu + wl))
-            bad_l = self._imbalanced(snr_up, snr_lo).tolist()  # sideband power-balance gate
-        r_a = 0.5 * (pk.f_up_hz - pk.f_lo_hz) * self.range_per_hz
-        fm_a = 0.5 * (pk.f_up_hz + pk.f_lo_hz)
-        th_a = 0.5 * (pk.phase_up - pk.phase_lo)
-        det = pk.detected.tolist()
-        u_l, snr_l, sr_l, su_l = u_a.tolist(), snr_a.tolist(), sig_r_a.tolist(), sig_u_a.tolist()
-        r_l, fm_l, th_l = r_a.tolist(), fm_a.tolist(), th_a.tolist()
+        det, u_l, snr_l, sr_l, su_l, bad_l, r_l, fm_l, th_l = self._pair_quantities(pk)
         t_l, tx_l = t_s.tolist(), tx_index.tolist()
         n_cal = len(self.tx_cal_phase_l)
         for bi, b in enumerate(idx_all.tolist()):
@@ -566,6 +552,52 @@ class Localizer:
                 for o in tr.elevation.update(t_mid, role, theta_t, r_meas, snr, key):
                     outs.append((tr, o))
         return self._make_fixes(outs)
+
+    def _pair_quantities(self, pk: Any) -> tuple[list, ...]:
+        """Per (chirp, tag) of a block, as nested lists: detected, direction cosine, SNR (dB, per channel,
+        rectangular window), sigma range (m), sigma u, imbalanced pair, range (m), (f_up + f_lo)/2 (Hz), radial phase.
+
+        One chirp (the live path) in Python floats, a block in numpy: the same formulas and roundings.
+        """
+        off = self.snr_offset_db
+        upper_only = self.config.azimuth_from == "upper"
+        if pk.detected.shape[0] == 1:
+            det = pk.detected.tolist()
+            rows = [[] for _ in range(9)]
+            cols = [a[0].tolist() for a in (pk.snr_up_db, pk.snr_lo_db, pk.u_up, pk.u_lo, pk.f_up_hz, pk.f_lo_hz,
+                                             pk.phase_up, pk.phase_lo)]
+            nr = 2.0 * self.profile.n_rx
+            for ti, d in enumerate(det[0]):
+                if not d:
+                    for r in rows[1:]:
+                        r.append(math.nan)
+                    continue
+                s_up, s_lo, uu, ul, fu, fl, pu, pl = (c[ti] for c in cols)
+                su, sl = s_up - off, s_lo - off
+                wu, wl = 10 ** (su / 10), 10 ** (sl / 10)
+                dd = abs(su - sl)
+                sig = 8.686 * math.sqrt(1.0 / (nr * 10 ** (su / 10)) + 1.0 / (nr * 10 ** (sl / 10)))
+                vals = (uu if upper_only else (wu * uu + wl * ul) / (wu + wl), 10 * math.log10(0.5 * (wu + wl)),
+                        0.5 * self.range_per_hz * math.sqrt(self.var_f_unit * (1.0 / wu + 1.0 / wl)),
+                        math.sqrt(self.var_u_unit / (wu + wl)),
+                        (dd > self.config.max_sideband_imbalance_db) and (dd > 5.0 * sig),
+                        0.5 * (fu - fl) * self.range_per_hz, 0.5 * (fu + fl), 0.5 * (pu - pl))
+                for r, v in zip(rows[1:], vals):
+                    r.append(v)
+            return (det,) + tuple([r] for r in rows[1:])
+        snr_up = pk.snr_up_db - off
+        snr_lo = pk.snr_lo_db - off
+        with np.errstate(invalid="ignore", over="ignore"):  # undetected cells are NaN
+            wu, wl = 10 ** (snr_up / 10), 10 ** (snr_lo / 10)
+            u_a = pk.u_up if upper_only else (wu * pk.u_up + wl * pk.u_lo) / (wu + wl)
+            snr_a = 10 * np.log10(0.5 * (wu + wl))
+            sig_r_a = 0.5 * self.range_per_hz * np.sqrt(self.var_f_unit * (1.0 / wu + 1.0 / wl))
+            sig_u_a = np.sqrt(self.var_u_unit / (wu + wl))
+            bad = self._imbalanced(snr_up, snr_lo)  # sideband power-balance gate
+        r_a = 0.5 * (pk.f_up_hz - pk.f_lo_hz) * self.range_per_hz
+        fm_a = 0.5 * (pk.f_up_hz + pk.f_lo_hz)
+        th_a = 0.5 * (pk.phase_up - pk.phase_lo)
+        return tuple(a.tolist() for a in (pk.detected, u_a, snr_a, sig_r_a, sig_u_a, bad, r_a, fm_a, th_a))
 
     def _imbalanced(self, snr_up_db: Any, snr_lo_db: Any) -> Any:
         """Whether the two sideband powers differ beyond ``max_sideband_imbalance_db`` and 5 sigma (dB; arrays or floats).
