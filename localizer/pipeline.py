@@ -677,6 +677,8 @@ class Localizer:
         u_fix, sig_f = self._virtual_azimuth(rows, w)
         pos = solve_positions(np.array([o.range_m for _, o, _ in rows]), u_fix, w,
                               np.array([p.tx for _, _, p in rows]), self.geom)
+        if len(rows) <= 16:
+            return self._fixes_scalar(rows, pos.tolist(), known.tolist(), sig_f.tolist())
         r = np.linalg.norm(pos, axis=1)
         az = np.degrees(np.arctan2(pos[:, 0], pos[:, 1]))
         # elevation the layout does not measure is reported as NaN (the position assumes 0)
@@ -698,6 +700,31 @@ class Localizer:
                              range_chirp_m=o.range_chirp_m, truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2],
                              sigma_range_m=p.sigma_range_m, sigma_azimuth_deg=float(sig_az[i]),
                              sigma_elevation_deg=float(sig_el[i]) if known[i] else math.nan))
+        fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
+        return fixes
+
+    def _fixes_scalar(self, rows: list, pos: list, known: list, sig_f: list) -> list[Fix]:
+        """The tail of :meth:`_make_fixes` for a few fixes (the live path), in Python floats, operation for operation."""
+        fixes = []
+        deg, rad = 180.0 / math.pi, math.pi / 180.0  # numpy's degrees and radians
+        for i, (tr, o, p) in enumerate(rows):
+            tr.n_fixes += 1
+            x, y, z0 = pos[i]
+            r = math.sqrt(x * x + y * y + z0 * z0)
+            az = math.atan2(x, y) * deg
+            kn = known[i]
+            el = math.asin(min(max(z0 / r, -1.0), 1.0)) * deg if kn else math.nan
+            cos_az = math.cos(az * rad)
+            cos_el = math.cos((el if kn else 0.0) * rad)
+            sig_el = (o.sigma_sin_elevation / max(cos_el, 1e-6)) * deg
+            sig_az = (p.sigma_u * sig_f[i] / max(cos_az * cos_el, 1e-6)) * deg
+            truth = p.truth_m
+            fixes.append(Fix(t_s=p.t_s, tag=tr.tag_id, range_m=r, azimuth_deg=az, elevation_deg=el, x_m=x, y_m=y,
+                             z_m=z0 if kn else math.nan, snr_db=p.snr_db, radial_velocity_mps=o.radial_velocity_mps,
+                             tx_index=p.tx, chirp_index=o.index, exception=o.exception, f_mod_hz=p.f_mod_hz,
+                             range_chirp_m=o.range_chirp_m, truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2],
+                             sigma_range_m=p.sigma_range_m, sigma_azimuth_deg=sig_az,
+                             sigma_elevation_deg=sig_el if kn else math.nan))
         fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
         return fixes
 
