@@ -89,8 +89,8 @@ def _tone_sub(out, e, amp, x, u, kappa, base_q, base_p, conv, half, n, a, phr, p
 
 
 @njit(**_JIT)
-def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr,
-              phi, ct, st, d, zb, k, y, t_d):
+def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_l, qc_l, grid, kgc, kgn, iterations, n,
+              a, phr, phi, ct, st, d, zb, k, y, t_d):
     """Least-squares fit of one tone to the bins zz[e] (n_rx, 2 half + 1), from (x, u); returns (x, u, amp).
 
     Per pass (:func:`localizer.tone_fit.refine_frequency`, :func:`~localizer.tone_fit.refine_direction`): the
@@ -98,8 +98,9 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, q_l, qc_l, gr
     on |sum conj(K) zb|^2 / sum |K|^2 (central differences); the channel values matched to K; the
     direction by Newton on |sum y exp(i kappa u)|^2. With ``project`` the data are first projected onto
     the complement of the leakage subspace (orthonormal basis q_l (M, D), qc_l its conjugate: the joint
-    tone-and-leakage fit, :func:`localizer.tone_fit.fit_tone_with_leakage`); the kernel's projection then
-    only enters its norm (|P K|^2 = |K|^2 - |Q^H K|^2; conj(P K) . zb = conj(K) . zb for projected data).
+    tone-and-leakage fit, :func:`localizer.tone_fit.fit_tone_with_leakage`; ``leak_norm`` alone: zz is
+    already projected); the kernel's projection then only enters its norm (|P K|^2 = |K|^2 - |Q^H K|^2;
+    conj(P K) . zb = conj(K) . zb for projected data).
     d (n_rx, M), zb, k (M), y (n_rx), t_d (D): work arrays.
     """
     n_rx = zz.shape[1]
@@ -148,7 +149,7 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, q_l, qc_l, gr
             nrm = 0.0
             for c in range(m):
                 nrm += k[c].real * k[c].real + k[c].imag * k[c].imag
-            if project:
+            if project or leak_norm:
                 for b in range(nd):
                     s = 0j
                     for r in range(m):
@@ -275,6 +276,8 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     nd = proj.shape[0]
     dof = nd * n_rx
     coef = np.empty((n_rx, nd), dtype=np.complex128)
+    pz = np.empty((2, n_rx, m), dtype=np.complex128)
+    cz = np.empty((2, n_rx, nd), dtype=np.complex128)
     pkern = np.empty(nd, dtype=np.complex128)
     t_d = np.empty(q_l.shape[1], dtype=np.complex128)
     thr = 1.0 + 4.0 / math.sqrt(dof)
@@ -306,10 +309,30 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             for e in range(npair):
                 p = pk[e]
                 x_o[p], u_o[p], a_o[p] = _fit_tone(zf, e, xs[e], us[e], kappa[p], h, n_pass[0], stage == 0, not yes,
-                                                   q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi, ct, st, d,
-                                                   zb, k, y, t_d)
+                                                   not yes, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi, ct,
+                                                   st, d, zb, k, y, t_d)
         if not use_leak:
             continue
+        # the rounds are linear in the bins: project them once, P zs (the joint fit's data) and proj zs (the
+        # leakage coefficients of the test), and remove the tones' projections round by round
+        for e in range(npair):
+            p = pk[e]
+            for i in range(n_rx):
+                for b in range(nd):
+                    s = 0j
+                    for j in range(m):
+                        s += zs[p, i, j] * qc_l[j, b]
+                    t_d[b] = s
+                for j in range(m):
+                    s = 0j
+                    for b in range(nd):
+                        s += q_l[j, b] * t_d[b]
+                    pz[e, i, j] = zs[p, i, j] - s
+                for b in range(nd):
+                    s = 0j
+                    for j in range(m):
+                        s += zs[p, i, j] * proj[b, j]
+                    cz[e, i, b] = s
         for _ in range(3):
             any_on = False
             # each peak's bins less its partner's current tone (the joint fit's data, for both partners before
@@ -317,30 +340,38 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             for e in range(npair):
                 p = pk[e]
                 for i in range(n_rx):
+                    for b in range(nd):
+                        coef[i, b] = cz[e, i, b]
                     for j in range(m):
-                        res[e, i, j] = zs[p, i, j]
-                if npair == 2:
-                    q = pk[1 - e]
-                    _tone_sub(res, e, a_o[q], x_o[q], u_o[q], kappa[q], k0[q], k0[p], conv[p], span, n, a, phr, phi,
-                              ct, st, w, k)
-            for e in range(npair):
-                p = pk[e]
-                # the leakage coefficients of the residual: proj (res - own tone) = proj res - w_i proj K
-                _kernel_row(x_o[p], span, n, a, phr, phi, ct, st, k)
-                for b in range(nd):
-                    s = 0j
-                    for j in range(m):
-                        s += proj[b, j] * k[j]
-                    pkern[b] = s
-                lp = 0.0
-                for i in range(n_rx):
-                    t = -(kappa[p, i] * u_o[p])
-                    wi = a_o[p] * complex(math.cos(t), math.sin(t))
+                        res[e, i, j] = pz[e, i, j]
+                for tone in range(npair):  # the partner's tone (fit data and test), then the peak's own (test)
+                    q = pk[1 - e] if (npair == 2 and tone == 0) else p
+                    if npair == 2 and tone == 0:
+                        _kernel_row((k0[q] + x_o[q]) - k0[p], span, n, a, phr, phi, ct, st, k)
+                    else:
+                        _kernel_row(x_o[p], span, n, a, phr, phi, ct, st, k)
                     for b in range(nd):
                         s = 0j
+                        s2 = 0j
                         for j in range(m):
-                            s += res[e, i, j] * proj[b, j]
-                        coef[i, b] = s - wi * pkern[b]
+                            s += proj[b, j] * k[j]
+                            s2 += qc_l[j, b] * k[j]
+                        pkern[b] = s
+                        t_d[b] = s2
+                    partner_tone = npair == 2 and tone == 0
+                    for i in range(n_rx):
+                        t = -(kappa[q, i] * u_o[q])
+                        wi = a_o[q] * complex(math.cos(t), math.sin(t)) * (conv[p, i] if partner_tone else 1.0)
+                        for b in range(nd):
+                            coef[i, b] -= wi * pkern[b]
+                        if partner_tone:
+                            for j in range(m):
+                                s = 0j
+                                for b in range(nd):
+                                    s += q_l[j, b] * t_d[b]
+                                res[e, i, j] -= wi * (k[j] - s)
+                lp = 0.0
+                for i in range(n_rx):
                     for b in range(nd):  # |B c|^2 on the outer bins = c^H G c
                         s = 0j
                         for b2 in range(nd):
@@ -359,13 +390,13 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                     lm_o[p] = -np.inf
             if not any_on:
                 break
-            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins
+            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins (data projected)
             for e in range(npair):
                 if on[e]:
                     p = pk[e]
-                    x_o[p], u_o[p], a_o[p] = _fit_tone(res, e, 0.0, u_o[p], kappa[p], span, n_pass[1], yes, yes, q_l,
-                                                       qc_l, lgrid, lkgc, lkgn, iterations, n, a, phr, phi, ct, st, d,
-                                                       zb, k, y, t_d)
+                    x_o[p], u_o[p], a_o[p] = _fit_tone(res, e, 0.0, u_o[p], kappa[p], span, n_pass[1], yes, not yes,
+                                                       yes, q_l, qc_l, lgrid, lkgc, lkgn, iterations, n, a, phr, phi,
+                                                       ct, st, d, zb, k, y, t_d)
         for e in range(npair):
             if not on[e]:  # what is left below the test's threshold stays in the floor
                 lr_o[pk[e]] = max(excess[e] - 1.0, 0.0) * dof / (n_rx * n_out)
@@ -548,8 +579,8 @@ def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med, n_win, c0
                         xl[b, i, t, c] = v
                         pw = v.real * v.real + v.imag * v.imag
                         psum_l[b, t, c] = pw if i == 0 else psum_l[b, t, c] + pw
-            srt = np.sort(psum_u[b, t, :nk[t]])
-            noise[b, t] = srt[nk[t] // 2] / med32
+            kth = nk[t] // 2  # the median's upper middle, as np.partition gives it
+            noise[b, t] = np.partition(psum_u[b, t, :nk[t]], kth)[kth] / med32
     return xu, xl, psum_u, psum_l, noise
 
 
