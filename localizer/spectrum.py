@@ -395,7 +395,6 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     out = PeakPairs(np.zeros(shape, dtype=bool), *res.reshape((10,) + shape))
     h = half_bins
     rows = np.arange(bsz)
-    j = np.arange(-h, h + 1)
     span = max(int(leakage_span), h) if leakage_span else h
     use_leak = bool(leakage_span) and (refine_window or window) == "rect" and span >= h + 4
     jspan = np.arange(-span, span + 1)
