@@ -519,6 +519,34 @@ def search_pairs(xu, xl, psum_u, psum_l, lo, nk, centre, tol, s_up, s_lo, presel
 
 
 @njit(**_JIT)
+def _kth_smallest(v, kth, work):
+    """The kth smallest value of v (0-based; np.partition's v[kth]), by quickselect on a copy in ``work``."""
+    nv = v.size
+    for i in range(nv):
+        work[i] = v[i]
+    lo, hi = 0, nv - 1
+    while lo < hi:
+        pivot = work[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while work[i] < pivot:
+                i += 1
+            while work[j] > pivot:
+                j -= 1
+            if i <= j:
+                work[i], work[j] = work[j], work[i]
+                i += 1
+                j -= 1
+        if kth <= j:
+            hi = j
+        elif kth >= i:
+            lo = i
+        else:
+            break
+    return work[kth]
+
+
+@njit(**_JIT)
 def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med, n_win, c0, c1, c2):
     """The search arrays of :func:`localizer.spectrum.measure_peaks`: calibrated, centred window bins, their
     channel-summed powers and the noise per beamformed bin (median / ``med``), bit for bit numpy's.
@@ -539,6 +567,7 @@ def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med, n_win, c0
     psum_l = np.zeros((bsz, nt, wd), dtype=np.float32) if separate else psum_u
     noise = np.empty((bsz, nt), dtype=np.float32)
     med32 = np.float32(med)
+    work = np.empty(wd, dtype=np.float32)
     lower_is_upper = lower.ctypes.data == upper.ctypes.data  # real sampling: one windowed value per bin
     for b in range(bsz):
         for t in range(nt):
@@ -579,8 +608,7 @@ def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med, n_win, c0
                         xl[b, i, t, c] = v
                         pw = v.real * v.real + v.imag * v.imag
                         psum_l[b, t, c] = pw if i == 0 else psum_l[b, t, c] + pw
-            kth = nk[t] // 2  # the median's upper middle, as np.partition gives it
-            noise[b, t] = np.partition(psum_u[b, t, :nk[t]], kth)[kth] / med32
+            noise[b, t] = _kth_smallest(psum_u[b, t, :nk[t]], nk[t] // 2, work) / med32  # upper middle
     return xu, xl, psum_u, psum_l, noise
 
 

@@ -73,3 +73,15 @@ def test_compiled_peaks_equal_the_numpy_reference(case):
     for name in ("phase_up", "phase_lo"):
         d = np.angle(np.exp(1j * (getattr(a, name) - getattr(b, name))))
         assert np.max(np.abs(d)) <= 1e-12, name
+
+
+def test_noise_median_selection_is_np_partition():
+    from localizer.peak_kernels import _kth_smallest
+
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 7, 64, 301):
+        v = rng.standard_normal(n).astype(np.float32)
+        v[: n // 3] = v[0]  # ties
+        work = np.empty(n, dtype=np.float32)
+        for k in {0, n // 2, n - 1}:
+            assert _kth_smallest(v, k, work) == np.partition(v, k)[k]
