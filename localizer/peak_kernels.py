@@ -1,15 +1,23 @@
-"""Compiled per-peak fit of :func:`localizer.spectrum.measure_peaks` (numba).
+"""Compiled search and fit of :func:`localizer.spectrum.measure_peaks` (numba).
 
-The interpolation stage of the pipeline -- each peak's frequency and direction Newton steps, the
-deflation of the partner sideband, the chi-square test of the local leakage model and the joint
-tone-and-leakage fit -- runs here peak pair by peak pair in one compiled call, instead of ~100
-numpy calls on arrays of a few peaks (whose per-call overhead was most of the live chirp's time,
-issue 16 item 6, docs/localizer.md "Speed"). The arithmetic is that of the numpy reference in
-:mod:`localizer.tone_fit` (same formulas, same step rules, same clipping); only the order of the
-floating-point sums differs, so results agree to ~1e-15 relative (``tests/test_peak_kernels.py``).
+Three calls per block of chirps replace ~150 numpy calls on arrays of a few peaks, whose per-call
+overhead was most of the live chirp's time (issue 16 item 6, docs/localizer.md "Speed"):
 
-Compiled on first use and cached on disk (``cache=True``, no fastmath); importing this module
-imports numba, so :mod:`localizer.spectrum` imports it only when the pipeline first fits a peak.
+* :func:`window_bins`: each tag window's search bins (the cosine window applied to the unwindowed
+  spectrum, calibration and centring), their channel-summed powers and the noise median;
+* :func:`search_pairs`: the preselected beams and the partner search of every chirp and tag;
+* :func:`detect_and_fit`: detection, each peak's bins (:func:`gather_bins`), the fit
+  (:func:`fit_peaks`: frequency and direction Newton steps, the partner sideband's deflation, the
+  chi-square test of the local leakage model and the joint tone-and-leakage fit, pair by pair) and
+  the results.
+
+The arithmetic is that of the numpy reference (``measure_peaks(..., compiled=False)``,
+:func:`localizer.tone_fit.fit_peaks_reference`): the single-precision stages bit for bit (complex64
+products with FMA as numpy computes them, the same sums and roundings), the double-precision fit up
+to the order of its sums and algebraically equal forms (~1e-15 relative; ``tests/test_peak_kernels.py``).
+
+Compiled on first use and cached on disk (``cache=True``, no fastmath); only
+:mod:`localizer.spectrum`'s compiled path imports this module (and numba).
 
 References
 ----------
