@@ -561,8 +561,8 @@ def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med, n_win, c0
 
     upper, lower (B, n_rx, n_bins) complex64, windowed on the fly when ``n_win`` > 0: bin k of the
     cosine-sum-windowed spectrum is c0 X_k + sum_m c_m (X_{k-m} + X_{k+m}) (m < n_win <= 3; c_m = (-1)^m a_m / 2
-    in single precision, the roundings of :func:`localizer.spectrum.window_from_rect`); fac_u, fac_l (n_rx, n_bins) complex64 (calibration times
-    centring); lo, nk (T,) window starts and widths; wd the padded width; ``separate``: the lower
+    in single precision, the roundings of :func:`localizer.spectrum.window_from_rect`); fac_u, fac_l
+    (n_rx, n_bins) complex64 (calibration times centring); lo, nk (T,) window starts and widths; wd the padded width; ``separate``: the lower
     sideband gets its own bins (complex sampling or a calibration with phases). Returns
     xu, xl (B, n_rx, T, wd) complex64 (xl is xu unless separate), psum_u, psum_l (B, T, wd) float32 and
     noise (B, T) float32.

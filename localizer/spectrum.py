@@ -434,12 +434,13 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         else:
             xu = np.zeros((bsz, n_rx, nw, wmax), dtype=np.complex64)
             xl = xu if (same and not cal_phase) else np.zeros_like(xu)
-        for w_i, (lo, nk) in enumerate(zip(los, nks) if not compiled else ()):
-            np.multiply(upper[:, :, lo:lo + nk], (gu * cvec[lo:lo + nk]).astype(np.complex64), out=xu[:, :, w_i, :nk])
-            if xl is not xu:
-                np.multiply(lower[:, :, lo:lo + nk], (gl * cvec[lo:lo + nk]).astype(np.complex64), out=xl[:, :, w_i, :nk])
-        # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
-        if not compiled:
+            for w_i, (lo, nk) in enumerate(zip(los, nks)):
+                np.multiply(upper[:, :, lo:lo + nk], (gu * cvec[lo:lo + nk]).astype(np.complex64),
+                            out=xu[:, :, w_i, :nk])
+                if xl is not xu:
+                    np.multiply(lower[:, :, lo:lo + nk], (gl * cvec[lo:lo + nk]).astype(np.complex64),
+                                out=xl[:, :, w_i, :nk])
+            # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
             psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)  # (B, T, W)
             # median over each window's own bins (upper middle)
             noise_a = np.empty((bsz, nw), dtype=psum.dtype)
@@ -454,14 +455,18 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             pl = pu[:, :, ::-1] if xl is xu else bl.real ** 2 + bl.imag ** 2
         # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`;
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
-        cands = []
         if preselect and compiled:
+            # the compiled search, detection, fit and results (localizer.peak_kernels)
             from .peak_kernels import search_pairs
 
-            cands = [search_pairs(xu, xl, psum, pl_sum, lo_a[:, 0].astype(np.int64), nk_a.astype(np.int64),
-                                  c_a[:, 0].astype(float), tol_a[:, 0].astype(float), s_up, s_lo, int(preselect),
-                                  int(guard_bins))] * 2
-        for x1, x2, s1, s2, region, sgn_first in () if cands else ((xu, xl, s_up, s_lo, (kk >= c_a - tol_a) & valid, +1),
+            cand = search_pairs(xu, xl, psum, pl_sum, lo_a[:, 0].astype(np.int64), nk_a.astype(np.int64),
+                                c_a[:, 0].astype(float), tol_a[:, 0].astype(float), s_up, s_lo, int(preselect),
+                                int(guard_bins))
+            return _detect_and_fit_compiled(out, res, cand, noise_a, lo_a[:, 0], tags, min_snr_db, refine, upper,
+                                            lower, gu, gl, cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak,
+                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz)
+        cands = []
+        for x1, x2, s1, s2, region, sgn_first in ((xu, xl, s_up, s_lo, (kk >= c_a - tol_a) & valid, +1),
                                                    (xl, xu, s_lo, s_up, (kk <= c_a + tol_a) & valid, -1)):
             if preselect:
                 # beamform only the few bins with the most channel-summed power (a tone well above
@@ -498,13 +503,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             k2 = m2.argmax(axis=-1)
             p2 = np.take_along_axis(m2, k2[..., None], axis=-1)[..., 0]
             cands.append((np.minimum(p1, p2), i1, k1, k2, np.full((bsz, nw), sgn_first)))
-        if cands[0] is cands[1]:
-            return _detect_and_fit_compiled(out, res, cands[0], noise_a, lo_a[:, 0], tags, min_snr_db, refine, upper,
-                                            lower, gu, gl, cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak,
-                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz)
-        else:
-            take = cands[1][0] > cands[0][0]
-            score_a, i1_a, k1_a, k2_a, sgnf_a = (np.where(take, b, a) for a, b in zip(*cands))
+        take = cands[1][0] > cands[0][0]
+        score_a, i1_a, k1_a, k2_a, sgnf_a = (np.where(take, b, a) for a, b in zip(*cands))
         k_up_a = np.where(sgnf_a > 0, k1_a, k2_a) + lo_a.T
         k_lo_a = np.where(sgnf_a > 0, k2_a, k1_a) + lo_a.T
         snr_min_a = 10 * np.log10(np.maximum(score_a, 1e-30) / np.maximum(noise_a, 1e-30))
