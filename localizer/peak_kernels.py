@@ -114,6 +114,7 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_
     n_rx = zz.shape[1]
     m = 2 * half + 1
     nd = q_l.shape[1]
+    real_k = a.size == 1
     for i in range(n_rx):
         for c in range(m):
             d[i, c] = zz[e, i, c]
@@ -155,20 +156,40 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_
             xx = x if last else x + ((it % 3) - 1.0) * _EPS
             _kernel_row(xx, half, n, a, phr, phi, ct, st, k)
             nrm = 0.0
-            for c in range(m):
-                nrm += k[c].real * k[c].real + k[c].imag * k[c].imag
-            if project or leak_norm:
-                for b in range(nd):
-                    s = 0j
-                    for r in range(m):
-                        s += qc_l[r, b] * k[r]
-                    nrm -= s.real * s.real + s.imag * s.imag
-            if last:
-                break
-            s = 0j
-            for c in range(m):
-                s += k[c].conjugate() * zb[c]
-            g[it % 3] = (s.real * s.real + s.imag * s.imag) / nrm
+            if real_k:  # the rectangular window's kernel is real: the same products without the zero parts
+                for c in range(m):
+                    nrm += k[c].real * k[c].real
+                if project or leak_norm:
+                    for b in range(nd):
+                        sr = 0.0
+                        si = 0.0
+                        for r in range(m):
+                            sr += qc_l[r, b].real * k[r].real
+                            si += qc_l[r, b].imag * k[r].real
+                        nrm -= sr * sr + si * si
+                if last:
+                    break
+                sr = 0.0
+                si = 0.0
+                for c in range(m):
+                    sr += k[c].real * zb[c].real
+                    si += k[c].real * zb[c].imag
+                g[it % 3] = (sr * sr + si * si) / nrm
+            else:
+                for c in range(m):
+                    nrm += k[c].real * k[c].real + k[c].imag * k[c].imag
+                if project or leak_norm:
+                    for b in range(nd):
+                        s = 0j
+                        for r in range(m):
+                            s += qc_l[r, b] * k[r]
+                        nrm -= s.real * s.real + s.imag * s.imag
+                if last:
+                    break
+                s = 0j
+                for c in range(m):
+                    s += k[c].conjugate() * zb[c]
+                g[it % 3] = (s.real * s.real + s.imag * s.imag) / nrm
             if it % 3 == 2:
                 d1 = (g[2] - g[0]) / (2 * _EPS)
                 d2 = (g[2] - 2 * g[1] + g[0]) / _EPS ** 2
@@ -178,10 +199,18 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_
                     step = 0.05 if d1 > 0 else (-0.05 if d1 < 0 else 0.0)
                 x = min(max(x + min(max(step, -0.125), 0.125), -1.0), 1.0)
         for i in range(n_rx):
-            s = 0j
-            for c in range(m):
-                s += d[i, c] * k[c].conjugate()
-            y[i] = s / nrm
+            if real_k:
+                sr = 0.0
+                si = 0.0
+                for c in range(m):
+                    sr += d[i, c].real * k[c].real
+                    si += d[i, c].imag * k[c].real
+                y[i] = complex(sr, si) / nrm
+            else:
+                s = 0j
+                for c in range(m):
+                    s += d[i, c] * k[c].conjugate()
+                y[i] = s / nrm
         for _ in range(iterations + 1):
             b0 = 0j
             b1 = 0j
