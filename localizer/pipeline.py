@@ -283,6 +283,7 @@ class Localizer:
         # the layout as stored: Tx roles by height, Rx axis, reference column (localizer.array_geometry)
         self.array = profile_geometry(profile, self.wavelength)
         self.rx_x = self.array.rx_coord_m
+        self._rx_axis_l = [float(v) for v in self.array.rx_axis]
         d_tx = self.array.d_tx_m
         self.d_tx = d_tx
         self.tx_role_l = [int(r) for r in self.array.tx_role]
@@ -465,7 +466,7 @@ class Localizer:
                     continue  # an upper Tx whose schedule gives no elevation: its phase cannot be used
                 st = self.tag_array[ti]
                 if tr.n_fixes == 0:
-                    st.observe_u(float(self.array.u_from_axis(u, st.w)))
+                    st.observe_u(self._u_from_axis(u, st.w))
                 theta_t = theta - st.tx_phase(self.array, tx, r_meas)
                 key = base + int(b)
                 if bad_pair:
@@ -579,7 +580,7 @@ class Localizer:
         for i, (tr, o, p) in enumerate(rows):
             t, tx, u_axis, theta, ti = p.t_s, p.tx, p.u_axis, p.theta, p.tag_index
             st = self.tag_array[ti]
-            u = float(geo.u_from_axis(u_axis, w[i]))
+            u = self._u_from_axis(u_axis, float(w[i]))
             pair = st.pair_u(geo, tx, t, theta, o.radial_velocity_mps, self.pair_dt_s, o.range_m)
             if pair is not None:
                 u = combine_u(u, pair[0], geo, pair[1])
@@ -589,6 +590,11 @@ class Localizer:
             st.w = float(w[i])
             u_out[i] = u
         return u_out, sig_f
+
+    def _u_from_axis(self, u_axis: float, w: float) -> float:
+        """:meth:`ArrayGeometry.u_from_axis` for one fix, in Python floats (the same operations)."""
+        a = self._rx_axis_l
+        return (u_axis - a[2] * w) / a[0]
 
     def flush(self) -> list[Fix]:
         """Fixes still held back by the trackers' initialisation (call at the end of a capture or stream)."""
