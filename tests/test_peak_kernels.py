@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from firmware_config.radar import C0, get_profile
-from localizer.spectrum import TagWindow, measure_peaks, raw_spectra
+from localizer.spectrum import TagWindow, measure_peaks, raw_spectra, window_from_rect
 from synth import sph_to_xyz, tag_chirp
 
 PR = get_profile("dragonfly-24ghz")
@@ -85,3 +85,19 @@ def test_noise_median_selection_is_np_partition():
         work = np.empty(n, dtype=np.float32)
         for k in {0, n // 2, n - 1}:
             assert _kth_smallest(v, k, work) == np.partition(v, k)[k]
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_search_from_the_unwindowed_spectrum_is_the_windowed_search(compiled):
+    """The pipeline's one-FFT path: Hann bins derived inside the search give what window_from_rect's bins give."""
+    x = _chirps(seed=2)
+    rect = raw_spectra(x, "rect")
+    up = window_from_rect(rect[0], "hann", 1, rect[0].shape[-1] - 1)
+    lo = up
+    args = (_windows(), PR.rx_array()[:, 0], LAM_C, PR.sample_rate_hz, PR.n_samples)
+    kw = dict(centred=False, refine=rect, refine_window="rect", min_snr_db=15.0, compiled=compiled)
+    a = measure_peaks(up, lo, *args, **kw)
+    b = measure_peaks(rect[0], rect[1], *args, search_from_rect=True, **kw)
+    assert a.detected.all() and np.array_equal(a.detected, b.detected)
+    for name in ("f_up_hz", "f_lo_hz", "u_up", "u_lo", "phase_up", "phase_lo", "snr_up_db", "snr_lo_db"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name  # the same arithmetic: bit for bit
