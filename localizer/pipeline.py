@@ -497,9 +497,9 @@ class Localizer:
                                              pk.phase_up, pk.phase_lo)]
             nr = 2.0 * self.profile.n_rx
             for ti, d in enumerate(det[0]):
-                if not d:
-                    for r in rows[1:]:
-                        r.append(math.nan)
+                if not d:  # as the block's NaN cells give: NaN, and no imbalance
+                    for j, r in enumerate(rows[1:]):
+                        r.append(False if j == 4 else math.nan)
                     continue
                 s_up, s_lo, uu, ul, fu, fl, pu, pl = (c[ti] for c in cols)
                 su, sl = s_up - off, s_lo - off

@@ -35,3 +35,27 @@ def test_cached_centring_is_the_closed_form_and_read_only():
     k = np.arange(n // 2 + 1)
     assert np.array_equal(c, np.exp(1j * np.pi * k * (n - 1) / n))
     assert centring(n) is c and not c.flags.writeable
+
+
+def test_one_chirps_pair_quantities_in_floats_equal_the_blocks_numpy():
+    from localizer.pipeline import Localizer
+    from localizer.spectrum import PeakPairs
+
+    prof = get_profile("dragonfly-24ghz")
+    loc = Localizer(prof, [{"id": "a", "f_mod_hz": 150e3}, {"id": "b", "f_mod_hz": 300e3},
+                           {"id": "c", "f_mod_hz": 450e3}])
+    rng = np.random.default_rng(3)
+    shape = (1, 3)
+    pk = PeakPairs(np.array([[True, False, True]]), *(rng.uniform(1e5, 2e5, shape) for _ in range(2)),
+                   *(rng.uniform(-0.5, 0.5, shape) for _ in range(2)), *(rng.uniform(-3, 3, shape) for _ in range(2)),
+                   np.array([[31.0, 0.0, 45.0]]), np.array([[30.2, 0.0, 33.0]]))  # the third pair is imbalanced
+    for name in ("f_up_hz", "f_lo_hz", "u_up", "u_lo", "phase_up", "phase_lo", "snr_up_db", "snr_lo_db"):
+        getattr(pk, name)[0, 1] = np.nan
+    one = loc._pair_quantities(pk)
+    two = loc._pair_quantities(PeakPairs(*(np.concatenate([getattr(pk, f)] * 2) if getattr(pk, f) is not None else None
+                                           for f in ("detected", "f_up_hz", "f_lo_hz", "u_up", "u_lo", "phase_up",
+                                                     "phase_lo", "snr_up_db", "snr_lo_db"))))
+    assert one[5][0] == [False, False, True]  # the balance gate, both ways
+    for a, b in zip(one, two):
+        for t in (0, 2):
+            assert a[0][t] == b[0][t]  # bit for bit
