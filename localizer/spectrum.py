@@ -41,95 +41,15 @@ channels, zero padded to 16384 x 1024).
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft as sfft
 
 from .errors import LocalizerError
-
-WINDOW_COEFFS: dict[str, tuple[float, ...]] = {
-    "hann": (0.5, 0.5),
-    "hamming": (0.54, 0.46),
-    "blackman": (0.42, 0.5, 0.08),
-    "rect": (1.0,),
-}
-"""Cosine-sum windows w_t = sum_m (-1)^m a_m cos(2 pi m t / N), periodic (t = 0..N-1)."""
-
-
-def _coeffs(name: str) -> tuple[float, ...]:
-    try:
-        return WINDOW_COEFFS[name]
-    except KeyError:
-        raise LocalizerError(f"window = {name!r}; allowed: {', '.join(WINDOW_COEFFS)}") from None
-
-
-def cosine_window(name: str, n: int) -> np.ndarray:
-    """A periodic cosine-sum window.
-
-    Parameters
-    ----------
-    name : str
-        One of :data:`WINDOW_COEFFS` (``hann``, ``hamming``, ``blackman``, ``rect``).
-    n : int
-        Length (samples).
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        Window values (dimensionless).
-    """
-    a = _coeffs(name)
-    t = np.arange(n)
-    w = np.zeros(n)
-    for m, am in enumerate(a):
-        w += (-1) ** m * am * np.cos(2 * np.pi * m * t / n)
-    return w
-
-
-def enbw_bins(name: str, n: int) -> float:
-    """Equivalent noise bandwidth of a window, N sum(w^2) / (sum w)^2 (bins); 1.5 for Hann."""
-    w = cosine_window(name, n)
-    return float(n * np.sum(w * w) / np.sum(w) ** 2)
-
-
-def _dirichlet_c(x: np.ndarray, n: int) -> np.ndarray:
-    """Centred Dirichlet kernel sin(pi x) / sin(pi x / n) (n at x = 0)."""
-    s = np.sin(np.pi * x / n)
-    small = np.abs(s) < 1e-12
-    if not small.any():  # the usual case: no bin at the tone itself
-        return np.sin(np.pi * x) / s
-    safe = np.where(small, 1.0, s)
-    return np.where(small, float(n), np.sin(np.pi * x) / safe)
-
-
-def window_kernel(x: np.ndarray, n: int, name: str = "hann") -> np.ndarray:
-    """Centred DTFT of the window: sum_t w_t exp(2 pi i x (t - (n-1)/2) / n).
-
-    This is the spectrum, at a bin ``x`` bins below the tone, of a unit complex tone whose phase
-    is referenced to the middle of the chirp (the exact model used to interpolate peaks).
-
-    Parameters
-    ----------
-    x : ndarray
-        Tone frequency minus bin frequency (bins, any shape).
-    n : int
-        Transform length (samples).
-    name : str
-        Window name.
-
-    Returns
-    -------
-    ndarray of complex, same shape as x
-    """
-    a = _coeffs(name)
-    x = np.asarray(x, dtype=float)
-    k = a[0] * _dirichlet_c(x, n).astype(complex)
-    for m in range(1, len(a)):
-        ph = np.exp(1j * np.pi * m / n)
-        k = k + 0.5 * a[m] * (np.conj(ph) * _dirichlet_c(x + m, n) + ph * _dirichlet_c(x - m, n))
-    return k
+from .tone_fit import (WINDOW_COEFFS, _coeffs, _dirichlet_c, _grid_kernel, _leakage_projector, cosine_window,  # noqa: F401
+                       enbw_bins, fit_peaks_compiled, fit_peaks_reference, fit_tone_with_leakage, leakage_basis,
+                       refine_direction, refine_frequency, window_kernel)
 
 
 def raw_spectra(samples: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:
@@ -318,234 +238,6 @@ class PeakPairs:
     leak_lo_db: np.ndarray | None = None
 
 
-@functools.lru_cache(maxsize=None)
-def leakage_basis(n: int, span: int, half: int, degree: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Local leakage basis around a peak, in centred bins, and its least-squares projector.
-
-    A tone f_c far from bin k leaks X_k = A (1 - e^{2 pi i f_c}) / (1 - e^{2 pi i (f_c - k) / N}) into an
-    unwindowed spectrum whose phase is referenced to the chirp start: a smooth function of k (the
-    record-boundary discontinuity of the clutter, 1/f). Centred (phase at mid-chirp) it is
-    e^{i pi s (N-1)/N} times a smooth function of the offset s from the peak's bin; any sum of
-    distant tones (and their real-sampling images) has the same form. The basis is that factor
-    times (s / L)^d, d = 0..degree.
-
-    Parameters
-    ----------
-    n : int
-        FFT length N.
-    span : int
-        L: offsets s = -L..L.
-    half : int
-        h: the fit uses |s| <= h; the leakage is fitted on h + 2 <= |s| <= L.
-    degree : int
-        Polynomial degree (2: the leakage of a tone D bins away is modelled to ~(L/D)^3).
-
-    Returns
-    -------
-    basis : ndarray of complex, shape (2L+1, degree+1)
-    projector : ndarray of complex, shape (degree+1, 2L+1)
-        Least-squares coefficients from the outer bins (zero weight on |s| <= h + 1).
-    outer : ndarray of bool, shape (2L+1,)
-    """
-    s = np.arange(-span, span + 1)
-    b = np.exp(1j * np.pi * s * (n - 1) / n)[:, None] * (s[:, None] / span) ** np.arange(degree + 1)[None, :]
-    outer = np.abs(s) >= half + 2
-    bo = b[outer]
-    proj = np.zeros((degree + 1, s.size), dtype=complex)
-    proj[:, outer] = np.linalg.solve(bo.conj().T @ bo, bo.conj().T)
-    return b, proj, outer
-
-
-def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, n: int,
-                          window: str, basis: np.ndarray, iterations: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Joint least-squares fit of one tone and a smooth leakage, per channel, on all 2L+1 bins of each peak.
-
-    The data of channel n at offsets s = -L..L is modelled as A_n K(x - s) + B(s) c_n: the tone
-    (:func:`window_kernel`) plus the leakage basis B of :func:`leakage_basis` with free per-channel
-    coefficients c_n. Projecting every channel onto the complement of B's columns removes the
-    leakage whatever its size; the tone's frequency then maximises the beamformed projected
-    periodogram |sum_s conj(K_perp(x, s)) z_perp(s)|^2 / sum_s |K_perp|^2 (a 1/8-bin grid over +-1 bin,
-    then Newton), its direction the per-channel projected amplitudes (:func:`refine_direction`).
-    Unlike fitting the leakage on the outer bins and subtracting it, this needs no starting tone: a
-    leakage far above the tag does not pull the fit (the strong-clutter scenes of issue 16 leak up
-    to +17 dB above a 20 dB tag's peak, docs/simulator.md).
-
-    Parameters
-    ----------
-    zz : ndarray of complex, shape (P, n_rx, 2L+1)
-        Centred bins around each coarse peak (other known tones already subtracted).
-    x0, u0 : ndarray, shape (P,)
-        Starting frequency offset (bins; only its sign-free use: the grid covers +-1 bin) and direction cosine.
-    kappa : ndarray, shape (P, n_rx)
-        -sign * 2 pi x_n / lambda (see :func:`refine_direction`).
-    n : int
-        FFT length.
-    window : str
-        Window of the bins (``rect`` in the pipeline).
-    basis : ndarray of complex, shape (2L+1, D)
-        Leakage basis (:func:`leakage_basis`).
-    iterations : int
-        Newton iterations.
-
-    Returns
-    -------
-    x, u, amp : ndarray, shape (P,)
-        Frequency offset (bins), direction cosine and per-channel tone amplitude (phase at mid-chirp).
-    """
-    m = basis.shape[0]
-    half = (m - 1) // 2
-    s = np.arange(-half, half + 1)
-    # Hermitian projector onto the complement of the leakage subspace, and the start grid's projected
-    # kernels (constant for a basis: cached)
-    perp_t, grid, kgc_t, kg_norm = _leakage_projector(basis.tobytes(), basis.shape, n, window)
-    zp = zz @ perp_t
-    n_rx = zz.shape[1]
-
-    def kern(xx: np.ndarray) -> np.ndarray:
-        return window_kernel(xx[:, None] - s, n, window) @ perp_t
-
-    def score(xx: np.ndarray, zb: np.ndarray) -> np.ndarray:
-        k = kern(xx)
-        return np.abs(np.sum(np.conj(k) * zb, axis=-1)) ** 2 / np.sum(np.abs(k) ** 2, axis=-1)
-
-    u = np.asarray(u0, dtype=float).copy()
-    eps = 1e-3
-    for _ in range(2):  # frequency given direction, direction given frequency
-        zb = np.einsum("pnm,pn->pm", zp, np.exp(1j * kappa * u[:, None]))
-        gg = np.abs(zb @ kgc_t) ** 2 / kg_norm
-        x = grid[np.argmax(gg, axis=1)]
-        for _ in range(iterations):
-            gm, g0, gp = score(x - eps, zb), score(x, zb), score(x + eps, zb)
-            d1 = (gp - gm) / (2 * eps)
-            d2 = (gp - 2 * g0 + gm) / eps ** 2
-            step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), np.sign(d1) * 0.05)
-            x = np.minimum(np.maximum(x + np.minimum(np.maximum(step, -0.125), 0.125), -1.0), 1.0)
-        k = kern(x)
-        y = np.einsum("pnm,pm->pn", zp, np.conj(k)) / np.sum(np.abs(k) ** 2, axis=-1)[:, None]
-        u = refine_direction(y, u, kappa, iterations + 1)
-    amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx
-    return x, u, amp
-
-
-@functools.lru_cache(maxsize=16)
-def _leakage_projector(basis_bytes: bytes, shape: tuple, n: int, window: str
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(perp^T, start grid, conj(K_perp(grid))^T, |K_perp(grid)|^2) of :func:`fit_tone_with_leakage` (cached)."""
-    basis = np.frombuffer(basis_bytes, dtype=complex).reshape(shape)
-    m = shape[0]
-    half = (m - 1) // 2
-    s = np.arange(-half, half + 1)
-    q, _ = np.linalg.qr(basis)
-    perp = np.eye(m) - q @ q.conj().T
-    grid = np.linspace(-1.0, 1.0, 17)
-    kg = window_kernel(grid[:, None] - s, n, window) @ perp.T  # (G, M)
-    out = (perp.T, grid, np.conj(kg).T, np.sum(np.abs(kg) ** 2, axis=-1)[None, :])
-    for a in out:
-        a.flags.writeable = False
-    return out
-
-
-def refine_frequency(z: np.ndarray, x0: np.ndarray, n: int, window: str, iterations: int = 3,
-                     grid_start: bool = True) -> np.ndarray:
-    """Frequency of a windowed tone from bins around its peak (Newton on the exact model).
-
-    Maximises |sum_j conj(K(x - j)) z_j|^2 / sum_j |K(x - j)|^2, the least-squares fit of one
-    windowed tone (:func:`window_kernel`) to the bins z_j at offsets j = -h..h from the coarse bin.
-
-    Parameters
-    ----------
-    z : ndarray of complex, shape (P, 2h+1)
-        Centred-phase bins around each coarse peak.
-    x0 : ndarray, shape (P,)
-        Starting offset (bins) from the central bin.
-    n : int
-        FFT length (samples).
-    window : str
-        Window name.
-    iterations : int
-        Newton iterations.
-
-    Returns
-    -------
-    ndarray, shape (P,)
-        Offset of the tone from the central bin (bins), clipped to +-1.
-    """
-    h = (z.shape[-1] - 1) // 2
-    j = np.arange(-h, h + 1)
-    eps = 1e-3
-    x = np.asarray(x0, dtype=float).copy()
-
-    p = x.size
-
-    def g3(xx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # the objective at x - eps, x, x + eps in one evaluation (rows stacked)
-        k = window_kernel(np.concatenate((xx - eps, xx, xx + eps))[:, None] - j, n, window).reshape(3, p, -1)
-        v = np.abs((np.conj(k) * z).sum(axis=-1)) ** 2 / (np.abs(k) ** 2).sum(axis=-1)
-        return v[0], v[1], v[2]
-
-    # start from the best of a 1/8-bin grid: a narrow (rectangular) main lobe is concave only
-    # within ~0.4 bin of the tone, where Newton then converges in a few steps
-    if grid_start:
-        grid, kgc, kgn = _grid_kernel(n, window, h)
-        gg = np.abs(np.einsum("gj,pj->pg", kgc, z)) ** 2 / kgn
-        x = grid[np.argmax(gg, axis=1)]
-    for _ in range(iterations):
-        gm, g0, gp = g3(x)
-        d1 = (gp - gm) / (2 * eps)
-        d2 = (gp - 2 * g0 + gm) / eps ** 2
-        step = np.where(d2 < 0, -d1 / np.where(d2 < 0, d2, -1.0), np.sign(d1) * 0.05)
-        x = np.minimum(np.maximum(x + np.minimum(np.maximum(step, -0.125), 0.125), -1.0), 1.0)
-    return x
-
-
-@functools.lru_cache(maxsize=32)
-def _grid_kernel(n: int, window: str, h: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The 1/8-bin start grid of :func:`refine_frequency`, its conjugated kernels and their norms (cached)."""
-    j = np.arange(-h, h + 1)
-    grid = np.linspace(-1.0, 1.0, 17)
-    kg = window_kernel(grid[None, :, None] - j[None, None, :], n, window)  # (1, G, J)
-    out = (grid, np.conj(kg[0]), np.sum(np.abs(kg[0]) ** 2, axis=-1))
-    for a in out:
-        a.flags.writeable = False
-    return out
-
-
-def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iterations: int = 3) -> np.ndarray:
-    """Direction cosine maximising |sum_n y_n exp(i kappa_n u)|^2 (Newton, analytic derivatives).
-
-    Parameters
-    ----------
-    y : ndarray of complex, shape (P, n_rx)
-        Per-channel peak values.
-    u0 : ndarray, shape (P,)
-        Starting direction cosines.
-    kappa : ndarray, shape (P, n_rx) or (n_rx,)
-        -sign * 2 pi x_n / lambda (rad per unit direction cosine), so that exp(i kappa u)
-        undoes the steering phase.
-    iterations : int
-
-    Returns
-    -------
-    ndarray, shape (P,)
-        Direction cosines, clipped to [-1, 1].
-    """
-    u = np.asarray(u0, dtype=float).copy()
-    ik = 1j * kappa
-    ky1 = ik * y  # the u-independent factors of the derivatives' terms (same products, same order)
-    ky2 = -(kappa ** 2) * y
-    for _ in range(iterations):
-        e = np.exp(ik * u[:, None])
-        b0 = (y * e).sum(axis=-1)
-        b1 = (ky1 * e).sum(axis=-1)
-        b2 = (ky2 * e).sum(axis=-1)
-        cb0 = np.conj(b0)
-        f1 = 2 * (cb0 * b1).real
-        f2 = 2 * (np.abs(b1) ** 2 + (cb0 * b2).real)
-        # Newton inside the main lobe; outside it (not concave) climb by a fixed step
-        step = np.where(f2 < 0, -f1 / np.where(f2 < 0, f2, -1.0), 0.05 * np.sign(f1))
-        u = np.minimum(np.maximum(u + np.minimum(np.maximum(step, -0.1), 0.1), -1.0), 1.0)
-    return u
-
 
 @functools.lru_cache(maxsize=32)
 def _beams(xr: tuple, wavelength_m: float, n_beams: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -556,6 +248,40 @@ def _beams(xr: tuple, wavelength_m: float, n_beams: int) -> tuple[np.ndarray, np
     for a in out:
         a.flags.writeable = False
     return out
+
+
+@functools.lru_cache(maxsize=32)
+def _gains(cal_bytes: bytes | None, n_rx: int, n_samples: int, n_bins: int, centred: bool) -> tuple:
+    """Centring, single-precision Rx gains g, whether they have phases, 1/g and 1/conj(g) (n_rx, 1) and those
+    times the centring (n_rx, n_bins) for :func:`measure_peaks` (cached per calibration; read-only)."""
+    if centred:
+        cvec = np.ones(n_bins, dtype=np.complex64)
+        g = np.ones(n_rx, dtype=np.complex64)
+    else:
+        cvec = _centring(n_samples, n_bins, np.complex64)
+        g = (np.ones(n_rx) if cal_bytes is None else np.frombuffer(cal_bytes, dtype=complex)).astype(np.complex64)
+    cal_phase = bool(np.any(np.abs(np.angle(g)) > 1e-6))  # then the lower sideband needs its own beams
+    gu = (1.0 / g)[:, None]
+    gl = (1.0 / np.conj(g))[:, None]
+    out = (cvec, g, cal_phase, gu, gl, (gu * cvec).astype(np.complex64), (gl * cvec).astype(np.complex64))
+    for a in out:
+        if isinstance(a, np.ndarray):
+            a.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _rx_beams(rx_x: tuple, wavelength_m: float, n_beams: int) -> tuple:
+    """Rx coordinates about their mean and the coarse beams of :func:`_beams` (cached)."""
+    xr = np.asarray(rx_x, dtype=float) - float(np.mean(rx_x))
+    xr.flags.writeable = False
+    return (xr,) + _beams(tuple(xr.tolist()), wavelength_m, n_beams)
+
+
+@functools.lru_cache(maxsize=16)
+def _peak_gain(n: int, window: str) -> complex:
+    """K(0): a unit tone's bin value in the window's spectrum (cached)."""
+    return complex(window_kernel(np.zeros(1), n, window)[0])
 
 
 @functools.lru_cache(maxsize=None)
@@ -571,7 +297,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                   min_snr_db: float = 15.0, n_beams: int = 24, half_bins: int = 2, guard_bins: int = 2,
                   iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
                   refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None,
-                  deflate: bool = True, preselect: int = 4, leakage_span: int = 12) -> PeakPairs:
+                  deflate: bool = True, preselect: int = 4, leakage_span: int = 12, compiled: bool = True,
+                  search_from_rect: bool = False) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
@@ -626,6 +353,13 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         smooth in the uncentred bins; it is fitted per channel, after removing the tag's own two
         tones, on the bins h+2..L either side of each peak, and subtracted from the fit's bins when
         it stands out of the noise (a chi-square test). 0 disables it.
+    search_from_rect : bool
+        ``upper`` and ``lower`` are the unwindowed spectra: the search window's bins are derived from
+        them (:func:`window_from_rect`, the same arithmetic; the pipeline's one-FFT path).
+    compiled : bool
+        Fit the peaks with the compiled kernel (:func:`localizer.tone_fit.fit_peaks_compiled`, numba);
+        False: the numpy reference (:func:`localizer.tone_fit.fit_peaks_reference`). Same results to
+        ~1e-15 relative (the order of floating-point sums differs).
 
     Returns
     -------
@@ -640,24 +374,27 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         upper, lower = upper[None], lower[None]
     same = lower is upper
     bsz, n_rx, n_bins = upper.shape
-    if centred:
-        cvec = np.ones(n_bins, dtype=np.complex64)
-        g = np.ones(n_rx, dtype=np.complex64)
-    else:
-        cvec = _centring(int(n_samples), int(n_bins), np.complex64)
-        g = (np.ones(n_rx) if calibration is None else np.asarray(calibration, dtype=complex)).astype(np.complex64)
-    cal_phase = bool(np.any(np.abs(np.angle(g)) > 1e-6))  # then the lower sideband needs its own beams
-    gu = (1.0 / g)[:, None]
-    gl = (1.0 / np.conj(g))[:, None]
-    xr = np.asarray(rx_x_m, dtype=float) - float(np.mean(rx_x_m))
-    ugrid, s_up, s_lo = _beams(tuple(xr.tolist()), float(wavelength_m), int(n_beams))
+    wcoef = np.zeros(3, dtype=np.float32)
+    n_win = 0
+    if search_from_rect and window != "rect":
+        a_w = _coeffs(window)
+        n_win = len(a_w)
+        wcoef[:n_win] = [a_w[0]] + [(-1) ** m * 0.5 * a_w[m] for m in range(1, n_win)]
+        if not (compiled and preselect):  # the numpy search reads windowed arrays
+            upper, lower = _windowed_windows(upper, lower, window, windows, half_bins)
+            same = lower is upper
+    cal = None if (centred or calibration is None) else np.asarray(calibration, dtype=complex).reshape(-1)
+    cvec, g, cal_phase, gu, gl, fac_u, fac_l = _gains(None if cal is None else cal.tobytes(), n_rx, int(n_samples),
+                                                      int(n_bins), bool(centred))
+    xr, ugrid, s_up, s_lo = _rx_beams(tuple(np.asarray(rx_x_m, dtype=float).tolist()), float(wavelength_m), int(n_beams))
     med = _noise_median_factor(n_rx)
     nt = len(windows)
     shape = (bsz, nt)
-    out = PeakPairs(np.zeros(shape, dtype=bool), *(np.full(shape, np.nan) for _ in range(10)))
+    # results (quantity, sideband, chirp, tag): frequency, direction cosine, phase, SNR, leakage
+    res = np.full((5, 2) + shape, np.nan)
+    out = PeakPairs(np.zeros(shape, dtype=bool), *res.reshape((10,) + shape))
     h = half_bins
     rows = np.arange(bsz)
-    j = np.arange(-h, h + 1)
     span = max(int(leakage_span), h) if leakage_span else h
     use_leak = bool(leakage_span) and (refine_window or window) == "rect" and span >= h + 4
     jspan = np.arange(-span, span + 1)
@@ -676,25 +413,39 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         wmax = max(nks)
         lo_a = np.array(los)[:, None]
         nk_a = np.array(nks)
-        col = np.arange(wmax)[None, :]
-        valid = col < nk_a[:, None]  # (T, W)
-        kk = lo_a + col  # bin numbers (T, W)
         c_a = np.array([windows[t].centre_bin for t in tags])[:, None]
         tol_a = np.array([windows[t].tol_bins for t in tags])[:, None]
+        if not (compiled and preselect):
+            col = np.arange(wmax)[None, :]
+            valid = col < nk_a[:, None]  # (T, W)
+            kk = lo_a + col  # bin numbers (T, W)
         # calibration and centring of each window's bins, written into the padded array (B, n_rx, T, W);
         # slices, not a gather: a slice's product is the one of the per-tag search, bit for bit
-        xu = np.zeros((bsz, n_rx, nw, wmax), dtype=np.complex64)
-        xl = xu if (same and not cal_phase) else np.zeros_like(xu)
-        for w_i, (lo, nk) in enumerate(zip(los, nks)):
-            np.multiply(upper[:, :, lo:lo + nk], (gu * cvec[lo:lo + nk]).astype(np.complex64), out=xu[:, :, w_i, :nk])
-            if xl is not xu:
-                np.multiply(lower[:, :, lo:lo + nk], (gl * cvec[lo:lo + nk]).astype(np.complex64), out=xl[:, :, w_i, :nk])
-        # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
-        psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)  # (B, T, W)
-        # median over each window's own bins (upper middle)
-        noise_a = np.empty((bsz, nw), dtype=psum.dtype)
-        for w_i, nk in enumerate(nks):
-            noise_a[:, w_i] = np.partition(psum[:, w_i, :nk], nk // 2, axis=1)[:, nk // 2] / med
+        if compiled:
+            from .peak_kernels import window_bins
+
+            c = np.ascontiguousarray  # one compiled signature (a copy only for sliced complex-sampling spectra)
+            xu, xl, psum, pl_sum, noise_a = window_bins(
+                c(upper, dtype=np.complex64), c(lower, dtype=np.complex64), fac_u, fac_l,
+                np.array(los, dtype=np.int64), np.array(nks, dtype=np.int64), int(wmax), not (same and not cal_phase), med,
+                n_win, *(np.float32(v) for v in wcoef))
+            if same and not cal_phase:
+                xl = xu
+        else:
+            xu = np.zeros((bsz, n_rx, nw, wmax), dtype=np.complex64)
+            xl = xu if (same and not cal_phase) else np.zeros_like(xu)
+            for w_i, (lo, nk) in enumerate(zip(los, nks)):
+                np.multiply(upper[:, :, lo:lo + nk], (gu * cvec[lo:lo + nk]).astype(np.complex64),
+                            out=xu[:, :, w_i, :nk])
+                if xl is not xu:
+                    np.multiply(lower[:, :, lo:lo + nk], (gl * cvec[lo:lo + nk]).astype(np.complex64),
+                                out=xl[:, :, w_i, :nk])
+            # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
+            psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)  # (B, T, W)
+            # median over each window's own bins (upper middle)
+            noise_a = np.empty((bsz, nw), dtype=psum.dtype)
+            for w_i, nk in enumerate(nks):
+                noise_a[:, w_i] = np.partition(psum[:, w_i, :nk], nk // 2, axis=1)[:, nk // 2] / med
         tcol = np.arange(nw)[None, :, None]
         rr = rows[:, None, None]
         if not preselect:
@@ -704,6 +455,16 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             pl = pu[:, :, ::-1] if xl is xu else bl.real ** 2 + bl.imag ** 2
         # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`;
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
+        if preselect and compiled:
+            # the compiled search, detection, fit and results (localizer.peak_kernels)
+            from .peak_kernels import search_pairs
+
+            cand = search_pairs(xu, xl, psum, pl_sum, lo_a[:, 0].astype(np.int64), nk_a.astype(np.int64),
+                                c_a[:, 0].astype(float), tol_a[:, 0].astype(float), s_up, s_lo, int(preselect),
+                                int(guard_bins))
+            return _detect_and_fit_compiled(out, res, cand, noise_a, lo_a[:, 0], tags, min_snr_db, refine, upper,
+                                            lower, gu, gl, cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak,
+                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz)
         cands = []
         for x1, x2, s1, s2, region, sgn_first in ((xu, xl, s_up, s_lo, (kk >= c_a - tol_a) & valid, +1),
                                                    (xl, xu, s_lo, s_up, (kk <= c_a + tol_a) & valid, -1)):
@@ -774,86 +535,28 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     u[pos_up] = u[pos_lo] = ugrid[i1_a[bi, wi]]
     noise = np.empty(npk, dtype=noise_a.dtype)  # single precision, as measured
     noise[pos_up] = noise[pos_lo] = noise_a[bi, wi]
-    kj = np.clip(k0i[:, None] + jspan, 0, n_bins - 1)  # (P, 2L+1)
-    gg = np.where((sgn < 0)[:, None, None], gu[None], gl[None])  # (P, n_rx, 1)
-    if r_lo is r_up:
-        zz = r_up[rows_p[:, None], :, kj]  # (P, 2L+1, n_rx)
+    if compiled:
+        from .peak_kernels import gather_bins
+
+        c = np.ascontiguousarray
+        zs = gather_bins(c(r_up, dtype=np.complex64), c(r_lo, dtype=np.complex64), rows_p.astype(np.int64),
+                         k0i.astype(np.int64), sgn < 0, int(span), c(gu[:, 0]), c(gl[:, 0]), cvec)
     else:
-        zz = np.empty((npk, kj.shape[1], n_rx), dtype=np.result_type(r_up, r_lo))
-        zz[pos_up] = r_up[bi[:, None], :, kj[pos_up]]
-        zz[pos_lo] = r_lo[bi[:, None], :, kj[pos_lo]]
-    zs = (np.swapaxes(zz, 1, 2) * gg * cvec[kj][:, None, :]).astype(np.complex128)  # (P, n_rx, 2L+1)
-    z = zs[:, :, span - h:span + h + 1]  # the fit's bins (P, n_rx, 2h+1)
+        zs = _gather_bins(r_up, r_lo, rows_p, bi, pos_up, pos_lo, k0i, jspan, sgn, gu, gl, cvec, n_bins, n_rx)
     k0 = k0i.astype(float)
     kappa = -sgn[:, None] * 2 * np.pi * xr[None, :] / wavelength_m
     search_window, window = window, refine_window or window
-    x = np.zeros(k0.size)
-
-    def fit(zz: np.ndarray, x: np.ndarray, u: np.ndarray, passes: int, grid_start: bool = True):
-        for _ in range(passes):  # alternate frequency (beamformed) and direction (frequency-matched)
-            zb = np.einsum("pnj,pn->pj", zz, np.exp(1j * kappa * u[:, None]))
-            x = refine_frequency(zb, x, n_samples, window, iterations, grid_start)
-            kern = window_kernel(x[:, None] - j, n_samples, window)
-            y = np.einsum("pnj,pj->pn", zz, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
-            u = refine_direction(y, u, kappa, iterations + 1)
-        amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
-        return x, u, amp
-
-    x, u, amp = fit(z, x, u, 1)  # frequency and direction are decoupled for one tone: one pass
-    partner = None
+    partner = np.full(npk, -1)
+    conv = np.ones((npk, n_rx), dtype=complex)
     if same:
-        partner = np.empty(npk, dtype=int)
         partner[pos_up] = pos_lo
         partner[pos_lo] = pos_up
         # partner data calibrated by g (upper) or conj(g) (lower): convert to this peak's calibration
         conv = np.where(sgn[partner][:, None] < 0, (g / np.conj(g))[None, :], (np.conj(g) / g)[None, :])
-
-    def tone(xx, uu, aa, offs, q=None):
-        """Model of peak q's tone (default: each peak's own) in each peak's bins at offsets ``offs``."""
-        if q is None:
-            kern = window_kernel(xx[:, None] - offs, n_samples, window)
-            return (aa[:, None] * np.exp(-1j * kappa * uu[:, None]))[:, :, None] * kern[:, None, :]
-        kern = window_kernel((k0[q] + xx[q])[:, None] - (k0[:, None] + offs), n_samples, window)
-        return (aa[q][:, None] * np.exp(-1j * kappa[q] * uu[q][:, None]) * conv)[:, :, None] * kern[:, None, :]
-
-    zfit = z
-    if same and deflate:
-        # Real sampling: each sideband leaks into its partner's bins (2 f_b away), most with a
-        # rectangular refinement window. Subtract the partner's fitted tone and fit again.
-        zfit = z - tone(x, u, amp, j, partner)
-        x, u, amp = fit(zfit, x, u, 1, grid_start=False)
-    rect_var = noise / (n_rx * float(sum(a0 * a0 for a0 in _coeffs(search_window)[:1])
-                                     + sum(0.5 * am * am for am in _coeffs(search_window)[1:])))
-    leak_ratio = np.zeros(npk)  # leakage power per bin left in the fit's bins / noise per bin
-    leak_meas = np.full(npk, -np.inf)
-    if use_leak:
-        basis, proj, outer = leakage_basis(n_samples, span, h)
-        n_out = int(outer.sum())
-        dof = proj.shape[0] * n_rx
-        for _ in range(3):
-            resid = zs - tone(x, u, amp, jspan)
-            if partner is not None:
-                resid = resid - tone(x, u, amp, jspan, partner)
-            coef = resid @ proj.T  # (P, n_rx, D)
-            fitted = coef @ basis[outer].T
-            lp = np.sum(fitted.real ** 2 + fitted.imag ** 2, axis=(1, 2))  # fitted leakage power, outer bins
-            # noise alone gives lp ~ rect_var * dof (chi-square with 2 dof degrees of freedom)
-            excess = lp / np.maximum(rect_var * dof, 1e-300)
-            on = excess > 1.0 + 4.0 / math.sqrt(dof)
-            leak_meas = np.where(on, 10 * np.log10(np.maximum(lp - rect_var * dof, 1e-300)
-                                                    / (n_rx * n_out * np.maximum(rect_var, 1e-300))), -np.inf)
-            if not on.any():
-                break
-            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins
-            # (fit_tone_with_leakage), the partner's current tone subtracted first
-            sel = np.nonzero(on)[0]
-            zj = zs[sel] - (tone(x, u, amp, jspan, partner)[sel] if partner is not None else 0.0)
-            xs, us, amps = fit_tone_with_leakage(zj, x[sel], u[sel], kappa[sel], n_samples, window, basis, iterations)
-            x, u, amp = x.copy(), u.copy(), amp.copy()
-            x[sel], u[sel], amp[sel] = xs, us, amps
-        # what is left below the test's threshold stays in the floor
-        leak_ratio = np.where(on, 0.0, np.maximum(excess - 1.0, 0.0) * dof / (n_rx * n_out))
-    k0c = window_kernel(np.zeros(1), n_samples, search_window)[0]  # SNR in the search spectrum's units
+    fit = fit_peaks_compiled if compiled else fit_peaks_reference
+    x, u, amp, leak_meas, leak_ratio = fit(zs, k0, u, kappa, partner, conv, noise, n_samples, window, search_window,
+                                           iterations, h, same and deflate, use_leak)
+    k0c = _peak_gain(int(n_samples), search_window)  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise * (1.0 + leak_ratio), 1e-30))
     freq = (k0 + x) * sample_rate_hz / n_samples
@@ -864,6 +567,73 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         f_a[bi, ti], u_a[bi, ti], ph_a[bi, ti], snr_a[bi, ti], leak_a[bi, ti] = \
             freq[pos], u[pos], phase[pos], snr[pos], leak_meas[pos]
     return out
+
+
+def _detect_and_fit_compiled(out, res, cand, noise_a, los, tags, min_snr_db, refine, upper, lower, gu, gl, cvec, ugrid,
+                             xr, wavelength_m, g, same, deflate, use_leak, span, n_samples, iterations, h, window,
+                             refine_window, sample_rate_hz) -> PeakPairs:
+    """The compiled rest of :func:`measure_peaks` after the pair search (:func:`localizer.peak_kernels.detect_and_fit`)."""
+    from .peak_kernels import detect_and_fit
+    from .tone_fit import _compiled_constants, _mean_square
+
+    c = np.ascontiguousarray
+    r_up, r_lo = refine if refine is not None else (upper, lower)
+    search_window, fit_window = window, refine_window or window
+    conv_u, conv_l = _partner_conversion(g.tobytes())
+    detect_and_fit(*cand, noise_a, los.astype(np.int64), np.array(tags, dtype=np.int64), float(min_snr_db),
+                   c(r_up, dtype=np.complex64), c(r_lo, dtype=np.complex64), c(gu[:, 0]), c(gl[:, 0]), cvec, ugrid, xr,
+                   float(wavelength_m), conv_u, conv_l, bool(same), bool(deflate), bool(use_leak), int(span),
+                   int(n_samples), int(iterations), int(h), float(g.size * _mean_square(search_window)),
+                   float(sample_rate_hz), _peak_gain(int(n_samples), search_window),
+                   _compiled_constants(int(n_samples), fit_window, int(h), int(span), bool(use_leak)),
+                   out.detected, *res)  # the results are written into out's arrays (views of res)
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _partner_conversion(g_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """g / conj(g) and conj(g) / g in single precision, as complex128 (cached): a partner's calibration to a lower-
+    or an upper-sideband peak's."""
+    g = np.frombuffer(g_bytes, dtype=np.complex64)
+    out = ((g / np.conj(g)).astype(complex), (np.conj(g) / g).astype(complex))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+def _windowed_windows(rect_up: np.ndarray, rect_lo: np.ndarray, window: str, windows: list[TagWindow], h: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The windowed spectra's bins around the tags' windows from the unwindowed ones (:func:`window_from_rect`,
+    one call per run of overlapping windows; other bins are left uninitialised)."""
+    m = len(_coeffs(window)) - 1
+    nb = rect_up.shape[-1]
+    spans = sorted((max(m, w.lo_bin - h - 1), min(nb - m, w.hi_bin + h + 1)) for w in windows)
+    runs: list = []
+    for a, b in spans:
+        if runs and a <= runs[-1][1]:
+            runs[-1][1] = max(runs[-1][1], b)
+        elif a < b:
+            runs.append([a, b])
+    up = np.empty_like(rect_up)
+    lo = up if rect_lo is rect_up else np.empty_like(rect_lo)
+    for a, b in runs:
+        window_from_rect(rect_up, window, a, b, out=up)
+        if lo is not up:
+            window_from_rect(rect_lo, window, a, b, out=lo)
+    return up, lo
+
+
+def _gather_bins(r_up, r_lo, rows_p, bi, pos_up, pos_lo, k0i, jspan, sgn, gu, gl, cvec, n_bins, n_rx):
+    """Each peak's bins k0 - L..k0 + L, calibrated and centred (P, n_rx, 2L+1), complex128 (numpy)."""
+    kj = np.clip(k0i[:, None] + jspan, 0, n_bins - 1)  # (P, 2L+1)
+    gg = np.where((sgn < 0)[:, None, None], gu[None], gl[None])  # (P, n_rx, 1)
+    if r_lo is r_up:
+        zz = r_up[rows_p[:, None], :, kj]  # (P, 2L+1, n_rx)
+    else:
+        zz = np.empty((k0i.size, kj.shape[1], n_rx), dtype=np.result_type(r_up, r_lo))
+        zz[pos_up] = r_up[bi[:, None], :, kj[pos_up]]
+        zz[pos_lo] = r_lo[bi[:, None], :, kj[pos_lo]]
+    return (np.swapaxes(zz, 1, 2) * gg * cvec[kj][:, None, :]).astype(np.complex128)
 
 
 def zeropad_peaks(samples: np.ndarray, windows: list[TagWindow], rx_spacing_m: float, wavelength_m: float,
