@@ -136,5 +136,5 @@ def test_track_command_methods(tmp_path, cli):
 
     rc, out, err = cli("track", mm, "--method", "millimetro", "--tags", "x=150kHz", "--out", tmp_path / "bad.csv")
     assert rc == 0 and "slow-time band" in err  # usable but suspicious: warned
-    rc, out, err = cli("track", hkp, "--method", "millimetro", "--out", tmp_path / "bad.csv")
+    rc, out, err = cli("track", hkp, "--method", "millimetro", "--out", tmp_path / "short.csv")
     assert rc == 2 and "frames of 80 chirps" in err and "Traceback" not in err  # 64 chirps: not one frame
