@@ -26,7 +26,7 @@ import math
 import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, NamedTuple
+from typing import Any, Callable, Iterable, Iterator, NamedTuple
 
 import numpy as np
 
@@ -35,7 +35,8 @@ from firmware_config.radar import C0, RadarProfile
 from .array_geometry import TagArrayState, combine_u, combine_u_sigma_factor, profile_geometry
 from .elevation import ElevationConfig
 from .errors import LocalizerError
-from .spectrum import WINDOW_COEFFS, TagWindow, enbw_bins, measure_peaks, raw_spectra, window_from_rect
+from .tag_plan import TagChannel, parse_tags  # noqa: F401 (public names of this module)
+from .spectrum import TagWindow, enbw_bins, measure_peaks, raw_spectra
 from .tracker import Geometry, TagTracker, make_elevation_tracker, solve_positions
 
 
@@ -80,32 +81,6 @@ class PendingMeasurement(NamedTuple):
     tag_index: int
     sigma_range_m: float
     sigma_u: float
-
-
-@dataclass(frozen=True)
-class TagChannel:
-    """One tag of the frequency plan.
-
-    Attributes
-    ----------
-    id : str
-        Tag identity.
-    f_mod_hz : float
-        Nominal modulation (square-wave) frequency f_m (Hz).
-    window_hz : float, (lo, hi) or None
-        A number: half-width of the tag's search window around f_m (Hz). A pair (the
-        ``firmware_config`` plan's ``window_hz``): the oscillator's worst-case f_m range (Hz); the
-        search window is then that range widened by the beat frequency at
-        ``PipelineConfig.max_range_m``. None: f_m within ``PipelineConfig.fmod_tolerance``; the
-        window is limited to half the distance to the nearest other tag.
-    band_hz : (lo, hi) or None
-        The plan's IF band where the tag's two peaks can appear (Hz); used as the search window.
-    """
-
-    id: str
-    f_mod_hz: float
-    window_hz: float | tuple[float, float] | None = None
-    band_hz: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -248,53 +223,6 @@ CSV_COLUMNS = [f.name for f in fields(Fix)]
 """Columns of the track CSV, in order (units in the names; angles in degrees)."""
 
 
-def parse_tags(tags: Any) -> list[TagChannel]:
-    """TagChannels from a list of TagChannel/dicts or a plan dict ``{"tags": [...]}``.
-
-    Raises
-    ------
-    LocalizerError
-        Naming the entry and field that is missing or invalid.
-    """
-    if isinstance(tags, Mapping):
-        if "tags" not in tags:
-            raise LocalizerError(f"frequency plan has no 'tags' list (keys: {', '.join(map(str, tags))}); "
-                                 "expected {'tags': [{'id': ..., 'f_mod_hz': ...}, ...]}")
-        tags = tags["tags"]
-    out: list[TagChannel] = []
-    for i, t in enumerate(tags or []):
-        if isinstance(t, TagChannel):
-            out.append(t)
-            continue
-        if not isinstance(t, Mapping):
-            raise LocalizerError(f"tags[{i}] = {t!r}; allowed: TagChannel or dict with 'id' and 'f_mod_hz'")
-        if "id" not in t or "f_mod_hz" not in t:
-            raise LocalizerError(f"tags[{i}] = {dict(t)!r} lacks 'id' or 'f_mod_hz' (Hz)")
-        try:
-            f = float(t["f_mod_hz"])
-            w = t.get("window_hz")
-            if w is not None:
-                w = tuple(float(v) for v in w) if isinstance(w, (list, tuple)) else float(w)
-                if isinstance(w, tuple) and (len(w) != 2 or not w[0] <= f <= w[1]):
-                    raise ValueError
-            b = t.get("band_hz")
-            if b is not None:
-                b = tuple(float(v) for v in b)
-                if len(b) != 2 or not b[0] < b[1]:
-                    raise ValueError
-        except (TypeError, ValueError):
-            raise LocalizerError(f"tags[{i}]: f_mod_hz = {t.get('f_mod_hz')!r}, window_hz = {t.get('window_hz')!r}, "
-                                 f"band_hz = {t.get('band_hz')!r}; allowed: numbers (Hz), window_hz a half-width or "
-                                 "[lo, hi] around f_mod_hz, band_hz [lo, hi]") from None
-        out.append(TagChannel(id=str(t["id"]), f_mod_hz=f, window_hz=w, band_hz=b))
-    if not out:
-        raise LocalizerError("no tags to track; give a plan with at least one {'id', 'f_mod_hz'} entry")
-    ids = [t.id for t in out]
-    if len(set(ids)) != len(ids):
-        raise LocalizerError(f"tag ids {ids} are not unique; allowed: one entry per tag id")
-    return out
-
-
 class Localizer:
     """Localize the tags of a frequency plan, chirp by chirp (state lives here).
 
@@ -355,6 +283,7 @@ class Localizer:
         # the layout as stored: Tx roles by height, Rx axis, reference column (localizer.array_geometry)
         self.array = profile_geometry(profile, self.wavelength)
         self.rx_x = self.array.rx_coord_m
+        self._rx_axis_l = [float(v) for v in self.array.rx_axis]
         d_tx = self.array.d_tx_m
         self.d_tx = d_tx
         self.tx_role_l = [int(r) for r in self.array.tx_role]
@@ -502,19 +431,11 @@ class Localizer:
         xa = x[active]
         wins = self._tag_windows()
         refine = None
-        if self.config.refine_window == "rect" and self.config.window != "rect":
+        from_rect = self.config.refine_window == "rect" and self.config.window != "rect"
+        if from_rect:
             # one unwindowed FFT; the search window's bins follow from it by a short convolution
             refine = raw_spectra(xa, "rect")
-            m = len(WINDOW_COEFFS[self.config.window]) - 1
-            h = self.config.interp_half_bins + 1
-            upper = np.empty_like(refine[0])
-            lower = upper if refine[1] is refine[0] else np.empty_like(refine[1])
-            for w in wins:  # only the tags' windows are ever read
-                a = max(m, w.lo_bin - h)
-                b = min(refine[0].shape[-1] - m, w.hi_bin + h)
-                window_from_rect(refine[0], self.config.window, a, b, out=upper)
-                if lower is not upper:
-                    window_from_rect(refine[1], self.config.window, a, b, out=lower)
+            upper, lower = refine
         else:
             upper, lower = raw_spectra(xa, self.config.window)
             if self.config.refine_window != self.config.window:
@@ -523,21 +444,7 @@ class Localizer:
         idx_all = np.nonzero(active)[0]
         outs: list = []
         # every (chirp, tag) at once; the loop below only feeds the trackers
-        snr_up = pk.snr_up_db - self.snr_offset_db
-        snr_lo = pk.snr_lo_db - self.snr_offset_db
-        with np.errstate(invalid="ignore", over="ignore"):  # undetected cells are NaN
-            wu, wl = 10 ** (snr_up / 10), 10 ** (snr_lo / 10)
-            u_a = pk.u_up if self.config.azimuth_from == "upper" else (wu * pk.u_up + wl * pk.u_lo) / (wu + wl)
-            snr_a = 10 * np.log10(0.5 * (wu + wl))
-            sig_r_a = 0.5 * self.range_per_hz * np.sqrt(self.var_f_unit * (1.0 / wu + 1.0 / wl))
-            sig_u_a = np.sqrt(self.var_u_unit / (wu + wl))
-            bad_l = self._imbalanced(snr_up, snr_lo).tolist()  # sideband power-balance gate
-        r_a = 0.5 * (pk.f_up_hz - pk.f_lo_hz) * self.range_per_hz
-        fm_a = 0.5 * (pk.f_up_hz + pk.f_lo_hz)
-        th_a = 0.5 * (pk.phase_up - pk.phase_lo)
-        det = pk.detected.tolist()
-        u_l, snr_l, sr_l, su_l = u_a.tolist(), snr_a.tolist(), sig_r_a.tolist(), sig_u_a.tolist()
-        r_l, fm_l, th_l = r_a.tolist(), fm_a.tolist(), th_a.tolist()
+        det, u_l, snr_l, sr_l, su_l, bad_l, r_l, fm_l, th_l = self._pair_quantities(pk)
         t_l, tx_l = t_s.tolist(), tx_index.tolist()
         n_cal = len(self.tx_cal_phase_l)
         for bi, b in enumerate(idx_all.tolist()):
@@ -559,7 +466,7 @@ class Localizer:
                     continue  # an upper Tx whose schedule gives no elevation: its phase cannot be used
                 st = self.tag_array[ti]
                 if tr.n_fixes == 0:
-                    st.observe_u(float(self.array.u_from_axis(u, st.w)))
+                    st.observe_u(self._u_from_axis(u, st.w))
                 theta_t = theta - st.tx_phase(self.array, tx, r_meas)
                 key = base + int(b)
                 if bad_pair:
@@ -574,6 +481,52 @@ class Localizer:
                 for o in tr.elevation.update(t_mid, role, theta_t, r_meas, snr, key):
                     outs.append((tr, o))
         return self._make_fixes(outs)
+
+    def _pair_quantities(self, pk: Any) -> tuple[list, ...]:
+        """Per (chirp, tag) of a block, as nested lists: detected, direction cosine, SNR (dB, per channel,
+        rectangular window), sigma range (m), sigma u, imbalanced pair, range (m), (f_up + f_lo)/2 (Hz), radial phase.
+
+        One chirp (the live path) in Python floats, a block in numpy: the same formulas and roundings.
+        """
+        off = self.snr_offset_db
+        upper_only = self.config.azimuth_from == "upper"
+        if pk.detected.shape[0] == 1:
+            det = pk.detected.tolist()
+            rows = [[] for _ in range(9)]
+            cols = [a[0].tolist() for a in (pk.snr_up_db, pk.snr_lo_db, pk.u_up, pk.u_lo, pk.f_up_hz, pk.f_lo_hz,
+                                             pk.phase_up, pk.phase_lo)]
+            nr = 2.0 * self.profile.n_rx
+            for ti, d in enumerate(det[0]):
+                if not d:  # as the block's NaN cells give: NaN, and no imbalance
+                    for j, r in enumerate(rows[1:]):
+                        r.append(False if j == 4 else math.nan)
+                    continue
+                s_up, s_lo, uu, ul, fu, fl, pu, pl = (c[ti] for c in cols)
+                su, sl = s_up - off, s_lo - off
+                wu, wl = 10 ** (su / 10), 10 ** (sl / 10)
+                dd = abs(su - sl)
+                sig = 8.686 * math.sqrt(1.0 / (nr * 10 ** (su / 10)) + 1.0 / (nr * 10 ** (sl / 10)))
+                vals = (uu if upper_only else (wu * uu + wl * ul) / (wu + wl), 10 * math.log10(0.5 * (wu + wl)),
+                        0.5 * self.range_per_hz * math.sqrt(self.var_f_unit * (1.0 / wu + 1.0 / wl)),
+                        math.sqrt(self.var_u_unit / (wu + wl)),
+                        (dd > self.config.max_sideband_imbalance_db) and (dd > 5.0 * sig),
+                        0.5 * (fu - fl) * self.range_per_hz, 0.5 * (fu + fl), 0.5 * (pu - pl))
+                for r, v in zip(rows[1:], vals):
+                    r.append(v)
+            return (det,) + tuple([r] for r in rows[1:])
+        snr_up = pk.snr_up_db - off
+        snr_lo = pk.snr_lo_db - off
+        with np.errstate(invalid="ignore", over="ignore"):  # undetected cells are NaN
+            wu, wl = 10 ** (snr_up / 10), 10 ** (snr_lo / 10)
+            u_a = pk.u_up if upper_only else (wu * pk.u_up + wl * pk.u_lo) / (wu + wl)
+            snr_a = 10 * np.log10(0.5 * (wu + wl))
+            sig_r_a = 0.5 * self.range_per_hz * np.sqrt(self.var_f_unit * (1.0 / wu + 1.0 / wl))
+            sig_u_a = np.sqrt(self.var_u_unit / (wu + wl))
+            bad = self._imbalanced(snr_up, snr_lo)  # sideband power-balance gate
+        r_a = 0.5 * (pk.f_up_hz - pk.f_lo_hz) * self.range_per_hz
+        fm_a = 0.5 * (pk.f_up_hz + pk.f_lo_hz)
+        th_a = 0.5 * (pk.phase_up - pk.phase_lo)
+        return tuple(a.tolist() for a in (pk.detected, u_a, snr_a, sig_r_a, sig_u_a, bad, r_a, fm_a, th_a))
 
     def _imbalanced(self, snr_up_db: Any, snr_lo_db: Any) -> Any:
         """Whether the two sideband powers differ beyond ``max_sideband_imbalance_db`` and 5 sigma (dB; arrays or floats).
@@ -591,6 +544,7 @@ class Localizer:
 
     def _measure(self, upper: np.ndarray, lower: np.ndarray, refine: Any, wins: list[TagWindow],
                  tx: np.ndarray) -> Any:
+        from_rect = self.config.refine_window == "rect" and self.config.window != "rect"
         """Peak pairs of a block; with per-(Tx, Rx) calibration, one call per Tx with its own Rx gains."""
         def run(sel: Any, cal: np.ndarray | None) -> Any:
             rf = None if refine is None else (refine[0][sel], refine[1][sel] if refine[1] is not refine[0]
@@ -601,7 +555,8 @@ class Localizer:
                                  window=self.config.window, min_snr_db=self.config.min_snr_db + self.snr_offset_db,
                                  n_beams=self.config.n_beams, half_bins=self.config.interp_half_bins,
                                  guard_bins=self.config.guard_bins, iterations=self.config.newton_iterations,
-                                 calibration=cal, centred=False, refine=rf, refine_window=self.config.refine_window)
+                                 calibration=cal, centred=False, refine=rf, refine_window=self.config.refine_window,
+                                 search_from_rect=from_rect)
         if self.vcal is None:
             return run(slice(None), self.cal)
         base = np.ones(self.profile.n_rx, dtype=complex) if self.cal is None else self.cal
@@ -625,7 +580,7 @@ class Localizer:
         for i, (tr, o, p) in enumerate(rows):
             t, tx, u_axis, theta, ti = p.t_s, p.tx, p.u_axis, p.theta, p.tag_index
             st = self.tag_array[ti]
-            u = float(geo.u_from_axis(u_axis, w[i]))
+            u = self._u_from_axis(u_axis, float(w[i]))
             pair = st.pair_u(geo, tx, t, theta, o.radial_velocity_mps, self.pair_dt_s, o.range_m)
             if pair is not None:
                 u = combine_u(u, pair[0], geo, pair[1])
@@ -635,6 +590,11 @@ class Localizer:
             st.w = float(w[i])
             u_out[i] = u
         return u_out, sig_f
+
+    def _u_from_axis(self, u_axis: float, w: float) -> float:
+        """:meth:`ArrayGeometry.u_from_axis` for one fix, in Python floats (the same operations)."""
+        a = self._rx_axis_l
+        return (u_axis - a[2] * w) / a[0]
 
     def flush(self) -> list[Fix]:
         """Fixes still held back by the trackers' initialisation (call at the end of a capture or stream)."""
@@ -651,6 +611,8 @@ class Localizer:
         u_fix, sig_f = self._virtual_azimuth(rows, w)
         pos = solve_positions(np.array([o.range_m for _, o, _ in rows]), u_fix, w,
                               np.array([p.tx for _, _, p in rows]), self.geom)
+        if len(rows) <= 16:
+            return self._fixes_scalar(rows, pos.tolist(), known.tolist(), sig_f.tolist())
         r = np.linalg.norm(pos, axis=1)
         az = np.degrees(np.arctan2(pos[:, 0], pos[:, 1]))
         # elevation the layout does not measure is reported as NaN (the position assumes 0)
@@ -672,6 +634,31 @@ class Localizer:
                              range_chirp_m=o.range_chirp_m, truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2],
                              sigma_range_m=p.sigma_range_m, sigma_azimuth_deg=float(sig_az[i]),
                              sigma_elevation_deg=float(sig_el[i]) if known[i] else math.nan))
+        fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
+        return fixes
+
+    def _fixes_scalar(self, rows: list, pos: list, known: list, sig_f: list) -> list[Fix]:
+        """The tail of :meth:`_make_fixes` for a few fixes (the live path), in Python floats, operation for operation."""
+        fixes = []
+        deg, rad = 180.0 / math.pi, math.pi / 180.0  # numpy's degrees and radians
+        for i, (tr, o, p) in enumerate(rows):
+            tr.n_fixes += 1
+            x, y, z0 = pos[i]
+            r = math.sqrt(x * x + y * y + z0 * z0)
+            az = math.atan2(x, y) * deg
+            kn = known[i]
+            el = math.asin(min(max(z0 / r, -1.0), 1.0)) * deg if kn else math.nan
+            cos_az = math.cos(az * rad)
+            cos_el = math.cos((el if kn else 0.0) * rad)
+            sig_el = (o.sigma_sin_elevation / max(cos_el, 1e-6)) * deg
+            sig_az = (p.sigma_u * sig_f[i] / max(cos_az * cos_el, 1e-6)) * deg
+            truth = p.truth_m
+            fixes.append(Fix(t_s=p.t_s, tag=tr.tag_id, range_m=r, azimuth_deg=az, elevation_deg=el, x_m=x, y_m=y,
+                             z_m=z0 if kn else math.nan, snr_db=p.snr_db, radial_velocity_mps=o.radial_velocity_mps,
+                             tx_index=p.tx, chirp_index=o.index, exception=o.exception, f_mod_hz=p.f_mod_hz,
+                             range_chirp_m=o.range_chirp_m, truth_x_m=truth[0], truth_y_m=truth[1], truth_z_m=truth[2],
+                             sigma_range_m=p.sigma_range_m, sigma_azimuth_deg=sig_az,
+                             sigma_elevation_deg=sig_el if kn else math.nan))
         fixes.sort(key=lambda f: (f.t_s, f.chirp_index))
         return fixes
 
