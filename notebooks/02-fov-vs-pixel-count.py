@@ -141,13 +141,14 @@ plt.show()
 # %% [markdown]
 # ## 2. Pick a design
 #
-# A rule an engineer might use, on the design's lens: reach at least 90° of coverage (the paper
-# claims ~100°; with each pixel's own spill-over from the ray trace, docs/lens.md, the paper's own
-# tag comes out a few degrees short of that) with the pattern never more than 3 dB below its peak
+# A rule an engineer might use, on the design's lens: reach at least 85° of coverage (the paper
+# claims ~100°; with each pixel's own spill-over from the ray trace, docs/lens.md, and the beam
+# directions corrected to the full-wave solver's, docs/fullwave.md, the paper's own tag comes out
+# about ten degrees short of that) with the pattern never more than 3 dB below its peak
 # inside the field, with the fewest switches; among equal counts, the higher minimum gain.
 
 # %%
-target_fov_deg, max_ripple_db = 90.0, 3.0
+target_fov_deg, max_ripple_db = 85.0, 3.0
 ok = (valid & np.isclose(c["aperture_mm"], d_design)
       & (c["field_of_view_deg"] >= target_fov_deg) & (c["ripple_db"] <= max_ripple_db))
 idx = np.flatnonzero(ok)

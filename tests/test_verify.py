@@ -169,7 +169,9 @@ def test_turntable_reproduces_pattern(tmp_path, design, planned, models):
     dl = link.design_link(design, models)
     d = tmp_path / "tt"
     d.mkdir()
-    angles = np.arange(-60.0, 60.1, 15.0)
+    # within the coverage: at 60 deg the modelled RCS is 39 dB below the peak (the beams of the
+    # full-wave-corrected model end near 45 deg), below what a 3 m bench capture detects
+    angles = np.arange(-45.0, 45.1, 15.0)
     rows = []
     for i, a in enumerate(angles):
         # a tag rotated by +a sees the radar at -a in its frame
