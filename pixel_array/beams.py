@@ -327,15 +327,16 @@ class TagBeamModel:
                        pixel_xy_m=self.pixel_xy_m[k], pixel_ids=ids, **per)
 
 
-FULLWAVE_BEAM_PULL_PER_RAD2 = 0.228
+FULLWAVE_BEAM_PULL_PER_RAD2 = 0.22
 """Measured pull of the beams towards the axis, a in δθ = a θ³ (rad⁻²): Meep on the default lens.
 
 Least squares over the 7 distinct pixels (weighted by orbit size) of the ray-traced off-axis angle
-minus the full-wave −3 dB beam centre's, at 2.0 cells/mm (0.217 at 1.5; the beam centres moved
-< 0.8° between the two): the full-wave beams sit 0.8° / 1.9° / 4.1° / 2.9° nearer the axis than the
-ray trace at 25° / 28° / 36° (corner pixel) / 38° (edge pixel); with the correction every pixel is
-within 1° (docs/fullwave.md, ``benchmarks/fullwave_series.py``). The
-feed sits 1.6 λ behind the lens, in its near field, where the ray picture is marginal.
+minus the full-wave −3 dB beam centre's: 0.217 / 0.228 at 1.5 / 2.0 cells/mm, 0.213 with each
+pixel's finest run (2.5 cells/mm for the centre, the two inner orbits and the edge pixel, whose
+centres moved < 0.3° from 2.0). Without it the full-wave beams sit 0.7° / 1.8° / 3.9° / 2.7° nearer
+the axis than the ray trace at 25° / 28° / 36° (corner pixel) / 38° (edge pixel); with it every
+pixel's beam centre is within 1.0° (docs/fullwave.md, ``benchmarks/fullwave_series.py``). The feed
+sits 1.6 λ behind the lens, in its near field, where the ray picture is marginal.
 """
 
 

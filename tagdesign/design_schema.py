@@ -87,7 +87,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "beam_pull_per_rad2": Key(NUM, ge=0.0, le=2.0,
                                   doc="measured full-wave correction of the ray-traced beam directions: each "
                                   "pixel's beam moves a·θ³ towards the axis (θ its off-axis angle, rad; a in "
-                                  "rad⁻²); default 0.228, measured with Meep on the default lens "
+                                  "rad⁻²); default 0.22, measured with Meep on the default lens "
                                   "(docs/fullwave.md); 0 = the ray trace alone; `tagdesign fullwave` fits "
                                   "it for your lens"),
     },

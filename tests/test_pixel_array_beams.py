@@ -165,7 +165,7 @@ def test_metrics_of_the_paper_tag_and_the_halved_pitch():
 
 def test_pull_to_axis_moves_each_beam_by_a_theta_cubed_and_keeps_its_azimuth():
     u = direction_from_azel(np.radians([0.0, 12.0, -38.0, 20.0]), np.radians([0.0, 0.0, 0.0, -25.0]))
-    a = 0.228
+    a = 0.22
     v = beams.pull_to_axis(u, a)
     th, th2 = np.arccos(u[:, 2]), np.arccos(v[:, 2])
     assert np.allclose(th2, th - a * th**3, atol=1e-12)
@@ -173,5 +173,5 @@ def test_pull_to_axis_moves_each_beam_by_a_theta_cubed_and_keeps_its_azimuth():
     # the same azimuth about the axis (the beam moves straight towards boresight)
     assert np.allclose(np.arctan2(v[1:, 1], v[1:, 0]), np.arctan2(u[1:, 1], u[1:, 0]))
     assert np.array_equal(beams.pull_to_axis(u, 0.0), u)
-    # the edge beam of the default lens (38 deg = 0.663 rad) moves 0.228 * 0.663^3 rad = 3.81 deg
-    assert math.degrees(th[2] - th2[2]) == pytest.approx(3.81, abs=0.01)
+    # the edge beam of the default lens (38 deg = 0.663 rad) moves 0.22 * 0.663^3 rad = 3.68 deg
+    assert math.degrees(th[2] - th2[2]) == pytest.approx(3.677, abs=0.01)
