@@ -11,7 +11,10 @@ tau^2 term, harmonics, real sampling, noise, clutter, multipath, channel errors)
 4. four tags: identity swaps;
 5. speed: the paper's profile with 4 tags (per chirp, batched and one at a time), against the
    literal 16384 x 1024 zero-padded 2D FFT on the same chirps, with both accuracies;
-6. memory: peak allocation while tracking captures of two lengths.
+6. memory: peak allocation while tracking captures of two lengths;
+7. leak: how often the pipeline's leakage test fires (the chi-square test that switches a peak to the
+   joint tone-and-leakage fit), on one clean tag at 20-60 dB and on the four-tag scene with and
+   without its room clutter, next to the test's designed false-alarm rate.
 
 Run from the worktree root: ``python benchmarks/bench_pipeline.py [--quick] [--workdir DIR]``.
 Captures are cached in ``--workdir`` (simulation is the slow part).
@@ -374,16 +377,62 @@ def bench_memory(wd: Path, quick: bool) -> None:
         print(f"  {dur:g} s capture ({n} chirps): peak {peak / 2 ** 20:.1f} MiB")
 
 
+def bench_leak(wd: Path, n_chirps: int = 120) -> dict:
+    """Fraction of detected peaks on which the leakage test fires (it then runs the joint fit).
+
+    The test (``localizer.tone_fit.fit_peaks_reference``) compares the leakage power fitted on a
+    peak's outer bins with its noise-only expectation (a Gamma(dof) variable, dof = 3 n_rx) and
+    fires above 1 + 4 / sqrt(dof); on noise alone that is its designed false-alarm rate. A peak
+    counts as fired when its measured leakage ``leak_*_db`` is finite.
+    """
+    import dataclasses
+    from scipy.stats import gamma
+    print(f"\n[7] leakage test: fraction of peaks it fires on ({n_chirps} chirps per scene)")
+    base = make_scenario("four-tags", seed=1, duration_s=1.0)
+    n_rx = base.profile.n_rx
+    dof = 3 * n_rx
+    pfa = float(gamma.sf((1.0 + 4.0 / math.sqrt(dof)) * dof, dof))
+    print(f"  designed false-alarm rate on noise alone: {pfa:.1e} per peak (dof {dof})")
+    scenes = [(f"one clean tag, {s:g} dB", dataclasses.replace(
+        make_scenario("four-tags", seed=1, duration_s=1.0, snr_db=float(s)), clutter=(), tags=base.tags[:1]))
+        for s in (20, 40, 50, 60)]
+    scenes += [("four tags, no clutter (link SNR)", dataclasses.replace(base, clutter=())),
+               ("four tags with room clutter (the speed capture)", base)]
+    out = {}
+    for i, (label, sc) in enumerate(scenes):
+        path = wd / f"leak{i}.h5"
+        if not path.exists():
+            simulate_to_capture(sc, path, seed=1, duration_s=(n_chirps + 4) * sc.profile.chirp_period_s)
+        rec = []
+        with CaptureReader(path) as r:
+            ch = r.read(0, min(len(r), n_chirps))
+            loc = Localizer(r.profile, r.plan, PipelineConfig(), calibration=r.calibration, tx_calibration=r.tx_calibration)
+            measure = loc._measure
+
+            def recording(*a, _m=measure):
+                pk = _m(*a)
+                for f, lk in ((pk.f_up_hz, pk.leak_up_db), (pk.f_lo_hz, pk.leak_lo_db)):
+                    det = np.isfinite(f)
+                    rec.append((int(det.sum()), int(np.sum(det & np.isfinite(lk)))))
+                return pk
+            loc._measure = recording
+            loc.process_block(ch.samples, ch.t_s, ch.tx_index)
+        n, fired = (sum(v) for v in zip(*rec))
+        out[label] = fired / max(n, 1)
+        print(f"  {label}: {n} peaks, the test fires on {100 * fired / max(n, 1):.1f} %")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "tagdesign-bench-pipeline")
     ap.add_argument("--quick", action="store_true", help="shorter captures")
     ap.add_argument("--cross-gain", type=float, default=0.3, help="lens tag floor-bounce cross-path gain")
     ap.add_argument("--repeat", type=int, default=5, help="speed: interleaved runs (best and median are printed)")
-    ap.add_argument("--only", nargs="*", default=None, help="subset: static drone accel four clutter speed memory ti77")
+    ap.add_argument("--only", nargs="*", default=None, help="subset: static drone accel four clutter speed memory ti77 leak")
     a = ap.parse_args()
     a.workdir.mkdir(parents=True, exist_ok=True)
-    only = set(a.only or ["static", "drone", "accel", "four", "clutter", "speed", "memory", "ti77"])
+    only = set(a.only or ["static", "drone", "accel", "four", "clutter", "speed", "memory", "ti77", "leak"])
     static = bench_static(a.workdir, a.quick) if ("static" in only or "speed" in only) else None
     if "drone" in only:
         bench_drone(a.workdir, a.quick, a.cross_gain)
@@ -398,6 +447,8 @@ def main() -> int:
         bench_memory(a.workdir, a.quick)
     if "ti77" in only:
         bench_ti77(a.workdir, a.quick)
+    if "leak" in only:
+        bench_leak(a.workdir)
     return 0
 
 
