@@ -58,6 +58,7 @@ import numpy as np
 
 from .aperture import (_lambda1, _lambda2, aperture_pattern, taper_efficiency, feed_edge_angle, feed_edge_illumination, edge_illumination_for_taper, spillover_efficiency, airy_half_power_x)  # noqa: F401  (re-exported)
 from .errors import ArrayError
+from .fullwave_corrections import FULLWAVE_BEAM_PULL_PER_RAD2, pull_to_axis  # noqa: F401  (re-exported)
 
 
 # --------------------------------------------------------------------------------------------
@@ -325,44 +326,6 @@ class TagBeamModel:
                if getattr(self, n) is not None}
         return replace(self, directions=self.directions[k], pixel_efficiency=self.pixel_efficiency[k],
                        pixel_xy_m=self.pixel_xy_m[k], pixel_ids=ids, **per)
-
-
-FULLWAVE_BEAM_PULL_PER_RAD2 = 0.22
-"""Measured pull of the beams towards the axis, a in δθ = a θ³ (rad⁻²): Meep on the default lens.
-
-Least squares over the 7 distinct pixels (weighted by orbit size) of the ray-traced off-axis angle
-minus the full-wave −3 dB beam centre's: 0.217 / 0.228 at 1.5 / 2.0 cells/mm, 0.213 with each
-pixel's finest run (2.5 cells/mm for the centre, the two inner orbits and the edge pixel, whose
-centres moved < 0.3° from 2.0). Without it the full-wave beams sit 0.7° / 1.8° / 3.9° / 2.7° nearer
-the axis than the ray trace at 25° / 28° / 36° (corner pixel) / 38° (edge pixel); with it every
-pixel's beam centre is within 1.0° (docs/fullwave.md, ``benchmarks/fullwave_series.py``). The feed
-sits 1.6 λ behind the lens, in its near field, where the ray picture is marginal.
-"""
-
-
-def pull_to_axis(u: np.ndarray, pull_per_rad2: float) -> np.ndarray:
-    """Beam directions moved towards +z by a θ³ (θ each one's off-axis angle, rad), azimuth kept.
-
-    Parameters
-    ----------
-    u : ndarray (..., 3)
-        Unit beam directions (tag frame).
-    pull_per_rad2 : float
-        a (rad⁻²); 0 leaves the directions unchanged.
-
-    Returns
-    -------
-    ndarray (..., 3)
-        Unit directions with off-axis angle θ − a θ³ (never below 0).
-    """
-    u = np.asarray(u, float)
-    if pull_per_rad2 == 0:
-        return u
-    th = np.arccos(np.clip(u[..., 2], -1.0, 1.0))
-    th2 = np.clip(th - pull_per_rad2 * th**3, 0.0, None)
-    rho = np.hypot(u[..., 0], u[..., 1])
-    scale = np.where(rho > 1e-15, np.sin(th2) / np.where(rho > 1e-15, rho, 1.0), 0.0)
-    return np.stack([u[..., 0] * scale, u[..., 1] * scale, np.cos(th2)], axis=-1)
 
 
 def tag_beam_model(geom, beam_map, pixel_xy_m, wavelength_m: float, board_distance_m: float, *,
