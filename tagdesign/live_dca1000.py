@@ -37,7 +37,9 @@ def add_track_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--board", help="with --dca1000: iwr1642boost, awr1843boost or iwr6843isk")
     g.add_argument("--dca1000-bind", default="192.168.33.30:4098", metavar="HOST:PORT",
                    help="with --dca1000: local address the card sends to (default 192.168.33.30:4098)")
-    g.add_argument("--dca1000-idle-s", type=float, default=2.0, metavar="S",
+    from .commands._args import number
+
+    g.add_argument("--dca1000-idle-s", type=number(gt=0.0, le=3600.0, unit="s"), default=2.0, metavar="S",
                    help="with --dca1000: end after S seconds without a packet (default 2)")
 
 

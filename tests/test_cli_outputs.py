@@ -84,6 +84,9 @@ HOSTILE = [
     (("oscillator", "250k"), "--temp-max-c", "nan", "<= 300"),
     (("oscillator", "250k"), "--cell-capacity-mah", "0", "> 0"),
     (("oscillator", "250k"), "--load-pf", "-1", ">= 0"),
+    (("track", "C", "--out", "t.csv", "--method", "millimetro"), "--frame-chirps", "0", "integer >= 1"),
+    (("track", "C", "--out", "t.csv", "--method", "millimetro"), "--millimetro-v-max-mps", "nan", "> 0"),
+    (("track", "--dca1000"), "--dca1000-idle-s", "-1", "> 0"),
 ]
 
 

@@ -216,12 +216,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="detection threshold, per-channel per-chirp SNR (dB; default %.0f)" % PipelineConfig.min_snr_db)
     p.add_argument("--plot", type=Path, default=None, help="trajectory PNG (default: OUT with .png)")
     b = p.add_argument_group("baselines (--method millimetro|hawkeye; docs/baselines.md)")
-    b.add_argument("--frame-chirps", type=int, default=None, metavar="N",
+    b.add_argument("--frame-chirps", type=number(ge=1, le=1_000_000, integer=True, unit="chirps"), default=None,
+                   metavar="N",
                    help="chirps per frame (Millimetro default 80 as in the paper's Fig. 19; Hawkeye: the whole capture)")
     b.add_argument("--hawkeye-mode", choices=("static", "mobile"), default=None,
                    help="Hawkeye: one fix per frame from the whole 2D spectrum (static, default) or a fix every "
                         "40 chirps from the comb lines (mobile, the published code's mobile branch)")
-    b.add_argument("--millimetro-v-max-mps", type=float, default=None, metavar="V",
+    b.add_argument("--millimetro-v-max-mps", type=number(gt=0.0, le=300.0, unit="m/s"), default=None, metavar="V",
                    help="Millimetro: template velocity grid ±V m/s (default 7.2, the published code; 1 = its "
                         "static-scene variant)")
     from ..live import add_live_arguments
