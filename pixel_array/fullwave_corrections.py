@@ -22,6 +22,12 @@ sits 1.6 λ behind the lens, in its near field, where the ray picture is margina
 """
 
 
+def pulled_off_axis_angle(theta_rad, pull_per_rad2: float):
+    """θ − a θ³, never below 0: the off-axis angle (rad) after the measured pull (a in rad⁻²)."""
+    th = np.asarray(theta_rad, float)
+    return np.clip(th - pull_per_rad2 * th**3, 0.0, None)
+
+
 def pull_to_axis(u: np.ndarray, pull_per_rad2: float) -> np.ndarray:
     """Beam directions moved towards +z by a θ³ (θ each one's off-axis angle, rad), azimuth kept.
 
@@ -41,7 +47,7 @@ def pull_to_axis(u: np.ndarray, pull_per_rad2: float) -> np.ndarray:
     if pull_per_rad2 == 0:
         return u
     th = np.arccos(np.clip(u[..., 2], -1.0, 1.0))
-    th2 = np.clip(th - pull_per_rad2 * th**3, 0.0, None)
+    th2 = pulled_off_axis_angle(th, pull_per_rad2)
     rho = np.hypot(u[..., 0], u[..., 1])
     scale = np.where(rho > 1e-15, np.sin(th2) / np.where(rho > 1e-15, rho, 1.0), 0.0)
     return np.stack([u[..., 0] * scale, u[..., 1] * scale, np.cos(th2)], axis=-1)

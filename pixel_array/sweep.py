@@ -206,8 +206,9 @@ def radial_map(eps_r: float, focal_length_m: float, aperture_m: float, board_dis
             if len(r) <= 2:
                 raise
             r = r[:-max(1, len(r) // 6)]
-    th = np.asarray(bm.off_axis_rad, float)
-    th = np.clip(th - beam_pull_per_rad2 * th**3, 0.0, None)  # as beams.pull_to_axis
+    from .fullwave_corrections import pulled_off_axis_angle
+
+    th = pulled_off_axis_angle(bm.off_axis_rad, beam_pull_per_rad2)
     if feed_q is not None:
         return RadialMap(radius_m=r, off_axis_rad=th,
                          efficiency=np.clip(np.asarray(bm.aperture_efficiency, float), 0.0, 1.0),
