@@ -36,22 +36,42 @@ def write_stackup(layout, path: str | Path, rules: FabRules = FabRules()) -> Pat
 
 
 def write_netlist(layout, circuit, path: str | Path) -> Path:
-    """Netlist CSV: one row per pad (net, reference, pin), switches and support parts."""
-    rows = []
-    pin = {"gate pad": "G", "drain pad": "D", "source pad": "S"}
-    ref = {pl["pixel"]: pl["designator"] for pl in layout.placements}
-    for poly in layout.bottom:
-        if poly.kind in pin:
-            net = {"G": "GATE", "S": "GND"}.get(pin[poly.kind], f"PIX_{poly.pixel}")
-            rows.append((net, ref[poly.pixel], pin[poly.kind]))
-    for p in circuit.placed_parts():
-        if not p.pixel:
-            rows += [(pad.net, p.ref, pad.pin) for pad in p.pads if pad.net]
+    """Netlist CSV: one row per pad of every part on the board (net, reference, pin, pin function).
+
+    The rows come from :func:`pixel_array.kicad.components`, the list the KiCad PCB and schematic are
+    written from, so a reference's pin numbers here are its footprint's pad numbers there (a switch:
+    1 gate, 2 drain, 3 and 4 source). The cell (ordered, not on the board) and pads on no net are
+    left out.
+
+    Parameters
+    ----------
+    layout : BoardLayout
+        The board (:mod:`pixel_array.layout`).
+    circuit : Circuit
+        The support circuit (:mod:`pixel_array.circuit`).
+    path : str or Path
+        CSV to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    from .kicad import SWITCH_PIN_FUNCTION, components
+
+    rows = set()
+    for comp in components(layout, circuit):
+        if not comp.on_board:
+            continue
+        for pin, net in comp.pins:
+            if net:
+                fn = SWITCH_PIN_FUNCTION.get(pin, "") if comp.kind == "switch" else ""
+                rows.add((net, comp.ref, pin, fn))
     p = Path(path)
     with p.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["Net", "Reference", "Pin"])
-        for r in sorted(set(rows)):
+        w.writerow(["Net", "Reference", "Pin", "Pin function"])
+        for r in sorted(rows):
             w.writerow(r)
     return p
 

@@ -79,6 +79,8 @@ class Component:
 
 
 _SWITCH_PIN = {"gate pad": "1", "drain pad": "2", "source pad": "3"}
+SWITCH_PIN_FUNCTION = {"1": "gate", "2": "drain", "3": "source", "4": "source"}
+"""The switch footprint's pad numbers and the FET terminal each one is (netlist, assembly drawing)."""
 
 
 def switch_pads(layout) -> dict[str, list[tuple[str, Any, str]]]:

@@ -251,6 +251,25 @@ def test_schematic_nets_equal_the_pcb_pads(project):
     assert nets["VBAT"] >= {("BT1", "1"), ("J1", "1")} and ("BT1", "2") in nets["GND"]  # the cell, off the board
 
 
+def test_netlist_csv_equals_the_pcb_pads(project, tmp_path):
+    """netlist.csv names the PCB's own pad numbers on the PCB's nets (it named the switch pins G/D/S before)."""
+    import csv
+
+    from pixel_array.fab_package import write_netlist
+
+    files, _, c, _ = project
+    fps, pcb_nets = read_pcb(files["pcb"])
+    pcb_nets.pop("", None)
+    rows = list(csv.DictReader(open(write_netlist(_layout(), c, tmp_path / "netlist.csv"), encoding="utf-8")))
+    got: dict = {}
+    for r in rows:
+        got.setdefault(r["Net"], set()).add((r["Reference"], r["Pin"]))
+    assert got == pcb_nets
+    fn = {(r["Reference"], r["Pin"]): r["Pin function"] for r in rows}
+    assert fn[("Q1", "1")] == "gate" and fn[("Q1", "2")] == "drain" and fn[("Q1", "3")] == fn[("Q1", "4")] == "source"
+    assert ("Q1", "1") in got["GATE"] and ("Q1", "3") in got["GND"] and ("Q1", "4") in got["GND"]
+
+
 def test_schematic_fields_equal_the_bom_and_pcb(project):
     files, bom, c, _ = project
     _, symbols, _, _ = read_schematic(files["sch"])
