@@ -170,3 +170,25 @@ def test_low_fm_tag_near_the_clutter_at_12m(tmp_path, models):
     assert v.passed, [c.reason for c in v.checks if c.passed is False]
     assert abs(v.check("elevation").measured - 3.0) < 0.3 and abs(v.check("azimuth").measured - 5.0) < 0.3
     assert v.check("snr").measured == pytest.approx(v.check("snr").expected, abs=0.7)
+
+
+def test_headroom_gain_bounds_the_adc_peak_with_a_harsh_front_end(design, fm, rcs):
+    """The headroom IF gain counts the Tx-to-Rx coupling: with the harsh front end (-60 dB re Pt, near DC, full
+    amplitude at a switched chirp's start) the gain set from the reflectors alone drove the first samples past
+    the 80 % fill the bound promises; the bound with the coupling holds it."""
+    from localizer.frontend import HARSH
+    from localizer.simulate import simulate_chirps
+    from tagdesign.verify.rooms import headroom_if_gain_db
+
+    full = 2 ** (design.radar.adc_bits - 1)
+    sc = cluttered_bench_scenario(0, design.radar, 12.0, fm, rcs, azimuth_deg=5.0, elevation_deg=3.0)
+    harsh = sc.with_changes(impairments=replace(sc.impairments, frontend=HARSH))
+    g = headroom_if_gain_db(design.radar, harsh)
+    assert g < sc.impairments.if_gain_db - 1.0  # the coupling dominates this room's peak amplitude
+    assert headroom_if_gain_db(design.radar, sc) == pytest.approx(sc.impairments.if_gain_db)
+    peak = {}
+    for gain in (sc.impairments.if_gain_db, g):
+        s = harsh.with_changes(impairments=replace(harsh.impairments, if_gain_db=gain))
+        x = next(iter(simulate_chirps(s, seed=3, n_chirps=1)))[0]
+        peak[gain] = int(np.abs(x.astype(np.int32)).max()) / full
+    assert peak[sc.impairments.if_gain_db] > 0.8 and peak[g] <= 0.8, peak

@@ -117,22 +117,45 @@ def room_layout(layout: int, profile: RadarProfile, tag_position_m: tuple[float,
 
 def headroom_if_gain_db(profile: RadarProfile, scenario: Scenario, fill: float = 0.8,
                         max_gain_db: float = 60.0) -> float:
-    """IF gain (dB) at which the reflectors' summed peak amplitude fills ``fill`` of the ADC's full scale.
+    """IF gain (dB) at which the largest possible ADC sample fills ``fill`` of the full scale.
 
     A bench operator turns the IF gain down until a strong room no longer clips the ADC; this is
-    that setting (capped at ``max_gain_db``).
+    that setting (capped at ``max_gain_db``). The bound adds the peak amplitudes of every reflector,
+    tag (both sidebands), the front end's Tx-to-Rx coupling (``impairments.frontend.tx_leak_db``:
+    near DC, so the IF high-pass removes it in steady state, but a switched Tx starts the filter
+    from rest and the first samples carry its full amplitude) and 4 sigma of noise.
+
+    Parameters
+    ----------
+    profile : RadarProfile
+    scenario : Scenario
+        Its clutter, tags and impairments (load, full scale, front end).
+    fill : float
+        Fraction of the ADC full scale the bound may reach.
+    max_gain_db : float
+        Cap (dB).
+
+    Returns
+    -------
+    float
+        IF gain (dB).
     """
     imp0 = replace(scenario.impairments, if_gain_db=0.0)
+    # peak amplitude per unit sqrt(received power): a real channel carries sqrt(2 P R), each of I and Q sqrt(P R)
+    k = math.sqrt((1.0 if profile.complex_sampling else 2.0) * imp0.load_ohm)
     amp = 0.0
     for c in scenario.clutter:
         pos = np.asarray(c.trajectory.position_m, float)
         pr = received_power_w(profile, c.rcs_m2, *_bistatic(profile, pos))
         if c.co_polarized and profile.cross_polarized:
             pr *= db_to_lin(-profile.cross_pol_rejection_db)
-        amp += math.sqrt(2 * pr * imp0.load_ohm)
+        amp += k * math.sqrt(pr)
     for t in scenario.tags:
         pos = np.asarray(t.trajectory.position_m, float)
-        amp += 2 * math.sqrt(2 * received_power_w(profile, t.rcs_m2, *_bistatic(profile, pos)) * imp0.load_ohm)
+        amp += 2 * k * math.sqrt(received_power_w(profile, t.rcs_m2, *_bistatic(profile, pos)))
+    leak_db = imp0.frontend.tx_leak_db
+    if math.isfinite(leak_db):
+        amp += k * math.sqrt(db_to_lin(profile.tx_power_dbm - 30.0 + leak_db))
     amp += 4 * noise_sigma_v(profile, imp0)
     if amp <= 0:
         return max_gain_db
