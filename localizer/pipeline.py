@@ -223,6 +223,9 @@ CSV_COLUMNS = [f.name for f in fields(Fix)]
 """Columns of the track CSV, in order (units in the names; angles in degrees)."""
 
 
+_KERNEL_MIN_CHIRPS = 8  # active chirps per block from which the compiled tracking (track_batch) runs
+
+
 class Localizer:
     """Localize the tags of a frequency plan, chirp by chirp (state lives here).
 
@@ -252,6 +255,10 @@ class Localizer:
     LocalizerError
         For tags outside the IF band, invalid calibration shapes or configuration.
     """
+
+    batch_kernels = True
+    """Track blocks of >= 8 chirps with the compiled kernels (:mod:`localizer.track_batch`, the same fixes);
+    False: the Python reference for every block (the live path, one chirp per call, always runs it)."""
 
     def __init__(self, profile: RadarProfile, tags: Any, config: PipelineConfig = PipelineConfig(),
                  calibration: np.ndarray | None = None, tx_calibration: np.ndarray | None = None,
@@ -442,6 +449,9 @@ class Localizer:
                 refine = raw_spectra(xa, self.config.refine_window)
         pk = self._measure(upper, lower, refine, wins, tx_index[active])
         idx_all = np.nonzero(active)[0]
+        if self.batch_kernels and len(idx_all) >= _KERNEL_MIN_CHIRPS:
+            from .track_batch import track_block  # compiled tracking (numba), docs/localizer.md "Speed"
+            return track_block(self, pk, t_s, tx_index, idx_all, base, truth_m)
         outs: list = []
         # every (chirp, tag) at once; the loop below only feeds the trackers
         det, u_l, snr_l, sr_l, su_l, bad_l, r_l, fm_l, th_l = self._pair_quantities(pk)
@@ -514,6 +524,12 @@ class Localizer:
                 for r, v in zip(rows[1:], vals):
                     r.append(v)
             return (det,) + tuple([r] for r in rows[1:])
+        return tuple(a.tolist() for a in self._pair_arrays(pk))
+
+    def _pair_arrays(self, pk: Any) -> tuple[np.ndarray, ...]:
+        """The block form of :meth:`_pair_quantities`: arrays of shape (B, n_tags), the same order."""
+        off = self.snr_offset_db
+        upper_only = self.config.azimuth_from == "upper"
         snr_up = pk.snr_up_db - off
         snr_lo = pk.snr_lo_db - off
         with np.errstate(invalid="ignore", over="ignore"):  # undetected cells are NaN
@@ -526,7 +542,7 @@ class Localizer:
         r_a = 0.5 * (pk.f_up_hz - pk.f_lo_hz) * self.range_per_hz
         fm_a = 0.5 * (pk.f_up_hz + pk.f_lo_hz)
         th_a = 0.5 * (pk.phase_up - pk.phase_lo)
-        return tuple(a.tolist() for a in (pk.detected, u_a, snr_a, sig_r_a, sig_u_a, bad, r_a, fm_a, th_a))
+        return pk.detected, u_a, snr_a, sig_r_a, sig_u_a, bad, r_a, fm_a, th_a
 
     def _imbalanced(self, snr_up_db: Any, snr_lo_db: Any) -> Any:
         """Whether the two sideband powers differ beyond ``max_sideband_imbalance_db`` and 5 sigma (dB; arrays or floats).

@@ -1,0 +1,247 @@
+"""The tracking half of a block of chirps on the compiled kernels of :mod:`localizer.track_kernels`.
+
+:meth:`localizer.pipeline.Localizer.process_block` hands a block's peak pairs to :func:`track_block`
+(blocks of at least 8 chirps; one chirp at a time, the live path, stays on the Python reference).
+It does what the reference loop does -- per (chirp, tag) the layout corrections and
+:meth:`ElevationTracker.update`, then :meth:`Localizer._make_fixes` -- in three kernel calls per
+block plus one per tag, with the trackers' state packed into arrays on the way in and written back
+on the way out, so that the Python objects (``Localizer.trackers``, ``Localizer.tag_array``) hold
+the same state as after the reference loop. Python takes over for the rare chirps the kernels
+leave to it: a tracker still collecting its start-up chirps (:meth:`ElevationTracker._initialise`),
+a gap, a running-bias alarm (:meth:`ElevationTracker._running_branch_is_best`) and a restart.
+
+The fixes come out in the reference's order (time, chirp, then the order in which the trackers
+released them); ``tests/test_pipeline_equality.py`` and ``tests/test_track_kernels.py`` check
+that they equal the reference's.
+
+References
+----------
+DragonFly paper, section 3 (Figure 4); issue 16 item 6 (docs/localizer.md "Speed").
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from . import track_kernels as K
+from .array_geometry import rx_u_variance_weight
+from .pipeline import Fix, PendingMeasurement
+
+_SHIFT = 24  # emission order key: ((block row * n_tags + tag) << _SHIFT) + position in the released list
+
+
+def _geometry_arrays(loc) -> tuple:
+    """Per-Localizer constant arrays of the kernels (cached on the Localizer)."""
+    g = getattr(loc, "_kernel_geometry", None)
+    if g is None:
+        geo = loc.array
+        n_tx = geo.n_tx
+        tx_geo = np.zeros((n_tx, 7))
+        for k in range(n_tx):
+            t, tc = geo.tx_m[k], geo.tx_column_m(k)
+            tx_geo[k, :3], tx_geo[k, 3:6] = t, tc
+            tx_geo[k, 6] = 0.0 if (abs(t[0] - tc[0]) < 1e-12 and abs(t[1] - tc[1]) < 1e-12) else 1.0
+        g = dict(tx_geo=tx_geo, centroid=np.asarray(geo.rx_centroid_m, float).copy(),
+                 mid=np.asarray(loc.geom.tx_mid_m, float).copy(), role=np.asarray(geo.tx_role, np.int64),
+                 tx_x=np.asarray(geo.tx_m[:, 0], float).copy(), wr=rx_u_variance_weight(geo),
+                 ax0=float(geo.rx_axis[0]), ax2=float(geo.rx_axis[2]))
+        loc._kernel_geometry = g
+    return g
+
+
+def track_block(loc, pk: Any, t_s: np.ndarray, tx_index: np.ndarray, idx_all: np.ndarray, base: int,
+                truth_m: np.ndarray | None) -> list[Fix]:
+    """The fixes of one block after its peak pairs ``pk`` (what the reference loop of ``process_block`` returns).
+
+    Parameters
+    ----------
+    loc : localizer.pipeline.Localizer
+    pk : PeakPairs
+        The block's active chirps' pairs (``Localizer._measure``).
+    t_s, tx_index : ndarray, shape (B,)
+        Chirp start times (s) and Tx of the whole block.
+    idx_all : ndarray of int
+        Active chirps of the block.
+    base : int
+        Chirp index of the block's first chirp.
+    truth_m : ndarray, shape (B, n_tags, 3), optional
+        Ground truth.
+
+    Returns
+    -------
+    list of Fix
+    """
+    g = _geometry_arrays(loc)
+    det, u_a, snr_a, sr_a, su_a, bad_a, r_a, fm_a, th_a = (np.asarray(a) for a in loc._pair_arrays(pk))
+    f64 = np.float64
+    det = det.astype(bool)
+    u_a, snr_a, sr_a, su_a, r_a, fm_a = (np.asarray(a, f64) for a in (u_a, snr_a, sr_a, su_a, r_a, fm_a))
+    nb, nt = det.shape
+    t_act = t_s[idx_all]
+    tx_act = tx_index[idx_all].astype(np.int64)
+    n_cal = len(loc.tx_cal_phase_l)
+    tcal = np.where(tx_act < n_cal, loc.tx_cal_phase[np.minimum(tx_act, n_cal - 1)], 0.0)
+    theta = np.asarray(th_a, f64) - tcal[:, None]
+    n_role = len(loc.tx_role_l)
+    role = np.where(tx_act < n_role, g["role"][np.minimum(tx_act, n_role - 1)], 0)
+    if not loc.d_tx:
+        role = np.where(role != 0, -1, role)  # an upper Tx whose schedule gives no elevation: not used
+    t_mid = t_act + 0.5 * (loc.n - 1) / loc.fs
+    trackers, states = loc.trackers, loc.tag_array
+    f_est = np.array([tr.f_mod_hz for tr in trackers], f64)
+    n_det = np.array([tr.n_detections for tr in trackers], f64)
+    st_u = np.array([0.0 if st.u is None else st.u for st in states], f64)
+    st_has = np.array([st.u is not None for st in states])
+    st_w = np.array([st.w for st in states], f64)
+    gain = np.array([st.gain for st in states], f64)
+    first = np.array([tr.n_fixes == 0 for tr in trackers])
+    kind = np.where(np.asarray(bad_a, bool), 2, 1).astype(np.int8)
+    theta_t = np.zeros((nb, nt))
+    K.prepare_block(det, u_a, r_a, theta, fm_a, role, tx_act, g["tx_geo"], g["centroid"], loc.wavelength,
+                    g["ax0"], g["ax2"], float(loc.d_tx), f_est, n_det, st_u, st_has, st_w, first, gain, theta_t, kind)
+    for ti, tr in enumerate(trackers):
+        tr.f_mod_hz, tr.n_detections = float(f_est[ti]), int(n_det[ti])
+        if st_has[ti]:
+            states[ti].u = float(st_u[ti])
+    loc.n_imbalanced += int(np.count_nonzero(kind == 2))
+
+    # the elevation trackers, tag by tag (their states are independent)
+    k_rows: list[tuple] = []  # per tag: (ti, block rows, kernel outputs (K, 6), valid)
+    py_rows: list[tuple] = []  # (emit, ti, ElevationOutput)
+    s = np.empty(K.N_STATE)
+    hist = np.empty(K.N_HIST)
+    for ti, tr in enumerate(trackers):
+        ks = np.nonzero(kind[:, ti])[0]
+        n_k = ks.size
+        if not n_k:
+            continue
+        trk = tr.elevation
+        tt = t_mid[ks]
+        rl = role[ks]
+        rr = r_a[ks, ti]
+        sn = snr_a[ks, ti]
+        th_in = np.where(kind[ks, ti] == 2, np.nan, theta_t[ks, ti])
+        out = np.empty((n_k, 6))
+        valid = np.zeros(n_k, dtype=bool)
+        k, packed, seg0 = 0, False, 0
+        while k < n_k:
+            if trk.initialized:
+                if not packed:
+                    K.pack_tracker(trk, s, hist)
+                    c = K.tracker_params(trk)
+                    packed, seg0 = True, k
+                k = K.run_elevation(s, hist, c, tt, rl, th_in, rr, sn, k, out, valid)
+                if k >= n_k:
+                    break
+                _unpack(trk, s, hist, tt, rr, out, valid, seg0, k)
+                packed = False
+            # the Python reference for this chirp (start-up, gap, bias alarm, restart)
+            bi = int(ks[k])
+            b = int(idx_all[bi])
+            if kind[bi, ti] == 2:  # a disturbed pair: the slot only (the reference drops what this returns)
+                trk.update(float(tt[k]), int(rl[k]), math.nan, float(rr[k]), float(sn[k]), -1)
+            else:
+                key = base + b
+                truth = (tuple(truth_m[b, ti].tolist()) if truth_m is not None else (math.nan, math.nan, math.nan))
+                tr.pending[key] = PendingMeasurement(float(t_act[bi]), int(tx_act[bi]), float(u_a[bi, ti]),
+                                                     float(sn[k]), float(fm_a[bi, ti]), truth, float(theta[bi, ti]),
+                                                     ti, float(sr_a[bi, ti]), float(su_a[bi, ti]))
+                emit = (bi * nt + ti) << _SHIFT
+                for j, o in enumerate(trk.update(float(tt[k]), int(rl[k]), float(th_in[k]), float(rr[k]), float(sn[k]),
+                                                 key)):
+                    py_rows.append((emit + j, ti, o))
+            k += 1
+        if packed:
+            _unpack(trk, s, hist, tt, rr, out, valid, seg0, n_k)
+        if valid.any():
+            k_rows.append((ti, ks[valid], out[valid]))
+    return _fixes(loc, g, k_rows, py_rows, nt, t_act, tx_act, u_a, snr_a, fm_a, theta, sr_a, su_a, truth_m, idx_all,
+                  base)
+
+
+def _unpack(trk, s: np.ndarray, hist: np.ndarray, tt: np.ndarray, rr: np.ndarray, out: np.ndarray,
+            valid: np.ndarray, k0: int, k1: int) -> None:
+    """State back into the tracker, and the chirps the kernel tracked in [k0, k1) into its recent history."""
+    K.unpack_tracker(trk, s, hist)
+    v = valid[k0:k1]
+    if v.any():
+        trk.recent.extend(zip(tt[k0:k1][v].tolist(), rr[k0:k1][v].tolist(), out[k0:k1, 1][v].tolist()))
+
+
+def _fixes(loc, g: dict, k_rows: list, py_rows: list, nt: int, t_act, tx_act, u_a, snr_a, fm_a, theta, sr_a, su_a,
+           truth_m, idx_all, base: int) -> list[Fix]:
+    """:meth:`Localizer._make_fixes` for the kernels' and Python's tracker outputs of a block."""
+    cols: dict[str, list] = {k: [] for k in ("emit", "tag", "t", "tx", "u", "th", "snr", "fm", "tru", "sr", "su",
+                                             "idx", "se", "v", "rng", "exc", "rch", "sse")}
+    for ti, bis, out in k_rows:
+        cols["emit"].append((bis * nt + ti) << _SHIFT)
+        cols["tag"].append(np.full(bis.size, ti))
+        for name, a in (("t", t_act), ("tx", tx_act)):
+            cols[name].append(a[bis])
+        for name, a in (("u", u_a), ("th", theta), ("snr", snr_a), ("fm", fm_a), ("sr", sr_a), ("su", su_a)):
+            cols[name].append(a[bis, ti])
+        b = idx_all[bis]
+        cols["tru"].append(truth_m[b, ti] if truth_m is not None else np.full((bis.size, 3), np.nan))
+        cols["idx"].append(base + b)
+        for j, name in enumerate(("se", "v", "rng", "exc", "rch", "sse")):
+            cols[name].append(out[:, j])
+    if py_rows:
+        trackers = loc.trackers
+        ps = [(e, ti, o, trackers[ti].pending.pop(o.index)) for e, ti, o in py_rows]
+        cols["emit"].append(np.array([e for e, _, _, _ in ps], np.int64))
+        cols["tag"].append(np.array([ti for _, ti, _, _ in ps], np.int64))
+        for name, f in (("t", "t_s"), ("tx", "tx"), ("u", "u_axis"), ("th", "theta"), ("snr", "snr_db"),
+                        ("fm", "f_mod_hz"), ("sr", "sigma_range_m"), ("su", "sigma_u")):
+            cols[name].append(np.array([getattr(p, f) for *_, p in ps]))
+        cols["tru"].append(np.array([p.truth_m for *_, p in ps], float).reshape(-1, 3))
+        for name, f in (("idx", "index"), ("se", "sin_elevation"), ("v", "radial_velocity_mps"), ("rng", "range_m"),
+                        ("exc", "exception"), ("rch", "range_chirp_m"), ("sse", "sigma_sin_elevation")):
+            cols[name].append(np.array([getattr(o, f) for _, _, o, _ in ps]))
+    if not cols["emit"]:
+        return []
+    c = {k: np.concatenate(v) for k, v in cols.items()}
+    order = np.argsort(c["emit"], kind="stable")  # the reference's output order (the per-tag state's order)
+    c = {k: v[order] for k, v in c.items()}
+    tag = c["tag"].astype(np.int64)
+    tx = c["tx"].astype(np.int64)
+    states = loc.tag_array
+    n_tx = g["tx_geo"].shape[0]
+    st_u = np.array([0.0 if st.u is None else st.u for st in states], float)
+    st_has = np.array([st.u is not None for st in states])
+    st_w = np.array([st.w for st in states], float)
+    gain = np.array([st.gain for st in states], float)
+    last_t, last_th, last_has = np.zeros((nt, n_tx)), np.zeros((nt, n_tx)), np.zeros((nt, n_tx), dtype=bool)
+    for ti, st in enumerate(states):
+        for k, (tk, thk) in st.last.items():
+            last_t[ti, k], last_th[ti, k], last_has[ti, k] = tk, thk, True
+    geo = np.empty((tag.size, 8))
+    f64 = np.float64
+    K.fix_columns(tag, c["t"].astype(f64), tx, c["u"].astype(f64), c["th"].astype(f64), c["se"].astype(f64),
+                  c["v"].astype(f64), c["rng"].astype(f64), c["sse"].astype(f64), c["su"].astype(f64), float(loc.d_tx),
+                  g["tx_geo"], g["role"], g["tx_x"], g["centroid"], g["mid"], loc.wavelength, g["ax0"], g["ax2"],
+                  g["wr"], len(loc.rx_x), loc.pair_dt_s, 2.0, st_u, st_has, st_w, last_t, last_th, last_has, gain, geo)
+    for ti, st in enumerate(states):
+        if st_has[ti]:
+            st.u = float(st_u[ti])
+        st.w = float(st_w[ti])
+        for k in range(n_tx):
+            if last_has[ti, k]:
+                st.last[k] = (float(last_t[ti, k]), float(last_th[ti, k]))
+    counts = np.bincount(tag, minlength=nt)
+    for ti, tr in enumerate(loc.trackers):
+        tr.n_fixes += int(counts[ti])
+    fo = np.lexsort((c["emit"], c["idx"], c["t"]))  # by time, then chirp; ties keep the release order
+    ids = [loc.trackers[ti].tag_id for ti in tag[fo].tolist()]
+    gl = [geo[fo, j].tolist() for j in range(8)]
+    tru = c["tru"][fo]
+    lists = [c[k][fo].tolist() for k in ("t", "snr", "v", "fm", "rch", "sr")]
+    txl, idxl = tx[fo].tolist(), c["idx"][fo].astype(np.int64).tolist()
+    excl = (c["exc"][fo] != 0).tolist()
+    return [Fix(t, tag_id, r, az, el, x, y, z, snr, v, k, i, e, fm, rch, a, b_, c_, sr, saz, sel)
+            for t, tag_id, r, az, el, x, y, z, snr, v, k, i, e, fm, rch, a, b_, c_, sr, saz, sel
+            in zip(lists[0], ids, gl[3], gl[4], gl[5], gl[0], gl[1], gl[2], lists[1], lists[2], txl, idxl, excl,
+                   lists[3], lists[4], tru[:, 0].tolist(), tru[:, 1].tolist(), tru[:, 2].tolist(), lists[5], gl[6],
+                   gl[7])]
