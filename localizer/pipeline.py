@@ -435,7 +435,7 @@ class Localizer:
         active = tx_index >= 0
         if not active.any():
             return []
-        xa = x[active]
+        xa = x if active.all() else x[active]  # no copy of a block without idle chirps
         wins = self._tag_windows()
         refine = None
         from_rect = self.config.refine_window == "rect" and self.config.window != "rect"

@@ -109,57 +109,91 @@ def track_block(loc, pk: Any, t_s: np.ndarray, tx_index: np.ndarray, idx_all: np
     loc.n_imbalanced += int(np.count_nonzero(kind == 2))
 
     # the elevation trackers, tag by tag (their states are independent)
-    k_rows: list[tuple] = []  # per tag: (ti, block rows, kernel outputs (K, 6), valid)
+    k_rows: list[tuple] = []  # per tag: (ti, block rows, kernel outputs (K, 6))
     py_rows: list[tuple] = []  # (emit, ti, ElevationOutput)
-    s = np.empty(K.N_STATE)
-    hist = np.empty(K.N_HIST)
     for ti, tr in enumerate(trackers):
         ks = np.nonzero(kind[:, ti])[0]
-        n_k = ks.size
-        if not n_k:
+        if not ks.size:
             continue
-        trk = tr.elevation
-        tt = t_mid[ks]
-        rl = role[ks]
-        rr = r_a[ks, ti]
-        sn = snr_a[ks, ti]
-        th_in = np.where(kind[ks, ti] == 2, np.nan, theta_t[ks, ti])
-        out = np.empty((n_k, 6))
-        valid = np.zeros(n_k, dtype=bool)
-        k, packed, seg0 = 0, False, 0
-        while k < n_k:
-            if trk.initialized:
-                if not packed:
-                    K.pack_tracker(trk, s, hist)
-                    c = K.tracker_params(trk)
-                    packed, seg0 = True, k
-                k = K.run_elevation(s, hist, c, tt, rl, th_in, rr, sn, k, out, valid)
-                if k >= n_k:
-                    break
-                _unpack(trk, s, hist, tt, rr, out, valid, seg0, k)
-                packed = False
-            # the Python reference for this chirp (start-up, gap, bias alarm, restart)
-            bi = int(ks[k])
+        meas = kind[ks, ti] == 1
+        keys = np.where(meas, base + idx_all[ks], -1)
+
+        def before(k: int, ti: int = ti, tr: Any = tr, ks: np.ndarray = ks, keys: np.ndarray = keys) -> None:
+            # the Python reference takes this chirp: its measurement waits in pending, as in the reference loop
+            bi, key = int(ks[k]), int(keys[k])
+            if key < 0:
+                return
             b = int(idx_all[bi])
-            if kind[bi, ti] == 2:  # a disturbed pair: the slot only (the reference drops what this returns)
-                trk.update(float(tt[k]), int(rl[k]), math.nan, float(rr[k]), float(sn[k]), -1)
-            else:
-                key = base + b
-                truth = (tuple(truth_m[b, ti].tolist()) if truth_m is not None else (math.nan, math.nan, math.nan))
-                tr.pending[key] = PendingMeasurement(float(t_act[bi]), int(tx_act[bi]), float(u_a[bi, ti]),
-                                                     float(sn[k]), float(fm_a[bi, ti]), truth, float(theta[bi, ti]),
-                                                     ti, float(sr_a[bi, ti]), float(su_a[bi, ti]))
-                emit = (bi * nt + ti) << _SHIFT
-                for j, o in enumerate(trk.update(float(tt[k]), int(rl[k]), float(th_in[k]), float(rr[k]), float(sn[k]),
-                                                 key)):
-                    py_rows.append((emit + j, ti, o))
-            k += 1
-        if packed:
-            _unpack(trk, s, hist, tt, rr, out, valid, seg0, n_k)
+            truth = (tuple(truth_m[b, ti].tolist()) if truth_m is not None else (math.nan, math.nan, math.nan))
+            tr.pending[key] = PendingMeasurement(float(t_act[bi]), int(tx_act[bi]), float(u_a[bi, ti]),
+                                                 float(snr_a[bi, ti]), float(fm_a[bi, ti]), truth, float(theta[bi, ti]),
+                                                 ti, float(sr_a[bi, ti]), float(su_a[bi, ti]))
+
+        out, valid, py = update_stream(tr.elevation, t_mid[ks], role[ks], np.where(meas, theta_t[ks, ti], np.nan),
+                                       r_a[ks, ti], snr_a[ks, ti], keys, before)
+        for k, outs in py:
+            if keys[k] < 0:
+                continue  # a disturbed pair's slot: the reference loop drops what its update returns
+            emit = (int(ks[k]) * nt + ti) << _SHIFT
+            py_rows.extend((emit + j, ti, o) for j, o in enumerate(outs))
         if valid.any():
             k_rows.append((ti, ks[valid], out[valid]))
     return _fixes(loc, g, k_rows, py_rows, nt, t_act, tx_act, u_a, snr_a, fm_a, theta, sr_a, su_a, truth_m, idx_all,
                   base)
+
+
+def update_stream(trk, t: np.ndarray, role: np.ndarray, theta: np.ndarray, r_meas: np.ndarray, snr_db: np.ndarray,
+                  index: np.ndarray, before: Any = None) -> tuple[np.ndarray, np.ndarray, list]:
+    """:meth:`ElevationTracker.update` for a stream of chirps, compiled wherever the tracker is in its steady state.
+
+    Parameters
+    ----------
+    trk : ElevationTracker
+        Updated in place (its state afterwards is the reference's).
+    t, role, theta, r_meas, snr_db, index : ndarray, shape (K,)
+        The arguments of each ``update`` call (theta NaN for a rejected chirp).
+    before : callable(k), optional
+        Called before the Python reference takes chirp k.
+
+    Returns
+    -------
+    out : ndarray, shape (K, 6)
+        Where ``valid``: the kernel's output of chirp k (sin elevation, velocity, range, exception,
+        range of the chirp, sigma of sin elevation; index ``index[k]``).
+    valid : ndarray of bool, shape (K,)
+    py : list of (k, list of ElevationOutput)
+        What the Python reference's ``update`` returned for the chirps it took, in order.
+    """
+    n_k = t.size
+    t = np.asarray(t, np.float64)
+    role = np.asarray(role, np.int64)
+    theta, r_meas, snr_db = (np.asarray(a, np.float64) for a in (theta, r_meas, snr_db))
+    out = np.empty((n_k, 6))
+    valid = np.zeros(n_k, dtype=bool)
+    py: list = []
+    s = np.empty(K.N_STATE)
+    hist = np.empty(K.N_HIST)
+    k, packed, seg0 = 0, False, 0
+    while k < n_k:
+        if trk.initialized:
+            if not packed:
+                K.pack_tracker(trk, s, hist)
+                c = K.tracker_params(trk)
+                packed, seg0 = True, k
+            k = K.run_elevation(s, hist, c, t, role, theta, r_meas, snr_db, k, out, valid)
+            if k >= n_k:
+                break
+            _unpack(trk, s, hist, t, r_meas, out, valid, seg0, k)
+            packed = False
+        # the Python reference for this chirp (start-up, gap, bias alarm, restart)
+        if before is not None:
+            before(k)
+        py.append((k, trk.update(float(t[k]), int(role[k]), float(theta[k]), float(r_meas[k]), float(snr_db[k]),
+                                 int(index[k]))))
+        k += 1
+    if packed:
+        _unpack(trk, s, hist, t, r_meas, out, valid, seg0, n_k)
+    return out, valid, py
 
 
 def _unpack(trk, s: np.ndarray, hist: np.ndarray, tt: np.ndarray, rr: np.ndarray, out: np.ndarray,

@@ -139,6 +139,7 @@ def test_azimuth_only_board_reports_nan_elevation_and_uses_the_virtual_array(mon
     assert s["range_m"]["n"] == len(fixes) and s["3d_m"]["n"] == 0
     az_virtual = s["azimuth_deg"]["median"]
     monkeypatch.setattr(TagArrayState, "pair_u", lambda *a, **k: None)
+    monkeypatch.setattr(Localizer, "batch_kernels", False)  # the Python reference, whose pair_u is patched
     s_rx, _ = _track(p, n_chirps=300, f_mod_hz=1.0e6, el=0.0, snr=20.0)
     # 8 virtual channels over 3.5 lambda instead of 4 Rx over 1.5 lambda
     assert az_virtual < 0.7 * s_rx["azimuth_deg"]["median"]
