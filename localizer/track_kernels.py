@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as the Python reference
+_HELP = dict(_JIT, no_cpython_wrapper=True)  # called from the kernels only: no Python wrapper to compile
 PI = math.pi
 
 # -- packed elevation-tracker state (float64 vector), see pack_tracker -----------------------------
@@ -120,24 +121,38 @@ def unpack_tracker(trk, s: np.ndarray, hist: np.ndarray) -> None:
     trk.beta_hist = hist[:int(v[HN])].tolist()
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _wrap_pi(x):
     return (x + PI / 2) % PI - PI / 2
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _nearest(meas, pred):
     return meas + PI * np.rint((pred - meas) / PI)
 
 
-@njit(**_JIT)
+@njit(**_HELP)
+def _kth(a, n, k):
+    """The k-th smallest of a[:n] (n <= N_HIST), by insertion sort of a copy (np.sort costs seconds to compile)."""
+    w = np.empty(N_HIST)
+    for i in range(n):
+        v = a[i]
+        j = i
+        while j > 0 and w[j - 1] > v:
+            w[j] = w[j - 1]
+            j -= 1
+        w[j] = v
+    return w[k]
+
+
+@njit(**_HELP)
 def _adapt(cur, innov, pv, cap, a):
     e = innov * innov
     e = (e if e < cap else cap) - pv
     return (1 - a) * cur + (a * e if e > 0.0 else 0.0)
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _kf_innovation(s, h0, h1, h2, z, r):
     """RadialKalman.innovation: (z - h x, h P h' + r)."""
     ph0 = s[KP] * h0 + s[KP + 1] * h1 + s[KP + 2] * h2
@@ -146,7 +161,7 @@ def _kf_innovation(s, h0, h1, h2, z, r):
     return z - (h0 * s[KX] + h1 * s[KX + 1] + h2 * s[KX + 2]), h0 * ph0 + h1 * ph1 + h2 * ph2 + r
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _kf_update(s, h0, h1, h2, z, r):
     """RadialKalman.update, operation for operation."""
     ph0 = s[KP] * h0 + s[KP + 1] * h1 + s[KP + 2] * h2
@@ -167,7 +182,7 @@ def _kf_update(s, h0, h1, h2, z, r):
     s[KP + 6], s[KP + 7], s[KP + 8] = p02, p12, (p22 if p22 > 1e-12 else 1e-12)
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _kf_predict(s, t, c):
     """RadialKalman.predict."""
     dt = t - s[KT]
@@ -193,7 +208,7 @@ def _kf_predict(s, t, c):
     s[KT] = t
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _ef_predict(s, t, c):
     """ElevationKalman.predict."""
     dt = t - s[ET]
@@ -209,14 +224,14 @@ def _ef_predict(s, t, c):
     s[ET] = t
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _ef_likelihood(s, z, r, c):
     v = s[EP] + r
     v = v if v > 1e-12 else 1e-12  # max(P00 + r, 1e-12)
     return math.exp(-0.5 * (z - s[EX]) ** c[C_TWO] / v) / math.sqrt(2 * PI * v)
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _ef_update(s, z, r):
     p00, p01, p10, p11 = s[EP], s[EP + 1], s[EP + 2], s[EP + 3]
     sv = p00 + r
@@ -227,13 +242,13 @@ def _ef_update(s, z, r):
     s[EP], s[EP + 1], s[EP + 2], s[EP + 3] = (q00 if q00 > 1e-12 else 1e-12), q01, q01, (q11 if q11 > 1e-12 else 1e-12)
 
 
-@njit(**_JIT)
-def _delta(s, tx, t, theta, beta, has_beta, c):
-    """ElevationTracker._delta; (value, valid)."""
+@njit(**_HELP)
+def _delta(s, tx, t, theta, beta, c):
+    """ElevationTracker._delta (beta NaN: None); (value, valid)."""
     if s[PREV] == 0.0 or int(s[PREV + 1]) == tx:
         return 0.0, False
     dt = t - s[PREV + 2]
-    if not has_beta:
+    if math.isnan(beta):
         motion = c[C_K] * (s[KX + 1] * dt - 0.5 * s[KX + 2] * dt * dt)
     else:
         if s[LAST + 3 * tx] != 0.0:
@@ -246,7 +261,7 @@ def _delta(s, tx, t, theta, beta, has_beta, c):
     return _wrap_pi(sg * (a - motion)), True
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _step(s, hist, c, t, tx, theta, r_meas, snr_db, out):
     """ElevationTracker._step on the packed state; False (state partly changed) where Python must decide.
 
@@ -294,7 +309,7 @@ def _step(s, hist, c, t, tx, theta, r_meas, snr_db, out):
             for ci in range(n_c):
                 cand = b_kf if ci == 0 else c1
                 l_r = math.exp(-0.5 * (cand - pred_kf) ** two / s_b)
-                d_cand, ok = _delta(s, tx, t, theta, cand - e_term, True, c)
+                d_cand, ok = _delta(s, tx, t, theta, cand - e_term, c)
                 if ok:
                     rv = 3 * ps * ps
                     rv = rv if rv >= s[ND] else s[ND]  # max(3 ps^2, noise_delta)
@@ -318,8 +333,7 @@ def _step(s, hist, c, t, tx, theta, r_meas, snr_db, out):
             hist[n_h] = abs(y)
             n_h += 1
             s[HN] = n_h
-        srt = np.sort(hist[:n_h])
-        s[BNM] = srt[n_h // 2] * 1.4826
+        s[BNM] = _kth(hist, n_h, n_h // 2) * 1.4826  # sorted(hist)[n // 2]
         if not (noisy and abs(y) > c[C_GATE]):
             _kf_update(s, h0, h1, h2, b - e_term, r_beta)
         s[PBR], s[PBR + 1] = 1.0, (b - e_term) / dt
@@ -339,7 +353,7 @@ def _step(s, hist, c, t, tx, theta, r_meas, snr_db, out):
     se = np.nan
     dtx, lam = c[C_DTX], c[C_LAM]
     if dtx > 0:
-        d, ok = _delta(s, tx, t, theta, 0.0, False, c)
+        d, ok = _delta(s, tx, t, theta, np.nan, c)
         if ok:
             d = _nearest(d, s[EX])
             s[ND] = _adapt(s[ND], d - s[EX], s[EP], (PI / 2) ** 2, c[C_NA])
@@ -404,12 +418,16 @@ def run_elevation(s, hist, c, t, role, theta, r_meas, snr_db, k0, out, valid):
             s[LT], s[LT + 1] = 1.0, tk
             valid[k] = False
             continue
-        snap[:] = s
-        snap_h[:] = hist
+        for j in range(N_STATE):
+            snap[j] = s[j]
+        for j in range(N_HIST):
+            snap_h[j] = hist[j]
         s[LT], s[LT + 1] = 1.0, tk
         if not _step(s, hist, c, tk, role[k], theta[k], r_meas[k], snr_db[k], out[k]):
-            s[:] = snap
-            hist[:] = snap_h
+            for j in range(N_STATE):
+                s[j] = snap[j]
+            for j in range(N_HIST):
+                hist[j] = snap_h[j]
             return k
         valid[k] = True
     return n
@@ -475,7 +493,7 @@ def prepare_block(det, u_axis, r_meas, theta, fmod, role, tx, tx_geo, centroid, 
                                                       st_w[ti], centroid, lam)
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _tx_phase(tx_geo, tx, range_m, u, w, centroid, lam):
     """TagArrayState.tx_phase at direction (u, w)."""
     if tx >= tx_geo.shape[0] or tx_geo[tx, 6] == 0.0:
@@ -491,7 +509,7 @@ def _tx_phase(tx_geo, tx, range_m, u, w, centroid, lam):
     return 2 * PI * (d1 - d2) / lam
 
 
-@njit(**_JIT)
+@njit(**_HELP)
 def _npmax(a, b):
     """np.maximum(a, b) for scalars (NaN propagates)."""
     if a != a or b != b:
