@@ -93,7 +93,7 @@ class Algorithm1Result:
 def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_tx_m: float, tx_to_tx_s: float,
                *, beta0: float | None = None, delta_prior: float = 0.0, acceleration_model: bool = True,
                extrapolate: bool = False, beta_unwrapped: np.ndarray | None = None,
-               robust_gaps: bool = False) -> Algorithm1Result:
+               robust_gaps: bool = False, compiled: bool = False) -> Algorithm1Result:
     """The paper's Algorithm 1 on a sequence of radial phases of alternating Tx chirps.
 
     Parameters
@@ -130,6 +130,10 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
         pair the power-balance gate let through) spoils beta_k by +e and beta_{k+2} by -e; with the
         chirp between them rejected, the plain rule compares the two (2e apart) and slips a velocity
         branch once e > pi/4.
+    compiled : bool
+        Run the chirp loop compiled (:func:`localizer.track_kernels.algorithm1_loop`, numba: the
+        same operations, ~20x faster; the elevation tracker's start-up uses it); False: this
+        function's Python loop, the reference.
 
     Returns
     -------
@@ -147,6 +151,12 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     delta = np.full(k_n, np.nan)
     prev = prev2 = None
     given = None if beta_unwrapped is None else np.asarray(beta_unwrapped, dtype=float)
+    if compiled:
+        from .track_kernels import algorithm1_loop
+        algorithm1_loop(th, tx.astype(np.int64), th if given is None else given, given is not None,
+                        0.0 if beta0 is None else float(beta0), beta0 is not None, bool(acceleration_model),
+                        bool(extrapolate), bool(robust_gaps), beta, alpha, delta)
+        return _finish(beta, alpha, delta, delta_prior, wavelength_m, d_tx_m, tx_to_tx_s)
     incs: list[float] = []  # per-chirp increments between consecutive accepted betas
     hist: list[tuple[int, float]] = []  # the last accepted (chirp, beta)
     for k in range(2, k_n):
@@ -184,6 +194,12 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
         s = 1.0 if tx[k] == 1 else -1.0  # Tx1 after Tx0: alpha = E + motion; Tx0 after Tx1: alpha = -E + motion
         delta[k] = wrap_pi(s * (a - motion))
         prev2, prev = prev, b
+    return _finish(beta, alpha, delta, delta_prior, wavelength_m, d_tx_m, tx_to_tx_s)
+
+
+def _finish(beta: np.ndarray, alpha: np.ndarray, delta: np.ndarray, delta_prior: float, wavelength_m: float,
+            d_tx_m: float, tx_to_tx_s: float) -> Algorithm1Result:
+    """Unwrap delta onto the branch nearest ``delta_prior``; elevation and velocity (end of :func:`algorithm1`)."""
     ok = ~np.isnan(delta)
     if ok.any():
         d = delta[ok]

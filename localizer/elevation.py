@@ -189,6 +189,10 @@ class ElevationTracker:
     config: ElevationConfig = field(default_factory=ElevationConfig)
     n_rx: int = 8
 
+    compiled_startup = True
+    """The start-up's :func:`~localizer.algorithm1.algorithm1` runs its compiled loop (the same results);
+    False: its Python reference loop."""
+
     def __post_init__(self) -> None:
         self.reset()
         self.accel_threshold = (self.config.accel_threshold_mps2 if self.config.accel_threshold_mps2 is not None
@@ -264,7 +268,8 @@ class ElevationTracker:
         th = np.array([b[2] for b in buf])
         r = np.array([b[3] for b in buf])
         res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s,
-                         acceleration_model=self.config.acceleration_model, robust_gaps=self.config.robust_gap_unwrap)
+                         acceleration_model=self.config.acceleration_model, robust_gaps=self.config.robust_gap_unwrap,
+                         compiled=self.compiled_startup)
         v_rel = res.velocity_mps
         ok = ~np.isnan(v_rel)
         tk = t[ok]
@@ -287,7 +292,8 @@ class ElevationTracker:
         beta_fixed = np.where(ok, res.beta + PI * (j + m * steps), np.nan)
         prior = -2 * PI * self.d_tx_m * math.sin(math.radians(self.config.elevation_prior_deg)) / self.wavelength_m
         res = algorithm1(th, tx, self.wavelength_m, max(self.d_tx_m, 1e-9), self.tx_to_tx_s, beta_unwrapped=beta_fixed,
-                         delta_prior=prior, acceleration_model=self.config.acceleration_model)
+                         delta_prior=prior, acceleration_model=self.config.acceleration_model,
+                         compiled=self.compiled_startup)
         v = res.velocity_mps
         # beta_k is the mean velocity over [t_{k-2}, t_k], i.e. the velocity at t_{k-1}
         tc = t[ok] - self.tx_to_tx_s

@@ -633,3 +633,80 @@ def fix_columns(tag, t, tx, u_axis, theta, sin_el, vel, rng, sig_sin, sig_u, d_t
         ce = cos_az * cos_el
         out[i, 6] = (sig_u[i] * sig_f / (ce if ce > 1e-6 else 1e-6)) * deg
         out[i, 7] = (sig_sin[i] / (cos_el if cos_el > 1e-6 else 1e-6)) * deg if known else np.nan
+
+
+@njit(**_JIT)
+def algorithm1_loop(th, tx, given, has_given, beta0, has_beta0, acceleration_model, extrapolate, robust_gaps,
+                    beta, alpha, delta):
+    """The chirp loop of :func:`localizer.algorithm1.algorithm1` (its ``compiled=True``), operation for operation.
+
+    ``given`` is ``beta_unwrapped`` (used where ``has_given``), ``beta0`` the initial branch (used where
+    ``has_beta0``); ``beta``, ``alpha``, ``delta`` (NaN-filled, shape (K,)) receive the results
+    before delta's unwrapping.
+    """
+    n = th.size
+    prev = prev2 = 0.0
+    has_prev = has_prev2 = False
+    incs = np.empty(3)  # the last (up to 3) per-chirp increments between accepted betas
+    n_inc = 0
+    hk = np.empty(3, np.int64)  # the last (up to 3) accepted (chirp, beta)
+    hb = np.empty(3)
+    n_h = 0
+    for k in range(2, n):
+        if math.isnan(th[k]) or math.isnan(th[k - 2]) or (has_given and math.isnan(given[k])):
+            continue
+        b = _wrap_pi(th[k] - th[k - 2])
+        if has_given:
+            b = given[k]
+        elif not has_prev:
+            if has_beta0:
+                b = _nearest(b, beta0)
+        elif has_prev2 and extrapolate:
+            b = _nearest(b, 2.0 * prev - prev2)
+        elif robust_gaps and hk[n_h - 1] != k - 1 and n_h >= 3:
+            inc = _median3(incs, n_inc)
+            r0, r1, r2 = hb[0] - inc * hk[0], hb[1] - inc * hk[1], hb[2] - inc * hk[2]
+            lo, hi = (r0, r1) if r0 <= r1 else (r1, r0)
+            ref = lo if r2 < lo else (hi if r2 > hi else r2)  # median of three
+            b = _nearest(b, ref + inc * (k - 1))
+        else:
+            b = _nearest(b, prev)
+        if n_h:
+            v = (b - hb[n_h - 1]) / (k - hk[n_h - 1])
+            if n_inc == 3:
+                incs[0], incs[1], incs[2] = incs[1], incs[2], v
+            else:
+                incs[n_inc] = v
+                n_inc += 1
+        if n_h == 3:
+            hk[0], hk[1], hk[2] = hk[1], hk[2], k
+            hb[0], hb[1], hb[2] = hb[1], hb[2], b
+        else:
+            hk[n_h], hb[n_h] = k, b
+            n_h += 1
+        beta[k] = b
+        if math.isnan(th[k - 1]):
+            prev2, has_prev2 = prev, has_prev
+            prev, has_prev = b, True
+            continue
+        a = _wrap_pi(th[k] - th[k - 1])
+        alpha[k] = a
+        if has_prev and acceleration_model:
+            motion = (3.0 * b - prev) / 4.0
+        else:
+            motion = b / 2.0
+        s = 1.0 if tx[k] == 1 else -1.0
+        delta[k] = _wrap_pi(s * (a - motion))
+        prev2, has_prev2 = prev, has_prev
+        prev, has_prev = b, True
+
+
+@njit(**_HELP)
+def _median3(a, n):
+    """np.median of a[:n], n in 1..3."""
+    if n == 1:
+        return a[0]
+    if n == 2:
+        return (a[0] + a[1]) / 2
+    lo, hi = (a[0], a[1]) if a[0] <= a[1] else (a[1], a[0])
+    return lo if a[2] < lo else (hi if a[2] > hi else a[2])

@@ -133,3 +133,25 @@ def test_batched_kernels_give_the_reference_fixes_on_boards_with_a_virtual_array
     assert a["x_m"].size > 100 and len(set(a["tx_index"].tolist())) > 1
     for k in a:
         assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), k
+
+
+@pytest.mark.parametrize("opts", [dict(robust_gaps=True), dict(robust_gaps=False, beta0=1.2), dict(extrapolate=True),
+                                  dict(acceleration_model=False, robust_gaps=True), dict(beta_unwrapped=True)])
+def test_compiled_algorithm1_loop_equals_the_reference(opts):
+    from localizer.algorithm1 import algorithm1
+    rng = np.random.default_rng(7)
+    n = 400
+    t = np.arange(n) * TC
+    r = 7.0 + 0.6 * t + 1.5 * t * t + 0.02 * np.sin(40 * t)  # accelerating: the pi/2 rule is stressed
+    tx = np.arange(n) % 2
+    th = np.mod(4 * math.pi * r / LAM + tx * 0.4 + rng.normal(0, 0.08, n), math.pi)
+    th[rng.choice(n, 40, replace=False)] = np.nan  # rejected chirps, some in runs
+    th[200:203] = np.nan
+    kw = dict(opts)
+    if kw.pop("beta_unwrapped", False):
+        kw["beta_unwrapped"] = algorithm1(th, tx, LAM, D_TX, TC, robust_gaps=True).beta + math.pi
+    a = algorithm1(th, tx, LAM, D_TX, TC, **kw)
+    b = algorithm1(th, tx, LAM, D_TX, TC, compiled=True, **kw)
+    assert np.isfinite(a.delta).sum() > 250
+    for f in ("beta", "alpha", "delta", "sin_elevation", "velocity_mps"):
+        assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
