@@ -153,7 +153,9 @@ def algorithm1(theta: np.ndarray, tx_index: np.ndarray, wavelength_m: float, d_t
     given = None if beta_unwrapped is None else np.asarray(beta_unwrapped, dtype=float)
     if compiled:
         from .track_kernels import algorithm1_loop
-        algorithm1_loop(th, tx.astype(np.int64), th if given is None else given, given is not None,
+        th_c = np.ascontiguousarray(th)  # one specialization of the kernel
+        algorithm1_loop(th_c, np.ascontiguousarray(tx, dtype=np.int64),
+                        th_c if given is None else np.ascontiguousarray(given), given is not None,
                         0.0 if beta0 is None else float(beta0), beta0 is not None, bool(acceleration_model),
                         bool(extrapolate), bool(robust_gaps), beta, alpha, delta)
         return _finish(beta, alpha, delta, delta_prior, wavelength_m, d_tx_m, tx_to_tx_s)

@@ -165,9 +165,9 @@ def update_stream(trk, t: np.ndarray, role: np.ndarray, theta: np.ndarray, r_mea
         What the Python reference's ``update`` returned for the chirps it took, in order.
     """
     n_k = t.size
-    t = np.asarray(t, np.float64)
-    role = np.asarray(role, np.int64)
-    theta, r_meas, snr_db = (np.asarray(a, np.float64) for a in (theta, r_meas, snr_db))
+    t = np.ascontiguousarray(t, np.float64)  # one specialization of the kernel
+    role = np.ascontiguousarray(role, np.int64)
+    theta, r_meas, snr_db = (np.ascontiguousarray(a, np.float64) for a in (theta, r_meas, snr_db))
     out = np.empty((n_k, 6))
     valid = np.zeros(n_k, dtype=bool)
     py: list = []

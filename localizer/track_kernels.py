@@ -570,7 +570,7 @@ def fix_columns(tag, t, tx, u_axis, theta, sin_el, vel, rng, sig_sin, sig_u, d_t
         u = (u_axis[i] - ax2 * w) / ax0
         sig_f = 1.0
         if st_has_u[ti] and math.isfinite(vel[i]):
-            best = -1
+            best = np.int64(-1)  # not a literal: one specialization of _tx_phase
             for kk in range(n_tx):
                 if not last_has[ti, kk]:
                     continue
@@ -581,13 +581,12 @@ def fix_columns(tag, t, tx, u_axis, theta, sin_el, vel, rng, sig_sin, sig_u, d_t
                 if best < 0 or tk > last_t[ti, best]:
                     best = kk
             if best >= 0:
-                kk = best
-                tk, thk = last_t[ti, kk], last_th[ti, kk]
-                dsep = tx_x[k] - tx_x[kk]
+                tk, thk = last_t[ti, best], last_th[ti, best]
+                dsep = tx_x[k] - tx_x[best]
                 motion = 4 * PI * vel[i] * (t[i] - tk) / lam
                 kw = 2 * PI / lam
                 resid = ((theta[i] - _tx_phase(tx_geo, k, rng[i], st_u[ti], st_w[ti], centroid, lam))
-                         - (thk - _tx_phase(tx_geo, kk, rng[i], st_u[ti], st_w[ti], centroid, lam)) - motion)
+                         - (thk - _tx_phase(tx_geo, best, rng[i], st_u[ti], st_w[ti], centroid, lam)) - motion)
                 resid = (resid + PI / 2) % PI - PI / 2
                 u_pair = st_u[ti] - resid / (kw * dsep)
                 wp = 2.0 * n_rx * dsep ** two
@@ -648,7 +647,7 @@ def algorithm1_loop(th, tx, given, has_given, beta0, has_beta0, acceleration_mod
     prev = prev2 = 0.0
     has_prev = has_prev2 = False
     incs = np.empty(3)  # the last (up to 3) per-chirp increments between accepted betas
-    n_inc = 0
+    n_inc = np.int64(0)  # not a literal 0: one specialization of _median3
     hk = np.empty(3, np.int64)  # the last (up to 3) accepted (chirp, beta)
     hb = np.empty(3)
     n_h = 0
