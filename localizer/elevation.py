@@ -331,13 +331,15 @@ class ElevationTracker:
             # chirps without a delta of their own (a rejected neighbour): the elevation around them
             sin_all[~fin] = np.interp(t[~fin], t[fin], sin_all[fin])
         out = []
+        sin_l, vi_l, rng_l = sin_all.tolist(), vi.tolist(), rng.tolist()
+        has_el = self.d_tx_m > 0
         for i, b in enumerate(buf):
             if b[5] < 0:
                 continue  # a rejected chirp: no output
-            se = float(sin_all[i]) if self.d_tx_m > 0 and not np.isnan(sin_all[i]) else math.nan
-            out.append(ElevationOutput(t_s=b[0], sin_elevation=se, radial_velocity_mps=float(vi[i]),
-                                       range_m=float(rng[i]), exception=False, index=b[5],
-                                       range_chirp_m=float(rng[i]), sigma_sin_elevation=self._sigma_sin_crb(b[4])))
+            se = sin_l[i] if has_el and not math.isnan(sin_l[i]) else math.nan
+            out.append(ElevationOutput(t_s=b[0], sin_elevation=se, radial_velocity_mps=vi_l[i],
+                                       range_m=rng_l[i], exception=False, index=b[5],
+                                       range_chirp_m=rng_l[i], sigma_sin_elevation=self._sigma_sin_crb(b[4])))
         # the first two chirps have no delta: reuse the first available value
         first = next((o.sin_elevation for o in out if not math.isnan(o.sin_elevation)), math.nan)
         for o in out:
@@ -374,22 +376,19 @@ class ElevationTracker:
         sig = self._range_scatter(r)
         tol = max(self.config.consistency_sigmas * sig, self.config.consistency_floor_m)
 
-        def velocity(jj: int, mm: int) -> np.ndarray:
+        def velocity_at(mm: int) -> np.ndarray:  # the velocity of acceleration branch mm at the chirps (j = 0)
             v_m = v_rel + mm * self.dv * steps
-            v_at = v_m + np.gradient(v_m, tk) * self.tx_to_tx_s if v_m.size > 2 else v_m
-            return v_at + jj * self.dv
+            return v_m + np.gradient(v_m, tk) * self.tx_to_tx_s if v_m.size > 2 else v_m
 
-        v_m = v_rel + m0 * self.dv * steps
-        v_at0 = v_m + np.gradient(v_m, tk) * self.tx_to_tx_s if v_m.size > 2 else v_m
-        j0, _, _ = resolve_velocity_ambiguity(tk, r, v_at0, self.doppler_s, self.dv)
+        v_at = {m0: velocity_at(m0)}
+        j0, _, _ = resolve_velocity_ambiguity(tk, r, v_at[m0], self.doppler_s, self.dv)
         best = None
         for mm in (m0, m0 - 1, m0 + 1):
             for jj in (j0, j0 - 1, j0 + 1, j0 - 2, j0 + 2) if mm == m0 else (j0,):
                 if mm != m0:
-                    vv = v_rel + mm * self.dv * steps
-                    va = vv + np.gradient(vv, tk) * self.tx_to_tx_s if vv.size > 2 else vv
-                    jj, _, _ = resolve_velocity_ambiguity(tk, r, va, self.doppler_s, self.dv)
-                v = velocity(jj, mm)
+                    v_at[mm] = velocity_at(mm)
+                    jj, _, _ = resolve_velocity_ambiguity(tk, r, v_at[mm], self.doppler_s, self.dv)
+                v = v_at[mm] + jj * self.dv
                 rms, res = self._fit_residual(tk, r, v)
                 if np.max(np.abs(v)) > self.config.max_speed_mps:
                     continue
