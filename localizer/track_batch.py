@@ -22,6 +22,7 @@ DragonFly paper, section 3 (Figure 4); issue 16 item 6 (docs/localizer.md "Speed
 from __future__ import annotations
 
 import math
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,8 @@ from . import track_kernels as K
 from .array_geometry import rx_u_variance_weight
 from .pipeline import Fix, PendingMeasurement
 
+_OUT_FIELDS = attrgetter("index", "sin_elevation", "radial_velocity_mps", "range_m", "exception", "range_chirp_m",
+                         "sigma_sin_elevation")  # of an ElevationOutput
 _SHIFT = 24  # emission order key: ((block row * n_tags + tag) << _SHIFT) + position in the released list
 
 
@@ -118,16 +121,22 @@ def track_block(loc, pk: Any, t_s: np.ndarray, tx_index: np.ndarray, idx_all: np
         meas = kind[ks, ti] == 1
         keys = np.where(meas, base + idx_all[ks], -1)
 
-        def before(k: int, ti: int = ti, tr: Any = tr, ks: np.ndarray = ks, keys: np.ndarray = keys) -> None:
+        lists: list = []
+
+        def before(k: int, ti: int = ti, tr: Any = tr, ks: np.ndarray = ks, keys: np.ndarray = keys,
+                   lists: list = lists) -> None:
             # the Python reference takes this chirp: its measurement waits in pending, as in the reference loop
-            bi, key = int(ks[k]), int(keys[k])
+            if not lists:  # this tag's columns as Python floats, once per block
+                lists.extend([ks.tolist(), keys.tolist(), t_act.tolist(), tx_act.tolist()]
+                             + [a[:, ti].tolist() for a in (u_a, snr_a, fm_a, theta, sr_a, su_a)]
+                             + [truth_m[idx_all, ti].tolist() if truth_m is not None else None])
+            ksl, keyl, tl, txl, ul, snl, fml, thl, srl, sul, trl = lists
+            bi, key = ksl[k], keyl[k]
             if key < 0:
                 return
-            b = int(idx_all[bi])
-            truth = (tuple(truth_m[b, ti].tolist()) if truth_m is not None else (math.nan, math.nan, math.nan))
-            tr.pending[key] = PendingMeasurement(float(t_act[bi]), int(tx_act[bi]), float(u_a[bi, ti]),
-                                                 float(snr_a[bi, ti]), float(fm_a[bi, ti]), truth, float(theta[bi, ti]),
-                                                 ti, float(sr_a[bi, ti]), float(su_a[bi, ti]))
+            truth = tuple(trl[bi]) if trl is not None else (math.nan, math.nan, math.nan)
+            tr.pending[key] = PendingMeasurement(tl[bi], txl[bi], ul[bi], snl[bi], fml[bi], truth, thl[bi], ti, srl[bi],
+                                                 sul[bi])
 
         out, valid, py = update_stream(tr.elevation, t_mid[ks], role[ks], np.where(meas, theta_t[ks, ti], np.nan),
                                        r_a[ks, ti], snr_a[ks, ti], keys, before)
@@ -185,6 +194,19 @@ def update_stream(trk, t: np.ndarray, role: np.ndarray, theta: np.ndarray, r_mea
                 break
             _unpack(trk, s, hist, t, r_meas, out, valid, seg0, k)
             packed = False
+        else:
+            # collecting start-up chirps: append those that neither end a gap nor complete the buffer, as
+            # update() would (the chirp that completes it, or follows a gap, takes the reference below)
+            j = _buffer_run(trk, t, k)
+            if j > k:
+                if before is not None:
+                    for kk in range(k, j):
+                        before(kk)
+                trk.buffer.extend(zip(t[k:j].tolist(), role[k:j].tolist(), theta[k:j].tolist(), r_meas[k:j].tolist(),
+                                      snr_db[k:j].tolist(), np.asarray(index[k:j]).tolist()))
+                trk.last_t = float(t[j - 1])
+                k = j
+                continue
         # the Python reference for this chirp (start-up, gap, bias alarm, restart)
         if before is not None:
             before(k)
@@ -194,6 +216,20 @@ def update_stream(trk, t: np.ndarray, role: np.ndarray, theta: np.ndarray, r_mea
     if packed:
         _unpack(trk, s, hist, t, r_meas, out, valid, seg0, n_k)
     return out, valid, py
+
+
+def _buffer_run(trk, t: np.ndarray, k: int) -> int:
+    """End of the run of chirps from k that an uninitialised tracker would only buffer (no gap, buffer not full)."""
+    room = max(6, trk.config.init_chirps) - len(trk.buffer) - 1
+    last, gap = trk.last_t, trk.config.max_gap_s
+    j, n = k, min(t.size, k + max(room, 0))
+    tl = t[k:n].tolist()
+    for tj in tl:
+        if last is not None and not (0.0 <= tj - last <= gap):
+            break
+        last = tj
+        j += 1
+    return j
 
 
 def _unpack(trk, s: np.ndarray, hist: np.ndarray, tt: np.ndarray, rr: np.ndarray, out: np.ndarray,
@@ -227,13 +263,15 @@ def _fixes(loc, g: dict, k_rows: list, py_rows: list, nt: int, t_act, tx_act, u_
         ps = [(e, ti, o, trackers[ti].pending.pop(o.index)) for e, ti, o in py_rows]
         cols["emit"].append(np.array([e for e, _, _, _ in ps], np.int64))
         cols["tag"].append(np.array([ti for _, ti, _, _ in ps], np.int64))
+        pm = list(zip(*[p for *_, p in ps]))  # PendingMeasurement columns
         for name, f in (("t", "t_s"), ("tx", "tx"), ("u", "u_axis"), ("th", "theta"), ("snr", "snr_db"),
                         ("fm", "f_mod_hz"), ("sr", "sigma_range_m"), ("su", "sigma_u")):
-            cols[name].append(np.array([getattr(p, f) for *_, p in ps]))
-        cols["tru"].append(np.array([p.truth_m for *_, p in ps], float).reshape(-1, 3))
-        for name, f in (("idx", "index"), ("se", "sin_elevation"), ("v", "radial_velocity_mps"), ("rng", "range_m"),
-                        ("exc", "exception"), ("rch", "range_chirp_m"), ("sse", "sigma_sin_elevation")):
-            cols[name].append(np.array([getattr(o, f) for _, _, o, _ in ps]))
+            cols[name].append(np.array(pm[PendingMeasurement._fields.index(f)]))
+        cols["tru"].append(np.array(pm[PendingMeasurement._fields.index("truth_m")], float).reshape(-1, 3))
+        names = ("idx", "se", "v", "rng", "exc", "rch", "sse")
+        ocols = list(zip(*map(_OUT_FIELDS, (o for _, _, o, _ in ps))))
+        for name, col in zip(names, ocols):
+            cols[name].append(np.array(col))
     if not cols["emit"]:
         return []
     c = {k: np.concatenate(v) for k, v in cols.items()}
