@@ -119,20 +119,24 @@ def test_batched_kernels_give_the_reference_fixes_on_boards_with_a_virtual_array
     t, tx = np.array([c[1] for c in chirps]), np.array([c[2] for c in chirps])
     truth = np.stack([c[3] for c in chirps])
 
-    def run(flag: bool) -> dict:
+    def run(flag: bool, sizes: tuple) -> dict:
         monkeypatch.setattr(Localizer, "batch_kernels", flag)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             loc = Localizer(prof, [{"id": "0", "f_mod_hz": 1.0e6}])
-        fixes = []
-        for a in range(0, t.size, 64):
-            fixes += loc.process_block(x[a:a + 64], t[a:a + 64], tx[a:a + 64], truth[a:a + 64])
+        fixes, a, i = [], 0, 0
+        while a < t.size:  # blocks of these sizes in turn (a live session: one at a time, then a backlog)
+            m = sizes[i % len(sizes)]
+            fixes += loc.process_block(x[a:a + m], t[a:a + m], tx[a:a + m], truth[a:a + m])
+            a, i = a + m, i + 1
         return fixes_arrays(fixes + loc.flush())
 
-    a, b = run(True), run(False)
-    assert a["x_m"].size > 100 and len(set(a["tx_index"].tolist())) > 1
-    for k in a:
-        assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), k
+    ref = run(False, (64,))
+    assert ref["x_m"].size > 100 and len(set(ref["tx_index"].tolist())) > 1
+    for sizes in ((64,), (1, 1, 9, 1, 30, 2, 17)):  # kernels only; kernels and the Python path interleaved
+        got = run(True, sizes)
+        for k in ref:
+            assert np.array_equal(got[k], ref[k], equal_nan=ref[k].dtype.kind == "f"), (sizes, k)
 
 
 @pytest.mark.parametrize("opts", [dict(robust_gaps=True), dict(robust_gaps=False, beta0=1.2), dict(extrapolate=True),
