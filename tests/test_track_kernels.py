@@ -131,10 +131,11 @@ def test_batched_kernels_give_the_reference_fixes_on_boards_with_a_virtual_array
             a, i = a + m, i + 1
         return fixes_arrays(fixes + loc.flush())
 
-    ref = run(False, (64,))
-    assert ref["x_m"].size > 100 and len(set(ref["tx_index"].tolist())) > 1
-    for sizes in ((64,), (1, 1, 9, 1, 30, 2, 17)):  # kernels only; kernels and the Python path interleaved
-        got = run(True, sizes)
+    # kernels only; kernels and the Python path interleaved (the windows follow the block boundaries, so
+    # each is compared with the Python reference on the same blocks)
+    for sizes in ((64,), (1, 1, 9, 1, 30, 2, 17)):
+        ref, got = run(False, sizes), run(True, sizes)
+        assert ref["x_m"].size > 100 and len(set(ref["tx_index"].tolist())) > 1
         for k in ref:
             assert np.array_equal(got[k], ref[k], equal_nan=ref[k].dtype.kind == "f"), (sizes, k)
 
