@@ -449,7 +449,8 @@ class Localizer:
                 refine = raw_spectra(xa, self.config.refine_window)
         pk = self._measure(upper, lower, refine, wins, tx_index[active])
         idx_all = np.nonzero(active)[0]
-        if self.batch_kernels and len(idx_all) >= _KERNEL_MIN_CHIRPS:
+        if (self.batch_kernels and len(idx_all) >= _KERNEL_MIN_CHIRPS
+                and int(tx_index[idx_all].max()) < self.array.n_tx):  # Tx the layout lists (else: the reference)
             from .track_batch import track_block  # compiled tracking (numba), docs/localizer.md "Speed"
             return track_block(self, pk, t_s, tx_index, idx_all, base, truth_m)
         outs: list = []
