@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -114,6 +115,20 @@ class ArrayGeometry:
         if self.tx_role[tx_a] != self.tx_role[tx_b]:
             return 0.0
         return float(self.tx_m[tx_a][0] - self.tx_m[tx_b][0])
+
+    @cached_property
+    def pair_separations_m(self) -> tuple[tuple[float, ...], ...]:
+        """:meth:`pair_separation_m` of every (tx_a, tx_b), as Python floats (m; for the per-chirp path)."""
+        return tuple(tuple(self.pair_separation_m(a, b) for b in range(self.n_tx)) for a in range(self.n_tx))
+
+    @cached_property
+    def tx_moved(self) -> tuple[bool, ...]:
+        """Per Tx: whether it sits off the reference column (:meth:`TagArrayState.tx_phase` is 0 where not)."""
+        out = []
+        for k in range(self.n_tx):
+            t, tc = self.tx_m[k], self.tx_column_m(k)
+            out.append(not (abs(t[0] - tc[0]) < 1e-12 and abs(t[1] - tc[1]) < 1e-12))
+        return tuple(out)
 
 
 def _alternates(schedule: tuple[int, ...], role: np.ndarray) -> bool:
@@ -265,12 +280,10 @@ class TagArrayState:
 
         Subtract it from theta. p^ is the tag at ``range_m`` in the smoothed direction (u, w).
         """
-        if tx >= geom.n_tx:
+        if tx >= geom.n_tx or not geom.tx_moved[tx]:
             return 0.0
         t = geom.tx_m[tx]
         tc = geom.tx_column_m(tx)
-        if abs(t[0] - tc[0]) < 1e-12 and abs(t[1] - tc[1]) < 1e-12:
-            return 0.0
         u = 0.0 if self.u is None else self.u
         w = self.w
         v = math.sqrt(max(1e-6, 1.0 - u * u - w * w))
@@ -307,8 +320,9 @@ class TagArrayState:
         if self.u is None or not math.isfinite(velocity_mps):
             return None
         best = None
+        seps = geom.pair_separations_m[tx]
         for k, (tk, thk) in self.last.items():
-            d = geom.pair_separation_m(tx, k)
+            d = seps[k]
             if k == tx or abs(d) < 1e-9 or not (0 < t_s - tk <= max_dt_s):
                 continue
             if best is None or tk > best[0]:

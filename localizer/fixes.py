@@ -27,14 +27,19 @@ def make_fixes(loc, outs: list) -> list[Fix]:
     if not outs:
         return []
     rows = [(tr, o, tr.pending.pop(o.index)) for tr, o in outs]
+    if len(rows) <= 16:  # a live chirp: the same operations in Python floats
+        el_ok = loc.d_tx != 0.0
+        known_l = [math.isfinite(o.sin_elevation) and el_ok for _, o, _ in rows]
+        w_l = [min(max(o.sin_elevation if kn else 0.0, -0.999), 0.999) for kn, (_, o, _) in zip(known_l, rows)]
+        u_fix, sig_f = virtual_azimuth(loc, rows, w_l)
+        pos = solve_positions([o.range_m for _, o, _ in rows], u_fix, w_l, [p.tx for _, _, p in rows], loc.geom)
+        return fixes_scalar(loc, rows, pos.tolist(), known_l, sig_f.tolist())
     sin_el = np.array([o.sin_elevation for _, o, _ in rows])
     known = np.isfinite(sin_el) & (loc.d_tx != 0.0)
     w = np.clip(np.where(known, sin_el, 0.0), -0.999, 0.999)
     u_fix, sig_f = virtual_azimuth(loc, rows, w)
     pos = solve_positions(np.array([o.range_m for _, o, _ in rows]), u_fix, w,
                           np.array([p.tx for _, _, p in rows]), loc.geom)
-    if len(rows) <= 16:
-        return fixes_scalar(loc, rows, pos.tolist(), known.tolist(), sig_f.tolist())
     r = np.linalg.norm(pos, axis=1)
     az = np.degrees(np.arctan2(pos[:, 0], pos[:, 1]))
     # elevation the layout does not measure is reported as NaN (the position assumes 0)
