@@ -32,7 +32,8 @@ def make_fixes(loc, outs: list) -> list[Fix]:
         known_l = [math.isfinite(o.sin_elevation) and el_ok for _, o, _ in rows]
         w_l = [min(max(o.sin_elevation if kn else 0.0, -0.999), 0.999) for kn, (_, o, _) in zip(known_l, rows)]
         u_fix, sig_f = virtual_azimuth(loc, rows, w_l)
-        pos = solve_positions([o.range_m for _, o, _ in rows], u_fix, w_l, [p.tx for _, _, p in rows], loc.geom)
+        pos = solve_positions([o.range_m for _, o, _ in rows], u_fix.tolist(), w_l, [p.tx for _, _, p in rows],
+                              loc.geom)
         return fixes_scalar(loc, rows, pos.tolist(), known_l, sig_f.tolist())
     sin_el = np.array([o.sin_elevation for _, o, _ in rows])
     known = np.isfinite(sin_el) & (loc.d_tx != 0.0)

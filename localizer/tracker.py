@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -32,6 +33,12 @@ class Geometry:
     tx_m: np.ndarray
     rx_centroid_m: np.ndarray
     tx_mid_m: np.ndarray
+
+    @cached_property
+    def float_lists(self) -> tuple[list, list, list]:
+        """rx_centroid_m, tx_mid_m and tx_m as Python floats (the per-chirp solver's constants)."""
+        return ([float(v) for v in self.rx_centroid_m], [float(v) for v in self.tx_mid_m],
+                np.asarray(self.tx_m, float).tolist())
 
 
 def solve_position(range_m: float, u: float, w: float, tx_index: int, geom: Geometry, iterations: int = 4
@@ -84,6 +91,12 @@ def solve_positions(range_m: np.ndarray, u: np.ndarray, w: np.ndarray, tx_index:
     the same order (IEEE square roots and products: identical results), which avoids numpy's
     per-call overhead.
     """
+    if isinstance(range_m, list) and len(range_m) <= _SCALAR_MAX:  # a live chirp's fixes, as Python lists
+        fin = math.isfinite
+        if all(fin(a) for a in range_m) and all(fin(a) for a in u) and all(fin(a) for a in w):
+            hi = len(geom.tx_m) - 1
+            return _solve_positions_scalar([float(a) for a in range_m], [float(a) for a in u], [float(a) for a in w],
+                                           [min(max(int(k), 0), hi) for k in tx_index], geom, iterations)
     r = np.asarray(range_m, float)
     u = np.asarray(u, float)
     w = np.asarray(w, float)
@@ -113,10 +126,8 @@ _SCALAR_MAX = 16  # fixes per call below which the float loop beats numpy
 
 def _solve_positions_scalar(r_l: list, u_l: list, w_l: list, tx_l: list, geom: Geometry, iterations: int) -> np.ndarray:
     """:func:`solve_positions` for finite inputs in Python floats, operation for operation."""
-    c0, c1, c2 = (float(v) for v in geom.rx_centroid_m)
-    m0, m1, m2 = (float(v) for v in geom.tx_mid_m)
-    txs = geom.tx_m.tolist()
-    out = np.empty((len(r_l), 3))
+    (c0, c1, c2), (m0, m1, m2), txs = geom.float_lists
+    out = []
     sqrt = math.sqrt
     for i, (r, u, w, k) in enumerate(zip(r_l, u_l, w_l, tx_l)):
         t0, t1, t2 = txs[k]
@@ -140,8 +151,8 @@ def _solve_positions_scalar(r_l: list, u_l: list, w_l: list, tx_l: list, geom: G
             dd = 0.5 * ((py - t1) / rt + (py - c1) / rc)
             py = py + (r - d) / (dd if dd > 1e-3 else 1e-3)
             py = py if py > 1e-6 else 1e-6
-        out[i, 0], out[i, 1], out[i, 2] = px, py, pz
-    return out
+        out.append((px, py, pz))
+    return np.array(out, dtype=float).reshape(-1, 3)
 
 
 @dataclass

@@ -24,6 +24,10 @@ def test_scalar_position_solver_equals_the_vectorized_one(monkeypatch):
     monkeypatch.setattr(tracker, "_SCALAR_MAX", -1)
     ref = tracker.solve_positions(r, u, w, tx, geom)
     assert np.array_equal(fast, ref)
+    # a live chirp's fixes come as Python lists
+    monkeypatch.setattr(tracker, "_SCALAR_MAX", 16)
+    lists = tracker.solve_positions(r[:9].tolist(), u[:9].tolist(), w[:9].tolist(), tx[:9].tolist(), geom)
+    assert np.array_equal(lists, ref[:9])
     # and both agree with the per-fix reference solver
     one = np.array([tracker.solve_position(float(r[i]), float(u[i]), float(w[i]), int(tx[i]), geom) for i in range(5)])
     assert np.allclose(one, ref[:5], atol=1e-9)
