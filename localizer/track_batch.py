@@ -80,8 +80,8 @@ def track_block(loc, pk: Any, t_s: np.ndarray, tx_index: np.ndarray, idx_all: np
     g = _geometry_arrays(loc)
     det, u_a, snr_a, sr_a, su_a, bad_a, r_a, fm_a, th_a = (np.asarray(a) for a in loc._pair_arrays(pk))
     f64 = np.float64
-    det = det.astype(bool)
-    u_a, snr_a, sr_a, su_a, r_a, fm_a = (np.asarray(a, f64) for a in (u_a, snr_a, sr_a, su_a, r_a, fm_a))
+    det = np.ascontiguousarray(det, bool)  # C-contiguous float64/bool: one specialization of each kernel
+    u_a, snr_a, sr_a, su_a, r_a, fm_a = (np.ascontiguousarray(a, f64) for a in (u_a, snr_a, sr_a, su_a, r_a, fm_a))
     nb, nt = det.shape
     t_act = t_s[idx_all]
     tx_act = tx_index[idx_all].astype(np.int64)
