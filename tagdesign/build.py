@@ -113,6 +113,9 @@ class BuildStep:
     order: int
     run: Callable[[BuildContext], StepResult]
     description: str = ""
+    heavy_imports: tuple[str, ...] | None = None
+    """The libraries of :data:`tagdesign.build_preload.HEAVY_MODULES` the step imports (a parallel build
+    imports them before it forks); ``None``: all of them."""
 
 
 def discover_steps() -> list[BuildStep]:
@@ -452,9 +455,12 @@ def _run_parallel(ctx: BuildContext, steps: list[BuildStep], jobs: int, partial:
     import pickle
 
     ctx.models  # noqa: B018 - built here, inherited by every process
-    from .build_preload import preload_for_fork
+    from .build_preload import HEAVY_MODULES, preload_for_fork
 
-    preload_for_fork()  # CadQuery, matplotlib, pyvista imported once here, shared copy-on-write by the processes
+    # CadQuery, matplotlib, pyvista imported once here, shared copy-on-write by the processes; only those the
+    # steps use (``--only design oscillator`` does not pay CadQuery's ~3 s of import)
+    wanted = {m for st in steps for m in (HEAVY_MODULES if st.heavy_imports is None else st.heavy_imports)}
+    preload_for_fork(tuple(m for m in HEAVY_MODULES if m in wanted))
     groups: list[list[BuildStep]] = [[] for _ in range(min(jobs, len(steps)))]
     load = [0.0] * len(groups)
     for st in sorted(steps, key=lambda st: -STEP_COST.get(st.name, 1.0)):

@@ -13,18 +13,21 @@ HEAVY_MODULES = ("cadquery", "matplotlib.pyplot", "pyvista", "trimesh")
 """Libraries imported before the fork."""
 
 
-def preload_for_fork() -> list[str]:
-    """Import :data:`HEAVY_MODULES` and load matplotlib's default font; returns the modules imported.
+def preload_for_fork(modules: tuple[str, ...] = HEAVY_MODULES) -> list[str]:
+    """Import ``modules`` (default :data:`HEAVY_MODULES`) and, with matplotlib, load its default font;
+    returns the modules imported.
 
     A library that is missing is skipped here: the step that needs it reports the error.
     """
     done = []
-    for name in HEAVY_MODULES:
+    for name in modules:
         try:
             importlib.import_module(name)
             done.append(name)
         except Exception:  # noqa: BLE001 - a missing optional library fails later in the step that needs it
             pass
+    if "matplotlib.pyplot" not in done:
+        return done
     try:  # every process's first text would otherwise read and parse the font file again
         from matplotlib import font_manager
 

@@ -59,7 +59,7 @@ def test_help_lists_every_command_without_heavy_imports(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for name in COMMANDS:
         assert re.search(rf"^\s+{name}\s", proc.stdout, re.M), name
-    imported = {ln.split("|")[-1].strip() for ln in proc.stderr.splitlines() if ln.startswith("import time:")}
+    imported = _imported(proc.stderr)
     assert len(imported) > 20  # the import-time profile was written
     heavy = sorted(m for m in imported if any(m == h or m.startswith(h + ".") for h in HEAVY))
     assert not heavy, f"`tagdesign --help` imports {heavy[:8]}"
@@ -77,11 +77,23 @@ def test_check_bad_input(tmp_path):
     _assert_clean_error(run("check", "missing.toml", cwd=tmp_path), 2, "missing.toml")
 
 
+def _imported(stderr: str) -> set[str]:
+    """The modules named in a ``PYTHONPROFILEIMPORTTIME=1`` process's import-time profile."""
+    return {ln.split("|")[-1].strip() for ln in stderr.splitlines() if ln.startswith("import time:")}
+
+
 def test_build(tmp_path):
-    proc = run("build", "--out", "out", "--only", "design", "oscillator", "--quiet", cwd=tmp_path)
+    """A (parallel, the default --jobs 2) build of steps that make no CAD never imports CadQuery/OCP."""
+    argv = tagdesign_command("build", "--out", "out", "--only", "design", "oscillator", "--quiet")
+    proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                          env={**subprocess_env(), "PYTHONPROFILEIMPORTTIME": "1"})
     assert proc.returncode == 0, proc.stderr
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["design_name"] == "dragonfly-24ghz" and "oscillator" in s
+    imported = _imported(proc.stderr)
+    assert "tagdesign.build" in imported  # the import-time profile was written
+    cad = sorted(m for m in imported if m.split(".")[0] in ("cadquery", "OCP", "pyvista", "vtk", "trimesh"))
+    assert not cad, f"`tagdesign build --only design oscillator` imports {cad[:8]}"
 
 
 def test_link(tmp_path):

@@ -29,4 +29,5 @@ def run(ctx: BuildContext) -> StepResult:
     return StepResult(summary=summary, report_md="\n".join(md), artifacts=["design.toml"], title="Design")
 
 
-STEP = BuildStep(name="design", order=0, run=run, description="design copy and derived figures")
+STEP = BuildStep(name="design", order=0, run=run, description="design copy and derived figures",
+                 heavy_imports=())

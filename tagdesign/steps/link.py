@@ -197,4 +197,5 @@ def run(ctx: BuildContext) -> StepResult:
     return StepResult(summary=summary, report_md="\n".join(md), artifacts=arts, data=dl, title="Link budget")
 
 
-STEP = BuildStep(name="link", order=40, run=run, description="loss budget, SNR vs distance, range vs orientation")
+STEP = BuildStep(name="link", order=40, run=run, description="loss budget, SNR vs distance, range vs orientation",
+                 heavy_imports=("matplotlib.pyplot",))

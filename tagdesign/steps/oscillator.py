@@ -125,4 +125,5 @@ def run(ctx: BuildContext) -> StepResult:
                       "power": pb, "radar_check": chk, "capacity": cap}, title="Oscillator and frequency plan")
 
 
-STEP = BuildStep(name="oscillator", order=50, run=run, description="LTC6906 R_SET/DIV, one-tag plan, BOM, radar checks")
+STEP = BuildStep(name="oscillator", order=50, run=run, description="LTC6906 R_SET/DIV, one-tag plan, BOM, radar checks",
+                 heavy_imports=("matplotlib.pyplot",))
