@@ -138,4 +138,5 @@ def run(ctx: BuildContext) -> StepResult:
 
 
 STEP = BuildStep(name="fab", order=30, run=run,
-                 description="circuit, fit checks, Gerber/Excellon/KiCad/DXF, fab drawing, BOM, lens and holder drawings")
+                 description="circuit, fit checks, Gerber/Excellon/KiCad/DXF, fab drawing, BOM, lens and holder drawings",
+                 heavy_imports=("matplotlib.pyplot",))
