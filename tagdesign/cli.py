@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 import warnings
@@ -73,11 +74,13 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    # Commands only write files: a non-interactive backend, whatever the machine's display
-    # (imported here, not for --help: start-up stays fast).
-    import matplotlib
-
-    matplotlib.use("Agg")
+    # Commands only write files: a non-interactive backend, whatever the machine's display. matplotlib
+    # itself is imported only by a command that plots (~0.2 s of start-up otherwise): until then the
+    # backend is chosen through the environment, which matplotlib reads when it is imported.
+    if "matplotlib" in sys.modules:
+        sys.modules["matplotlib"].use("Agg")
+    else:
+        os.environ["MPLBACKEND"] = "Agg"
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")

@@ -15,17 +15,18 @@ import pytest
 from conftest import MODE, UNDER_TEST, subprocess_env, tagdesign_command
 
 COMMANDS = ("build", "check", "emulate", "init", "link", "oscillator", "plan", "simulate", "sweep", "track", "verify")
-# never imported by `tagdesign --help` (each costs 0.1-2 s of start-up; scipy.fft, via the track
-# command's localizer.pipeline, is still imported)
+# never imported by `tagdesign --help` (each costs 0.1-2 s of start-up; the track command imports
+# localizer.pipeline, scipy.fft and numba only when a track runs)
 HEAVY = ("cadquery", "OCP", "vtk", "vtkmodules", "pyvista", "trimesh", "skrf", "h5py", "matplotlib", "ezdxf",
-         "serial", "scipy.optimize", "scipy.stats", "scipy.signal", "scipy.interpolate", "lens.equations",
-         "tagdesign.design", "tagdesign.build", "tagdesign.link")
+         "serial", "scipy.fft", "scipy.optimize", "scipy.stats", "scipy.signal", "scipy.interpolate", "numba",
+         "lens.equations", "localizer.pipeline", "tagdesign.design", "tagdesign.build", "tagdesign.link")
 
 
-def run(*args: object, cwd: Path, timeout: float = 300, command: list[str] | None = None):
+def run(*args: object, cwd: Path, timeout: float = 300, command: list[str] | None = None,
+        env: dict[str, str] | None = None):
     """Run the real command line; returns the CompletedProcess (text mode)."""
     argv = (command or tagdesign_command()) + [str(a) for a in args]
-    return subprocess.run(argv, capture_output=True, text=True, cwd=cwd, env=subprocess_env(), timeout=timeout)
+    return subprocess.run(argv, capture_output=True, text=True, cwd=cwd, env=env or subprocess_env(), timeout=timeout)
 
 
 def _assert_clean_error(proc, status: int, needle: str) -> None:
@@ -103,8 +104,13 @@ def test_link(tmp_path):
 
 
 def test_oscillator(tmp_path):
-    proc = run("oscillator", "250k", "--json", cwd=tmp_path)
+    """A command that makes no plot: matplotlib is not imported (the CLI sets the Agg backend through
+    MPLBACKEND until a command imports it)."""
+    proc = run("oscillator", "250k", "--json", cwd=tmp_path,
+               env={**subprocess_env(), "MPLBACKEND": "TkAgg", "PYTHONPROFILEIMPORTTIME": "1"})
     assert proc.returncode == 0, proc.stderr
+    imported = _imported(proc.stderr)
+    assert "tagdesign.cli" in imported and not {"matplotlib", "localizer.pipeline"} & imported
     assert json.loads(proc.stdout)["setting"]["achieved_hz"] == pytest.approx(250e3, rel=0.01)
 
 

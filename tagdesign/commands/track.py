@@ -24,11 +24,12 @@ import math
 import re
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
-
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator
 
 from localizer.errors import LocalizerError
-from localizer.pipeline import Fix, PipelineConfig, iter_track, write_track_csv
+
+if TYPE_CHECKING:  # localizer.pipeline (scipy, the tracker) is imported when a track runs, not for the parser
+    from localizer.pipeline import Fix, PipelineConfig
 
 from ._args import SNR_DB, add_force, check_new_file, number
 from ._outputs import Outputs
@@ -94,6 +95,8 @@ def source_name(args: argparse.Namespace) -> str:
 # --- methods ------------------------------------------------------------------------------------
 def track_dragonfly(reader: Any, tags: Any, config: PipelineConfig, progress: Callable) -> Iterator[Fix]:
     """DragonFly single-chirp localization (paper section 3)."""
+    from localizer.pipeline import iter_track
+
     return iter_track(reader, config, progress, tags=tags)
 
 
@@ -201,8 +204,21 @@ def print_statistics(st: dict[str, Any]) -> None:
 
 
 # --- command ------------------------------------------------------------------------------------
+class _HelpFormatter(argparse.HelpFormatter):
+    """``%(pipeline_min_snr_db)`` in a help text: the pipeline's default, looked up only when help is shown
+    (the parser of every command is built at start-up; localizer.pipeline is imported when a track runs)."""
+
+    def _expand_help(self, action: argparse.Action) -> str:
+        if "%(pipeline_min_snr_db)" not in (action.help or ""):
+            return super()._expand_help(action)
+        from localizer.pipeline import PipelineConfig
+
+        params = {**vars(action), "prog": self._prog, "pipeline_min_snr_db": PipelineConfig.min_snr_db}
+        return action.help % params
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("track", help="localize the tags of a radar capture in 3D (CSV, error statistics, plot)",
+    p = sub.add_parser("track", formatter_class=_HelpFormatter, help="localize the tags of a radar capture in 3D (CSV, error statistics, plot)",
                        description="Track every tag of a capture chirp by chirp with the DragonFly pipeline "
                        "(paper section 3) and write one row per tag and chirp, OUT.stats.json and the trajectory plot "
                        "OUT.png. With ground truth in the capture, the error statistics are printed and saved; "
@@ -213,7 +229,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tags", nargs="+", metavar="ID=FREQ", help="tags to track, e.g. a=250kHz b=325e3 (overrides the plan)")
     p.add_argument("--method", choices=sorted(METHODS), default="dragonfly", help="localization method")
     p.add_argument("--min-snr-db", type=SNR_DB, default=None,
-                   help="detection threshold, per-channel per-chirp SNR (dB; default %.0f)" % PipelineConfig.min_snr_db)
+                   help="detection threshold, per-channel per-chirp SNR (dB; default %(pipeline_min_snr_db).0f)")
     p.add_argument("--plot", type=Path, default=None, help="trajectory PNG (default: OUT with .png)")
     b = p.add_argument_group("baselines (--method millimetro|hawkeye; docs/baselines.md)")
     b.add_argument("--frame-chirps", type=number(ge=1, le=1_000_000, integer=True, unit="chirps"), default=None,
@@ -237,6 +253,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _config(args: argparse.Namespace) -> PipelineConfig:
     from dataclasses import replace
+
+    from localizer.pipeline import PipelineConfig
 
     cfg = PipelineConfig()
     if args.min_snr_db is not None:
@@ -268,6 +286,8 @@ def run(args: argparse.Namespace) -> int:
     check_new_file(out, "--out", force)           # before the capture is even opened
     src = SOURCES[source_name(args)]
     method = METHODS[args.method]
+    from localizer.pipeline import write_track_csv
+
     fixes: list[Fix] = []
 
     def progress(done: int, total: int, what: str) -> None:
