@@ -33,7 +33,9 @@ Robustness on a shared, loaded machine (several test runs at once):
   dies or start-up times out);
 - ``IPYTHONDIR`` is the test's temporary directory: no shared ``~/.ipython`` history database
   (SQLite, locked by every kernel on the machine; IPython moves a locked one aside as corrupt) and
-  no user start-up scripts.
+  no user start-up scripts; its ``profile_default/ipython_kernel_config.py`` (:data:`KERNEL_CONFIG`)
+  has the inline backend draw each figure once, at 40 dpi (what is tested is that the figure is made
+  and shown, not its resolution; the default 'tight' bounding box draws every figure twice).
 """
 
 from __future__ import annotations
@@ -68,6 +70,10 @@ NOTEBOOK_TIMEOUT_S = 300  # the whole notebook, kernel start-up included (10-35 
 STARTUP_TIMEOUT_S = 120   # kernel start-up (~2 s; nbclient's default 60 s is tight on a saturated machine)
 SLOW_S = 90               # a notebook slower than this passes, with a warning giving each cell's time
 SOCKET_PARENT = Path(tempfile.gettempdir())  # ipc sockets: a short path (AF_UNIX allows ~107 bytes)
+KERNEL_CONFIG = """\
+# the inline backend's PNGs: drawn once (no 'tight' bounding box, which draws every figure twice) at 40 dpi
+c.InlineBackend.print_figure_kwargs = {"bbox_inches": None, "dpi": 40}
+"""
 EXPECTED = ("01-design-and-export", "02-fov-vs-pixel-count", "03-link-budget",
             "04-oscillators-and-frequency-plan", "05-localize-a-flight", "06-bench-test-a-tag")
 
@@ -118,6 +124,9 @@ def kernel_env(monkeypatch, tmp_path):
     tmp.mkdir()
     monkeypatch.setenv("TMPDIR", str(tmp))
     monkeypatch.setenv("IPYTHONDIR", str(tmp_path / "ipython"))  # not the shared ~/.ipython (see above)
+    profile = tmp_path / "ipython" / "profile_default"
+    profile.mkdir(parents=True)
+    (profile / "ipython_kernel_config.py").write_text(KERNEL_CONFIG, encoding="utf-8")
     monkeypatch.setenv("PYTHONPATH", subprocess_env()["PYTHONPATH"])
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("PYVISTA_OFF_SCREEN", "true")
