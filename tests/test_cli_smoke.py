@@ -74,8 +74,10 @@ def test_init_then_check(tmp_path):
     assert "dragonfly" in proc.stdout
 
 
-def test_check_bad_input(tmp_path):
-    _assert_clean_error(run("check", "missing.toml", cwd=tmp_path), 2, "missing.toml")
+def test_check_bad_input(tmp_path, cli):
+    """In-process (``check`` has its one subprocess above; ``verify``'s bad input is the subprocess one)."""
+    rc, _, err = cli("check", "missing.toml", cwd=tmp_path)
+    assert rc == 2 and "Traceback" not in err and "missing.toml" in err, err
 
 
 def _imported(stderr: str) -> set[str]:

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import optimize, stats
 
 from firmware_config import radar_equation as req
 
@@ -93,6 +92,8 @@ def detection_probability(snr: float | np.ndarray, pfa: float) -> float | np.nda
     float or ndarray
         Detection probability.
     """
+    from scipy import stats  # ~0.4 s of import: only when a detection probability is computed
+
     return stats.ncx2.sf(2.0 * threshold_factor(pfa), 2, 2.0 * np.maximum(np.asarray(snr, dtype=float), 1e-300))
 
 
@@ -118,6 +119,8 @@ def required_snr_db(pfa: float = 1e-6, pd: float = 0.9) -> float:
     """
     if not (0.0 < pfa < pd < 1.0):
         raise ValueError(f"need 0 < false-alarm probability < detection probability < 1; got pfa={pfa!r}, pd={pd!r}")
+    from scipy import optimize
+
     f = lambda s_db: float(detection_probability(req.db_to_lin(s_db), pfa)) - pd  # noqa: E731
     return float(optimize.brentq(f, -30.0, 60.0, xtol=1e-6))
 
