@@ -3,12 +3,21 @@
 The notebooks are kept as jupytext percent-format scripts (``notebooks/NN-*.py``, ``# %%`` cells):
 those files are the source; an ``.ipynb`` is made from them on demand (pairing header, see
 docs/notebooks.md) and not committed. Each one is read with jupytext and executed with nbclient in
-a fresh kernel of *this* interpreter, with the working directory set to a temporary directory
+a kernel of *this* interpreter, with the working directory set to a temporary directory
 (``TMPDIR`` too, so what the notebooks write is cleaned up with it), ``PYTHONPATH`` giving it the
 tagdesign under test (the installed one, or the checkout when it is not installed: see
 ``tests/conftest.py``), ``MPLBACKEND=Agg``, ``PYVISTA_OFF_SCREEN=true`` and ``PYTHONHASHSEED=0``
 (the notebooks seed their own random draws). The ``assert`` statements in the notebooks check
 their narrative claims; a failing one fails the test.
+
+One kernel for the six (:class:`SharedKernel`; each kernel's start-up and the imports every notebook
+makes, numpy, matplotlib, scipy, tagdesign, cost ~1.5 s of CPU a notebook): before each notebook,
+:data:`RESET_CELL` empties the user namespace (``%reset -f``: a notebook that lacks an import still
+fails) and puts back what a fresh kernel has of the state notebooks change: no open figures,
+matplotlib's rc, numpy's print options, the warning filters, the environment, the working and
+temporary directories (``test_shared_kernel_resets_between_notebooks`` checks each). A notebook that
+fails shuts the kernel down: the next starts a fresh one. What is not reset: modules already
+imported (an import is a no-op the second time) and their global state beyond the above.
 
 Kernel: the ``python3`` kernelspec is used when it launches this interpreter (ipykernel's own spec
 says ``python``, which jupyter_client replaces by ``sys.executable``; that is the case in /opt/tdenv
@@ -158,18 +167,81 @@ def _load() -> str:
         return "load average unknown"
 
 
-def run_notebook(nb, tmp_path: Path, force_own_spec: bool = False, name: str = "notebook"):
+class SharedKernel:
+    """One kernel for the workflow notebooks of this module, reset before each notebook (see the module docstring).
+
+    The kernel starts with the first notebook (in that test's :func:`kernel_env`); :data:`RESET_CELL` then runs
+    before every notebook. A notebook that fails or times out shuts it down: the next one starts a fresh kernel.
+    """
+
+    def __init__(self) -> None:
+        self.km: AsyncKernelManager | None = None
+        self.sockets: Path | None = None
+
+    def manager(self, tmp_path: Path) -> AsyncKernelManager:
+        if self.km is None or not self.km.has_kernel:
+            self.shutdown()
+            self.sockets = Path(tempfile.mkdtemp(prefix="tdnb-", dir=SOCKET_PARENT)) if os.name == "posix" else None
+            prefix = (self.sockets / "k" if self.sockets is not None and len(str(self.sockets / "k-5")) < 100
+                      else None)
+            self.km = kernel_manager(tmp_path, socket_prefix=prefix)
+        return self.km
+
+    def shutdown(self) -> None:
+        if self.km is not None and self.km.has_kernel:
+            run_sync(self.km.shutdown_kernel)(now=True)
+        self.km = None
+        if self.sockets is not None:
+            shutil.rmtree(self.sockets, ignore_errors=True)
+            self.sockets = None
+
+
+RESET_CELL = """\
+%reset -f
+import os as _os, sys as _sys, tempfile as _tempfile, warnings as _warnings
+_s = _sys.__dict__.setdefault("_tagdesign_notebook_test_state", dict())
+if not _s:  # a fresh kernel: what the process state is before any notebook ran
+    import numpy as _np
+    _s.update(environ=dict(_os.environ), filters=list(_warnings.filters), printoptions=_np.get_printoptions())
+else:
+    import matplotlib as _mpl
+    import numpy as _np
+    if "matplotlib.pyplot" in _sys.modules:
+        _sys.modules["matplotlib.pyplot"].close("all")
+    _mpl.rc_file_defaults()  # the notebook's own %matplotlib inline sets the inline backend's again
+    _np.set_printoptions(**_s["printoptions"])
+    _warnings.filters[:] = _s["filters"]
+    _os.environ.clear()
+    _os.environ.update(_s["environ"])
+_os.environ["TMPDIR"] = {tmp!r}
+_tempfile.tempdir = None
+_os.chdir({work!r})
+%reset -f
+"""
+"""Run before each notebook in the shared kernel: an empty user namespace (a missing import still fails), no
+open figures, matplotlib's rc, numpy's print options, the warning filters and the environment as a fresh
+kernel has them, and this test's working and temporary directories."""
+
+
+def run_notebook(nb, tmp_path: Path, force_own_spec: bool = False, name: str = "notebook",
+                 shared: SharedKernel | None = None):
     """Execute ``nb`` in place in ``tmp_path/work``; raises nbclient's CellExecutionError on error.
 
-    Fails the test (with each cell's time) when the kernel does not start within
-    :data:`STARTUP_TIMEOUT_S`, a cell runs longer than :data:`CELL_TIMEOUT_S` or the notebook longer
-    than :data:`NOTEBOOK_TIMEOUT_S`; the kernel is always shut down.
+    In a fresh kernel, shut down afterwards; with ``shared``, in that kernel after :data:`RESET_CELL` (which
+    is not left in ``nb``), shut down only if the notebook fails. Fails the test (with each cell's time) when
+    the kernel does not start within :data:`STARTUP_TIMEOUT_S`, a cell runs longer than
+    :data:`CELL_TIMEOUT_S` or the notebook longer than :data:`NOTEBOOK_TIMEOUT_S`.
     """
     work = tmp_path / "work"
     work.mkdir()
-    sockets = Path(tempfile.mkdtemp(prefix="tdnb-", dir=SOCKET_PARENT)) if os.name == "posix" else None
-    prefix = sockets / "k" if sockets is not None and len(str(sockets / "k-5")) < 100 else None
-    km = kernel_manager(tmp_path, force_own_spec, socket_prefix=prefix)
+    sockets = None
+    if shared is None:
+        sockets = Path(tempfile.mkdtemp(prefix="tdnb-", dir=SOCKET_PARENT)) if os.name == "posix" else None
+        prefix = sockets / "k" if sockets is not None and len(str(sockets / "k-5")) < 100 else None
+        km = kernel_manager(tmp_path, force_own_spec, socket_prefix=prefix)
+    else:
+        km = shared.manager(tmp_path)
+        nb.cells.insert(0, nbformat.v4.new_code_cell(RESET_CELL.format(work=str(work), tmp=os.environ["TMPDIR"])))
     t0 = time.monotonic()
     deadline = t0 + NOTEBOOK_TIMEOUT_S
 
@@ -178,8 +250,11 @@ def run_notebook(nb, tmp_path: Path, force_own_spec: bool = False, name: str = "
 
     client = NotebookClient(nb, km=km, timeout_func=cell_timeout, startup_timeout=STARTUP_TIMEOUT_S,
                             allow_errors=False, resources={"metadata": {"path": str(work)}})
+    done = False
     try:
-        client.execute(cleanup_kc=True)  # cleanup_kc: shut the kernel down afterwards (we own km)
+        # cleanup_kc: shut the kernel down afterwards (we own km); a shared one stays up
+        client.execute(cleanup_kc=shared is None)
+        done = True
     except CellTimeoutError:
         what = ("the notebook's" if time.monotonic() >= deadline - 1 else "a cell's")
         pytest.fail(f"{name}: {what} time limit ({NOTEBOOK_TIMEOUT_S} s per notebook, {CELL_TIMEOUT_S} s per cell) "
@@ -191,10 +266,17 @@ def run_notebook(nb, tmp_path: Path, force_own_spec: bool = False, name: str = "
         pytest.fail(f"{name}: the kernel did not start ({exc}; start-up limit {STARTUP_TIMEOUT_S} s, "
                     f"{time.monotonic() - t0:.0f} s elapsed; {_load()})", pytrace=False)
     finally:
-        if km.has_kernel:
-            run_sync(km.shutdown_kernel)(now=True)
-        if sockets is not None:
-            shutil.rmtree(sockets, ignore_errors=True)
+        if shared is None:
+            if km.has_kernel:
+                run_sync(km.shutdown_kernel)(now=True)
+            if sockets is not None:
+                shutil.rmtree(sockets, ignore_errors=True)
+        else:
+            nb.cells.pop(0)
+            if client.kc is not None:
+                client.kc.stop_channels()
+            if not done:
+                shared.shutdown()
     elapsed = time.monotonic() - t0
     if elapsed > SLOW_S:
         warnings.warn(f"{name} took {elapsed:.0f} s (more than {SLOW_S} s): {cell_times(nb)}; {_load()}",
@@ -239,11 +321,50 @@ def test_own_kernelspec_runs(tmp_path, kernel_env):
     assert Path(text[2]).resolve().parent == UNDER_TEST  # the kernel imports the tagdesign under test
 
 
+@pytest.fixture(scope="module")
+def shared_kernel():
+    """The kernel the workflow notebooks run in, one after the other (shut down after the last)."""
+    k = SharedKernel()
+    yield k
+    k.shutdown()
+
+
+def test_shared_kernel_resets_between_notebooks(tmp_path, kernel_env, shared_kernel):
+    """What one notebook leaves in the shared kernel is gone for the next: its names, figures, rc settings,
+    print options, warning filters, environment and working directory."""
+    first = nbformat.v4.new_notebook()
+    first.cells = [nbformat.v4.new_code_cell(
+        "import os, warnings, numpy as np, matplotlib, matplotlib.pyplot as plt\n"
+        "leftover = 1; fig = plt.figure(); matplotlib.rcParams['lines.linewidth'] = 7.0\n"
+        "np.set_printoptions(precision=2); warnings.simplefilter('error'); os.environ['TD_LEFTOVER'] = '1'\n"
+        "os.chdir('/')")]
+    second = nbformat.v4.new_notebook()
+    second.cells = [nbformat.v4.new_code_cell(
+        "import os, warnings, numpy as np, matplotlib, matplotlib.pyplot as plt\n"
+        "print('leftover' in dir(), plt.get_fignums(), matplotlib.rcParams['lines.linewidth'],\n"
+        "      np.get_printoptions()['precision'], warnings.filters[0][0] == 'error', 'TD_LEFTOVER' in os.environ)\n"
+        "print(os.getcwd())")]
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    run_notebook(first, tmp_path / "a", shared=shared_kernel)
+    run_notebook(second, tmp_path / "b", shared=shared_kernel)
+    text = second.cells[0].outputs[0]["text"].split("\n")
+    assert text[0] == f"False [] {matplotlib_default('lines.linewidth')} 8 False False", text
+    assert Path(text[1]).resolve() == (tmp_path / "b" / "work").resolve()
+    assert len(second.cells) == 1  # the reset cell is not left in the notebook
+
+
+def matplotlib_default(key: str):
+    import matplotlib
+
+    return matplotlib.rc_params()[key]
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_executes(path, tmp_path, kernel_env):
+def test_notebook_executes(path, tmp_path, kernel_env, shared_kernel):
     """The notebook runs top to bottom without an error (its asserts hold) and shows at least one figure."""
     nb = jupytext.read(path)
-    run_notebook(nb, tmp_path, name=path.name)
+    run_notebook(nb, tmp_path, name=path.name, shared=shared_kernel)
     images = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.outputs
                  if "image/png" in o.get("data", {}))
     assert images >= 1, f"{path.name} displayed no figure"
