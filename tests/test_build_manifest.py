@@ -1,7 +1,8 @@
 """``tagdesign build`` never deletes or overwrites a file it did not write (issue 15, item 2).
 
 Builds here run only the fast steps (``design``, ``oscillator``); the manifest logic does not depend on
-which steps ran.
+which steps ran, nor on whether they ran in forked processes: the builds run in-process (``--jobs 1``),
+except the parallel build's own test (a fork of the test session costs ~0.3 s a build).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ FAST = ("design", "oscillator")
 
 
 def _build(cli, out, *extra):
-    return cli("build", "--out", out, "--quiet", *extra)
+    jobs = () if "--jobs" in extra else ("--jobs", "1")
+    return cli("build", "--out", out, "--quiet", *jobs, *extra)
 
 
 def test_directory_with_summary_json_but_no_manifest_is_not_a_build(tmp_path, cli):
