@@ -10,21 +10,11 @@ from tagdesign.design import load_design
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """The fab step alone on the design's models (no lens CAD, renders or sweep)."""
-    import warnings
-
-    from tagdesign.build import BuildContext
-    from tagdesign.models import build_models
-    from tagdesign.steps import fab
-
-    d = load_design()
-    out = tmp_path_factory.mktemp("fab")
-    ctx = BuildContext(design=d, out_dir=out, _models=build_models(d))
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        res = fab.run(ctx)
-    return out, res, [str(w.message) for w in caught]
+def built(default_build):
+    """The fab step of the session's full build of the default design (tests/conftest.py), with the build's
+    warnings (every step's)."""
+    out, summary, results = default_build
+    return out, results["fab"], list(summary["warnings"])
 
 
 def test_fab_step_writes_the_package(built):
