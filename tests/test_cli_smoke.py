@@ -15,17 +15,18 @@ import pytest
 from conftest import MODE, UNDER_TEST, subprocess_env, tagdesign_command
 
 COMMANDS = ("build", "check", "emulate", "init", "link", "oscillator", "plan", "simulate", "sweep", "track", "verify")
-# never imported by `tagdesign --help` (each costs 0.1-2 s of start-up; scipy.fft, via the track
-# command's localizer.pipeline, is still imported)
+# never imported by `tagdesign --help` (each costs 0.1-2 s of start-up; the track command imports
+# localizer.pipeline, scipy.fft and numba only when a track runs)
 HEAVY = ("cadquery", "OCP", "vtk", "vtkmodules", "pyvista", "trimesh", "skrf", "h5py", "matplotlib", "ezdxf",
-         "serial", "scipy.optimize", "scipy.stats", "scipy.signal", "scipy.interpolate", "lens.equations",
-         "tagdesign.design", "tagdesign.build", "tagdesign.link")
+         "serial", "scipy.fft", "scipy.optimize", "scipy.stats", "scipy.signal", "scipy.interpolate", "numba",
+         "lens.equations", "localizer.pipeline", "tagdesign.design", "tagdesign.build", "tagdesign.link")
 
 
-def run(*args: object, cwd: Path, timeout: float = 300, command: list[str] | None = None):
+def run(*args: object, cwd: Path, timeout: float = 300, command: list[str] | None = None,
+        env: dict[str, str] | None = None):
     """Run the real command line; returns the CompletedProcess (text mode)."""
     argv = (command or tagdesign_command()) + [str(a) for a in args]
-    return subprocess.run(argv, capture_output=True, text=True, cwd=cwd, env=subprocess_env(), timeout=timeout)
+    return subprocess.run(argv, capture_output=True, text=True, cwd=cwd, env=env or subprocess_env(), timeout=timeout)
 
 
 def _assert_clean_error(proc, status: int, needle: str) -> None:
@@ -59,7 +60,7 @@ def test_help_lists_every_command_without_heavy_imports(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for name in COMMANDS:
         assert re.search(rf"^\s+{name}\s", proc.stdout, re.M), name
-    imported = {ln.split("|")[-1].strip() for ln in proc.stderr.splitlines() if ln.startswith("import time:")}
+    imported = _imported(proc.stderr)
     assert len(imported) > 20  # the import-time profile was written
     heavy = sorted(m for m in imported if any(m == h or m.startswith(h + ".") for h in HEAVY))
     assert not heavy, f"`tagdesign --help` imports {heavy[:8]}"
@@ -73,15 +74,29 @@ def test_init_then_check(tmp_path):
     assert "dragonfly" in proc.stdout
 
 
-def test_check_bad_input(tmp_path):
-    _assert_clean_error(run("check", "missing.toml", cwd=tmp_path), 2, "missing.toml")
+def test_check_bad_input(tmp_path, cli):
+    """In-process (``check`` has its one subprocess above; ``verify``'s bad input is the subprocess one)."""
+    rc, _, err = cli("check", "missing.toml", cwd=tmp_path)
+    assert rc == 2 and "Traceback" not in err and "missing.toml" in err, err
+
+
+def _imported(stderr: str) -> set[str]:
+    """The modules named in a ``PYTHONPROFILEIMPORTTIME=1`` process's import-time profile."""
+    return {ln.split("|")[-1].strip() for ln in stderr.splitlines() if ln.startswith("import time:")}
 
 
 def test_build(tmp_path):
-    proc = run("build", "--out", "out", "--only", "design", "oscillator", "--quiet", cwd=tmp_path)
+    """A (parallel, the default --jobs 2) build of steps that make no CAD never imports CadQuery/OCP."""
+    argv = tagdesign_command("build", "--out", "out", "--only", "design", "oscillator", "--quiet")
+    proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                          env={**subprocess_env(), "PYTHONPROFILEIMPORTTIME": "1"})
     assert proc.returncode == 0, proc.stderr
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["design_name"] == "dragonfly-24ghz" and "oscillator" in s
+    imported = _imported(proc.stderr)
+    assert "tagdesign.build" in imported  # the import-time profile was written
+    cad = sorted(m for m in imported if m.split(".")[0] in ("cadquery", "OCP", "pyvista", "vtk", "trimesh"))
+    assert not cad, f"`tagdesign build --only design oscillator` imports {cad[:8]}"
 
 
 def test_link(tmp_path):
@@ -91,8 +106,13 @@ def test_link(tmp_path):
 
 
 def test_oscillator(tmp_path):
-    proc = run("oscillator", "250k", "--json", cwd=tmp_path)
+    """A command that makes no plot: matplotlib is not imported (the CLI sets the Agg backend through
+    MPLBACKEND until a command imports it)."""
+    proc = run("oscillator", "250k", "--json", cwd=tmp_path,
+               env={**subprocess_env(), "MPLBACKEND": "TkAgg", "PYTHONPROFILEIMPORTTIME": "1"})
     assert proc.returncode == 0, proc.stderr
+    imported = _imported(proc.stderr)
+    assert "tagdesign.cli" in imported and not {"matplotlib", "localizer.pipeline"} & imported
     assert json.loads(proc.stdout)["setting"]["achieved_hz"] == pytest.approx(250e3, rel=0.01)
 
 
