@@ -146,7 +146,8 @@ def leakage_basis(n: int, span: int, half: int, degree: int = 2) -> tuple[np.nda
 
 
 def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, n: int,
-                          window: str, basis: np.ndarray, iterations: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                          window: str, basis: np.ndarray, iterations: int = 3, passes: int = 2,
+                          grid_start: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Joint least-squares fit of one tone and a smooth leakage, per channel, on all 2L+1 bins of each peak.
 
     The data of channel n at offsets s = -L..L is modelled as A_n K(x - s) + B(s) c_n: the tone
@@ -164,7 +165,7 @@ def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa:
     zz : ndarray of complex, shape (P, n_rx, 2L+1)
         Centred bins around each coarse peak (other known tones already subtracted).
     x0, u0 : ndarray, shape (P,)
-        Starting frequency offset (bins; only its sign-free use: the grid covers +-1 bin) and direction cosine.
+        Starting frequency offset (bins; unused with ``grid_start``: the grid covers +-1 bin) and direction cosine.
     kappa : ndarray, shape (P, n_rx)
         -sign * 2 pi x_n / lambda (see :func:`refine_direction`).
     n : int
@@ -175,6 +176,10 @@ def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa:
         Leakage basis (:func:`leakage_basis`).
     iterations : int
         Newton iterations.
+    passes : int
+        Alternations of the frequency and the direction steps.
+    grid_start : bool
+        Each pass's frequency from the best point of the start grid (else from ``x0``, then the last pass's).
 
     Returns
     -------
@@ -198,11 +203,13 @@ def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa:
         return np.abs(np.sum(np.conj(k) * zb, axis=-1)) ** 2 / np.sum(np.abs(k) ** 2, axis=-1)
 
     u = np.asarray(u0, dtype=float).copy()
+    x = np.asarray(x0, dtype=float).copy()
     eps = 1e-3
-    for _ in range(2):  # frequency given direction, direction given frequency
+    for _ in range(passes):  # frequency given direction, direction given frequency
         zb = np.einsum("pnm,pn->pm", zp, np.exp(1j * kappa * u[:, None]))
-        gg = np.abs(zb @ kgc_t) ** 2 / kg_norm
-        x = grid[np.argmax(gg, axis=1)]
+        if grid_start:
+            gg = np.abs(zb @ kgc_t) ** 2 / kg_norm
+            x = grid[np.argmax(gg, axis=1)]
         for _ in range(iterations):
             gm, g0, gp = score(x - eps, zb), score(x, zb), score(x + eps, zb)
             d1 = (gp - gm) / (2 * eps)
@@ -338,16 +345,23 @@ def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iteration
 
 def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
                         conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
-                        h: int, deflate: bool, use_leak: bool
+                        h: int, deflate: bool, use_leak: bool, rows: np.ndarray | None = None,
+                        upper: np.ndarray | None = None
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The interpolation stage of :func:`localizer.spectrum.measure_peaks` for a block of peaks, in numpy.
 
     Per peak: one pass of the tone fit on its 2h+1 bins (grid start, frequency Newton on the
-    beamformed bins, direction Newton on the frequency-matched channel values); with real
-    sampling (``deflate``) the partner sideband's fitted tone subtracted and one more pass; with
-    the leakage model (``use_leak``), up to three rounds of a chi-square test of the leakage fitted on
-    the outer bins and, where it fires, the joint tone-and-leakage fit (:func:`fit_tone_with_leakage`).
-    :func:`localizer.peak_kernels.fit_peaks` computes the same, compiled, pair by pair.
+    beamformed bins, direction Newton on the frequency-matched channel values). With the leakage
+    model (``use_leak``) the other peaks of the same chirp -- the other tags' sidebands, fitted, hence
+    known -- are subtracted from every peak's 2L+1 bins (:func:`known_tones`). With real sampling
+    (``deflate``) the partner sideband's fitted tone is subtracted too; then one more pass from where
+    the first ended. With the leakage model, one chi-square test of the leakage fitted on the outer
+    bins after the peak's and its partner's tones are removed *with their per-channel amplitudes*
+    (the tones' array-model mismatch -- wavefront curvature, calibration residual -- is not leakage),
+    and where it fires the joint tone-and-leakage fit (:func:`fit_tone_with_leakage`: grid start,
+    two passes), repeated once (one pass from where it ended) where both sidebands of a pair fired,
+    each with its partner's refitted tone. :func:`localizer.peak_kernels.fit_peaks` computes the same,
+    compiled, pair by pair.
 
     Parameters
     ----------
@@ -360,7 +374,7 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
     partner : ndarray of int, shape (P,)
         The other sideband's peak of the same chirp and tag, or -1 (complex sampling).
     conv : ndarray of complex, shape (P, n_rx)
-        Converts the partner's calibration to this peak's.
+        Converts the partner's calibration (the other sideband's) to this peak's.
     noise : ndarray of float32, shape (P,)
         Noise power of one beamformed bin of the search spectrum.
     n : int
@@ -370,6 +384,10 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
     iterations, h : int
         Newton iterations; fit half-width (bins).
     deflate, use_leak : bool
+    rows : ndarray of int, shape (P,), optional
+        Chirp of each peak (default: every peak its own chirp, no other tags' tones).
+    upper : ndarray of bool, shape (P,), optional
+        Whether each peak is an upper sideband (needed with ``rows``).
 
     Returns
     -------
@@ -394,9 +412,9 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
             y = np.einsum("pnj,pj->pn", zz, np.conj(kern)) / np.sum(np.abs(kern) ** 2, axis=-1)[:, None]
             u = refine_direction(y, u, kappa, iterations + 1)
         amp = np.sum(y * np.exp(1j * kappa * u[:, None]), axis=-1) / n_rx  # per-channel tone amplitude
-        return x, u, amp
+        return x, u, amp, y
 
-    x, u, amp = fit(z, x, u, 1)  # frequency and direction are decoupled for one tone: one pass
+    x, u, amp, y = fit(z, x, u, 1)  # frequency and direction are decoupled for one tone: one pass
     paired = bool(np.all(partner >= 0)) and npk > 0
 
     def tone(xx, uu, aa, offs, q=None):
@@ -407,11 +425,17 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         kern = window_kernel((k0[q] + xx[q])[:, None] - (k0[:, None] + offs), n, window)
         return (aa[q][:, None] * np.exp(-1j * kappa[q] * uu[q][:, None]) * conv)[:, :, None] * kern[:, None, :]
 
-    if paired and deflate:
+    known = use_leak and rows is not None and npk > 1
+    if known:
+        # the other tags' tones of the same chirp: fitted, hence known, not leakage (their rectangular-window
+        # sidelobes, 256-768 bins away, are what made the test fire on most peaks of a multi-tag capture)
+        zs = zs - known_tones(x, u, amp, k0, kappa, partner, conv, rows, upper, paired, n, window, span)
+        z = zs[:, :, span - h:span + h + 1]
+    if (paired and deflate) or known:
         # Real sampling: each sideband leaks into its partner's bins (2 f_b away), most with a
         # rectangular refinement window. Subtract the partner's fitted tone and fit again.
-        zfit = z - tone(x, u, amp, j, partner)
-        x, u, amp = fit(zfit, x, u, 1, grid_start=False)
+        zfit = z - tone(x, u, amp, j, partner) if (paired and deflate) else z
+        x, u, amp, y = fit(zfit, x, u, 1, grid_start=False)
     rect_var = noise / (n_rx * _mean_square(search_window))
     leak_ratio = np.zeros(npk)  # leakage power per bin left in the fit's bins / noise per bin
     leak_meas = np.full(npk, -np.inf)
@@ -419,30 +443,65 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         basis, proj, outer = leakage_basis(n, span, h)
         n_out = int(outer.sum())
         dof = proj.shape[0] * n_rx
-        for _ in range(3):
-            resid = zs - tone(x, u, amp, jspan)
-            if paired:
-                resid = resid - tone(x, u, amp, jspan, partner)
-            coef = resid @ proj.T  # (P, n_rx, D)
-            fitted = coef @ basis[outer].T
-            lp = np.sum(fitted.real ** 2 + fitted.imag ** 2, axis=(1, 2))  # fitted leakage power, outer bins
-            # noise alone gives lp ~ rect_var * dof (chi-square with 2 dof degrees of freedom)
-            excess = lp / np.maximum(rect_var * dof, 1e-300)
-            on = excess > 1.0 + 4.0 / math.sqrt(dof)
-            leak_meas = np.where(on, 10 * np.log10(np.maximum(lp - rect_var * dof, 1e-300)
-                                                    / (n_rx * n_out * np.maximum(rect_var, 1e-300))), -np.inf)
-            if not on.any():
+        # the test: the peak's and its partner's tones removed with their per-channel amplitudes y
+        resid = zs - y[:, :, None] * window_kernel(x[:, None] - jspan, n, window)[:, None, :]
+        if paired:
+            kq = window_kernel((k0[partner] + x[partner])[:, None] - (k0[:, None] + jspan), n, window)
+            resid = resid - (y[partner] * conv)[:, :, None] * kq[:, None, :]
+        coef = resid @ proj.T  # (P, n_rx, D)
+        fitted = coef @ basis[outer].T
+        lp = np.sum(fitted.real ** 2 + fitted.imag ** 2, axis=(1, 2))  # fitted leakage power, outer bins
+        # noise alone gives lp ~ rect_var * dof (chi-square with 2 dof degrees of freedom)
+        excess = lp / np.maximum(rect_var * dof, 1e-300)
+        on = excess > 1.0 + 4.0 / math.sqrt(dof)
+        leak_meas = np.where(on, 10 * np.log10(np.maximum(lp - rect_var * dof, 1e-300)
+                                                / (n_rx * n_out * np.maximum(rect_var, 1e-300))), -np.inf)
+        # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins (fit_tone_with_leakage),
+        # the partner's current tone subtracted first; again (one pass) where the partner was refitted too
+        for rnd in range(2 if paired else 1):
+            sel = np.nonzero(on & (on[partner] if rnd else True))[0]
+            if not sel.size:
                 break
-            # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins
-            # (fit_tone_with_leakage), the partner's current tone subtracted first
-            sel = np.nonzero(on)[0]
             zj = zs[sel] - (tone(x, u, amp, jspan, partner)[sel] if paired else 0.0)
-            xs, us, amps = fit_tone_with_leakage(zj, x[sel], u[sel], kappa[sel], n, window, basis, iterations)
+            xs, us, amps = fit_tone_with_leakage(zj, x[sel], u[sel], kappa[sel], n, window, basis, iterations,
+                                                 passes=1 if rnd else 2, grid_start=not rnd)
             x, u, amp = x.copy(), u.copy(), amp.copy()
             x[sel], u[sel], amp[sel] = xs, us, amps
         # what is left below the test's threshold stays in the floor
         leak_ratio = np.where(on, 0.0, np.maximum(excess - 1.0, 0.0) * dof / (n_rx * n_out))
     return x, u, amp, leak_meas, leak_ratio
+
+
+def known_pairs(rows: np.ndarray, upper: np.ndarray, partner: np.ndarray, paired: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(p, q) index pairs, p-major and q ascending: peak q's tone lies in peak p's spectrum -- the same chirp and,
+    with complex sampling, the same sideband (the other sideband's tones are in the other half of the spectrum) --
+    and q is neither p nor p's partner (deflated apart)."""
+    same = (rows[:, None] == rows[None, :]) & ~np.eye(rows.size, dtype=bool)
+    if not paired:
+        same &= upper[:, None] == upper[None, :]
+    else:
+        same[np.arange(rows.size), partner] = False
+    return np.nonzero(same)
+
+
+def known_tones(x: np.ndarray, u: np.ndarray, amp: np.ndarray, k0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
+                conv: np.ndarray, rows: np.ndarray, upper: np.ndarray, paired: bool, n: int, window: str, span: int
+                ) -> np.ndarray:
+    """The fitted tones of the other peaks of each peak's chirp, in its bins s = -L..L, shape (P, n_rx, 2L+1).
+
+    Peak q's model amp_q exp(-i kappa_q u_q) K((k0_q + x_q) - (k0_p + s)) (:func:`window_kernel`) in peak p's
+    calibration (times ``conv[p]`` when q is of the other sideband type), summed over the pairs of
+    :func:`known_pairs` in their order.
+    """
+    op, oq = known_pairs(rows, upper, partner, paired)
+    out = np.zeros((x.size, kappa.shape[1], 2 * span + 1), dtype=complex)
+    if op.size:
+        s = np.arange(-span, span + 1)
+        cv = np.where((upper[oq] == upper[op])[:, None], 1.0 + 0j, conv[op])
+        kern = window_kernel((k0[oq] + x[oq])[:, None] - (k0[op][:, None] + s), n, window)  # (E, 2L+1)
+        w = amp[oq][:, None] * np.exp(-1j * kappa[oq] * u[oq][:, None]) * cv  # (E, n_rx)
+        np.add.at(out, op, w[:, :, None] * kern[:, None, :])
+    return out
 
 
 def _mean_square(window: str) -> float:
@@ -453,17 +512,22 @@ def _mean_square(window: str) -> float:
 
 def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
                        conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
-                       h: int, deflate: bool, use_leak: bool
+                       h: int, deflate: bool, use_leak: bool, rows: np.ndarray | None = None,
+                       upper: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`fit_peaks_reference`, compiled (:func:`localizer.peak_kernels.fit_peaks`; same arguments and results)."""
-    from .peak_kernels import fit_peaks  # numba: imported (and compiled or loaded from its cache) on first use
+    """:func:`fit_peaks_reference`, compiled (:func:`localizer.fit_kernels.fit_peaks`; same arguments and results)."""
+    from .fit_kernels import fit_peaks  # numba: imported (and compiled or loaded from its cache) on first use
 
     npk, n_rx, m = zs.shape
     span = (m - 1) // 2
     c = np.ascontiguousarray
+    known = rows is not None
+    rows = np.zeros(npk, dtype=np.int64) if rows is None else c(rows, dtype=np.int64)
+    upper = np.ones(npk, dtype=bool) if upper is None else c(upper, dtype=bool)
     return fit_peaks(c(zs, dtype=np.complex128), c(k0, dtype=float), c(u0, dtype=float), c(kappa, dtype=float),
                      c(partner, dtype=np.int64), c(conv, dtype=np.complex128), c(noise, dtype=np.float32), int(n),
-                     int(iterations), int(h), bool(deflate), bool(use_leak), float(n_rx * _mean_square(search_window)),
+                     int(iterations), int(h), bool(deflate), bool(use_leak), known,
+                     float(n_rx * _mean_square(search_window)), rows, upper,
                      *_compiled_constants(int(n), window, int(h), int(span), bool(use_leak)))
 
 
