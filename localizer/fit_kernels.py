@@ -323,6 +323,21 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     nd = proj.shape[0]
     dof = nd * n_rx
     coef = np.empty((n_rx, nd), dtype=np.complex128)
+    cz = np.empty((2, n_rx, nd), dtype=np.complex128)
+    n_jo = 0  # the bins the leakage coefficients use (proj's non-zero columns: the outer bins)
+    for j in range(m if use_leak else 0):
+        for b in range(nd):
+            if proj[b, j] != 0:
+                n_jo += 1
+                break
+    jo = np.empty(n_jo, dtype=np.int64)
+    n_jo = 0
+    for j in range(m if use_leak else 0):
+        for b in range(nd):
+            if proj[b, j] != 0:
+                jo[n_jo] = j
+                n_jo += 1
+                break
     pko = np.empty(nd, dtype=np.complex128)
     pkq = np.empty(nd, dtype=np.complex128)
     t_d = np.empty(q_l.shape[1], dtype=np.complex128)
@@ -372,39 +387,43 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         npair = 1 if q0 < 0 else 2
         pk[0] = p0
         pk[1] = q0
-        # each peak's 2L+1 bins less the other tags' tones of its chirp
+        # each peak's fit bins and leakage coefficients (proj z per channel, on the outer bins where proj is not
+        # zero) less the other tags' tones of its chirp; all its 2L+1 bins only if the test fires (below)
         for e in range(npair):
             p = pk[e]
             for i in range(n_rx):
-                for c in range(m):
-                    zc[e, i, c] = zs[p, i, c]
+                for j in range(nj):
+                    zf[e, i, j] = zs[p, i, span - h + j]
+                for b in range(nd if use_leak else 0):
+                    s = 0j
+                    for jj in range(jo.size):
+                        s += proj[b, jo[jj]] * zs[p, i, jo[jj]]
+                    cz[e, i, b] = s
             if not known:
                 continue
-            for i in range(n_rx):
-                for c in range(m):
-                    res[e, i, c] = 0j
             r = rows[p]
             for idx in range(start[r], start[r + 1]):
                 q = order[idx]
                 if q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p]):
                     continue
                 _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
+                for b in range(nd):
+                    s = 0j
+                    for jj in range(jo.size):
+                        s += proj[b, jo[jj]] * k[jo[jj]]
+                    pkq[b] = s
                 for i in range(n_rx):
                     wi = av[q, i] * (conv[p, i] if upper[q] != upper[p] else 1.0 + 0j)
-                    for c in range(m):
-                        res[e, i, c] += wi * k[c]
-            for i in range(n_rx):
-                for c in range(m):
-                    zc[e, i, c] -= res[e, i, c]
+                    for j in range(nj):
+                        zf[e, i, j] -= wi * k[span - h + j]
+                    for b in range(nd):
+                        cz[e, i, b] -= wi * pkq[b]
         # stage 1 (real sampling, or known tones removed): each sideband leaks into its partner's bins, so the
         # partner's fitted tone is subtracted, and the fit repeated from where it was
         if (npair == 2 and deflate) or known:
             for e in range(npair):
                 p = pk[e]
                 xs[e], us[e], amps[e] = x_o[p], u_o[p], a_o[p]
-                for i in range(n_rx):
-                    for j in range(nj):
-                        zf[e, i, j] = zc[e, i, span - h + j]
             if npair == 2 and deflate:
                 for e in range(2):
                     p, q = pk[e], pk[1 - e]
@@ -429,17 +448,14 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             for b in range(nd):
                 s = 0j
                 s2 = 0j
-                for j in range(m):
-                    s += proj[b, j] * k[j]
-                    s2 += proj[b, j] * kp[j]
+                for jj in range(jo.size):
+                    s += proj[b, jo[jj]] * k[jo[jj]]
+                    s2 += proj[b, jo[jj]] * kp[jo[jj]]
                 pko[b] = s
                 pkq[b] = s2
             for i in range(n_rx):
                 for b in range(nd):
-                    s = 0j
-                    for j in range(m):
-                        s += proj[b, j] * zc[e, i, j]
-                    s -= ys[p, i] * pko[b]
+                    s = cz[e, i, b] - ys[p, i] * pko[b]
                     if npair == 2:
                         s -= (ys[pk[1 - e], i] * conv[p, i]) * pkq[b]
                     coef[i, b] = s
@@ -474,7 +490,20 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                 if not sel[e]:
                     continue
                 p = pk[e]
-                if rnd == 0:
+                if rnd == 0:  # all 2L+1 bins less the known tones, projected
+                    for i in range(n_rx):
+                        for c in range(m):
+                            zc[e, i, c] = zs[p, i, c]
+                    r = rows[p] if known else 0
+                    for idx in range(start[r], start[r + 1] if known else start[r]):
+                        q = order[idx]
+                        if q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p]):
+                            continue
+                        _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
+                        for i in range(n_rx):
+                            wi = av[q, i] * (conv[p, i] if upper[q] != upper[p] else 1.0 + 0j)
+                            for c in range(m):
+                                zc[e, i, c] -= wi * k[c]
                     for i in range(n_rx):
                         _project_row(zc[e, i], q_l, qc_l, t_d, pz[e, i])
                 for i in range(n_rx):
@@ -498,3 +527,26 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                                                        q_l, qc_l, lgrid, lkgc, lkgn, iterations, n, a, phr, phi, ct,
                                                        st, d, zb, k, y, t_d)
     return x_o, u_o, a_o, lm_o, lr_o
+
+
+@njit(**_JIT)
+def fit_and_store(zs, k0, u0, kappa, partner, conv, noise, rows, upper, col, n, iterations, h, deflate, use_leak,
+                  rect_var_den, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o):
+    """:func:`fit_peaks` on the peaks of :func:`localizer.peak_kernels.detect_peaks`, and the results written
+    (frequency Hz, direction cosine, phase, SNR dB against noise plus the leakage left, measured leakage dB)
+    into ``*_o[0]`` (upper) and ``*_o[1]`` (lower), shape (2, B, n_tags), at chirp rows[p] and column col[p // 2]."""
+    npk, n_rx, _ = zs.shape
+    (a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn) = consts
+    x, u, amp, lm, lr = fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak,
+                                  use_leak, rect_var_den, rows, upper, a, phr, phi, ct, st, proj, gram, n_out, q_l,
+                                  qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn)
+    for p in range(npk):
+        e = 0 if upper[p] else 1
+        b = rows[p]
+        c = col[p // 2]
+        pw = abs(amp[p] * k0c * n_rx) ** 2
+        snr_o[e, b, c] = 10 * math.log10(max(pw, 1e-30) / max(float(noise[p]) * (1.0 + lr[p]), 1e-30))
+        f_o[e, b, c] = (k0[p] + x[p]) * sample_rate_hz / n
+        u_o[e, b, c] = u[p]
+        ph_o[e, b, c] = math.atan2(amp[p].imag, amp[p].real)
+        leak_o[e, b, c] = lm[p]

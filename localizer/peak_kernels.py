@@ -33,8 +33,6 @@ from llvmlite import ir
 from numba import njit, types
 from numba.core.extending import intrinsic
 
-from .fit_kernels import fit_peaks
-
 _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
 
 
@@ -285,7 +283,6 @@ def gather_bins(r_up, r_lo, rows, k0, upper_peak, span, g_u, g_l, cvec):
     return zs
 
 
-@njit(**_JIT)
 def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up, r_lo, g_u, g_l, cvec, ugrid, xr,
                    wavelength_m, conv_u, conv_l, paired, deflate, use_leak, span, n, iterations, h, rect_var_den,
                    sample_rate_hz, k0c, consts, det_o, f_o, u_o, ph_o, snr_o, leak_o):
@@ -293,10 +290,33 @@ def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up,
 
     A tag is detected on a chirp when its pair's weaker peak is ``min_snr_db`` above the noise (single
     precision, as numpy has it). Each detected pair's bins are gathered (:func:`gather_bins`) and fitted
-    (:func:`fit_peaks`, pair by pair; ``paired``: real sampling, the partner's tone is deflated), and its
-    frequencies (Hz), direction cosines, phases, SNRs (dB, against noise plus the leakage left) and
-    measured leakage (dB) written into the result arrays ``*_o[0]`` (upper) and ``*_o[1]`` (lower), shape
-    (2, B, n_tags), at column tags[t]; det_o[b, tags[t]] the detections.
+    (:func:`localizer.fit_kernels.fit_peaks`, pair by pair; ``paired``: real sampling, the partner's tone is
+    deflated), and its frequencies (Hz), direction cosines, phases, SNRs (dB, against noise plus the leakage
+    left) and measured leakage (dB) written into the result arrays ``*_o[0]`` (upper) and ``*_o[1]`` (lower),
+    shape (2, B, n_tags), at column tags[t]; det_o[b, tags[t]] the detections.
+
+    Two compiled calls, :func:`detect_peaks` here and :func:`localizer.fit_kernels.fit_and_store`, joined in
+    Python: numba's disk cache checks only the source file of the function it caches, so a compiled function
+    that called into another module would keep running that module's old code after it changed.
+    """
+    from .fit_kernels import fit_and_store
+
+    zs, k0, u0, kappa, partner, conv, noise, rows, upper, col = detect_peaks(
+        score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up, r_lo, g_u, g_l, cvec, ugrid, xr, wavelength_m,
+        conv_u, conv_l, paired, span, det_o)
+    if zs.shape[0]:
+        fit_and_store(zs, k0, u0, kappa, partner, conv, noise, rows, upper, col, n, iterations, h, deflate and paired,
+                      use_leak, rect_var_den, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o)
+
+
+@njit(**_JIT)
+def detect_peaks(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up, r_lo, g_u, g_l, cvec, ugrid, xr,
+                 wavelength_m, conv_u, conv_l, paired, span, det_o):
+    """The detections (det_o) and the detected peaks' bins and fit inputs of :func:`detect_and_fit`.
+
+    Returns zs (P, n_rx, 2 span + 1), k0, u0 (P,), kappa (P, n_rx), partner (P,), conv (P, n_rx), noise
+    (P,) float32, rows (P,), upper (P,) and the tag column of each pair (P / 2,): pairs of peaks (upper,
+    lower) of the detected (tag, chirp) cells, tag-major (P = 0 when none).
     """
     bsz, nt = score.shape
     n_rx = r_up.shape[1]
@@ -310,8 +330,6 @@ def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up,
             det_o[b, tags[t]] = det
             if det:
                 npair += 1
-    if npair == 0:
-        return
     npk = 2 * npair
     rows = np.empty(npk, dtype=np.int64)
     k0i = np.empty(npk, dtype=np.int64)
@@ -348,18 +366,4 @@ def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up,
             kappa[p, i] = (-s * 2) * math.pi * xr[i] / wavelength_m
             if paired:  # the partner's data are calibrated by g (upper) or conj(g) (lower)
                 conv[p, i] = conv_u[i] if not upper[p] else conv_l[i]
-    (a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn) = consts
-    dfl = deflate and paired  # (no control flow inside a call of this many arguments: numba's bytecode limit)
-    x, u, amp, lm, lr = fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, dfl,
-                                  use_leak, use_leak, rect_var_den, rows, upper, a, phr, phi, ct, st, proj, gram, n_out,
-                                  q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn)
-    for p in range(npk):
-        e = 0 if upper[p] else 1
-        b = rows[p]
-        c = col[p // 2]
-        pw = abs(amp[p] * k0c * n_rx) ** 2
-        snr_o[e, b, c] = 10 * math.log10(max(pw, 1e-30) / max(float(noise[p]) * (1.0 + lr[p]), 1e-30))
-        f_o[e, b, c] = (k0[p] + x[p]) * sample_rate_hz / n
-        u_o[e, b, c] = u[p]
-        ph_o[e, b, c] = math.atan2(amp[p].imag, amp[p].real)
-        leak_o[e, b, c] = lm[p]
+    return zs, k0, u0, kappa, partner, conv, noise, rows, upper, col
