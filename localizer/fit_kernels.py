@@ -16,8 +16,7 @@ up to the order of the double-precision sums and algebraically equal forms (~1e-
    wavefront curvature, calibration residual -- is not leakage), computed in the leakage
    coefficients' space (three numbers per channel, no projected bins);
 5. only where it fires, the joint tone-and-leakage fit on the projected 2L+1 bins (grid start, two
-   passes), and once more (one pass, from there) where both sidebands of a pair fired, each with its
-   partner's refitted tone.
+   passes), and once more where both sidebands of a pair fired, each with its partner's refitted tone.
 
 Compiled on first use and cached on disk (``cache=True``, no fastmath); run-time flags are arguments
 (one signature per kernel).
@@ -69,12 +68,12 @@ def _kernel_row(x0, half, n, a, phr, phi, ct, st, out):
 
 
 @njit(**_JIT)
-def _tone_sub(out, e, amp, x, u, kappa, base_q, base_p, conv, half, n, a, phr, phi, ct, st, w, k):
+def _tone_sub(out, e, amp, x, ev, base_q, base_p, conv, half, n, a, phr, phi, ct, st, w, k):
     """out[e, i, s] -= amp exp(-i kappa_i u) conv_i K((base_q + x) - (base_p + s)), s = -half..half: the partner's
-    fitted tone (coarse bin base_q) in a peak's bins (coarse bin base_p). w (n_rx,), k (2 half + 1,): work arrays."""
+    fitted tone (coarse bin base_q) in a peak's bins (coarse bin base_p); ev = exp(i kappa u) (n_rx,).
+    w (n_rx,), k (2 half + 1,): work arrays."""
     for i in range(out.shape[1]):
-        t = -(kappa[i] * u)
-        w[i] = amp * complex(math.cos(t), math.sin(t)) * conv[i]
+        w[i] = amp * ev[i].conjugate() * conv[i]
     _kernel_row((base_q + x) - base_p, half, n, a, phr, phi, ct, st, k)
     for i in range(out.shape[1]):
         for s in range(2 * half + 1):
@@ -82,9 +81,13 @@ def _tone_sub(out, e, amp, x, u, kappa, base_q, base_p, conv, half, n, a, phr, p
 
 
 @njit(**_JIT)
-def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_l, qc_l, grid, kgc, kgn, iterations, n,
-              a, phr, phi, ct, st, d, zb, k, y, t_d):
+def _fit_tone(zz, e, x, u, ev, kappa, half, passes, use_grid, project, leak_norm, q_l, qc_l, grid, kgc, kgn, iterations,
+              n, a, phr, phi, ct, st, d, zb, k, y, t_d):
     """Least-squares fit of one tone to the bins zz[e] (n_rx, 2 half + 1), from (x, u); returns (x, u, amp).
+
+    ev (n_rx,): exp(i kappa u) at the starting u on entry, at the returned u on exit (the steering factors of
+    one direction are computed once: the bins' beamforming and the first direction step share them, and the
+    amplitude's are the next pass's and the next fit's).
 
     Per pass (:func:`localizer.tone_fit.refine_frequency`, :func:`~localizer.tone_fit.refine_direction`): the
     bins beamformed at u; the frequency from the best point of the start grid (``use_grid``), then Newton
@@ -116,13 +119,10 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_
                 d[i, c] -= s
     g = np.empty(3)
     for _ in range(passes):
-        for i in range(n_rx):
-            t = kappa[i] * u
-            y[i] = complex(math.cos(t), math.sin(t))  # y: the steering undone, for now
         for c in range(m):
             s = 0j
             for i in range(n_rx):
-                s += d[i, c] * y[i]
+                s += d[i, c] * ev[i]  # the steering undone
             zb[c] = s
         if use_grid:
             best = -1.0
@@ -196,13 +196,16 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_
                 for c in range(m):
                     s += d[i, c] * k[c].conjugate()
                 y[i] = s / nrm
-        for _ in range(iterations + 1):
+        for it in range(iterations + 1):
             b0 = 0j
             b1 = 0j
             b2 = 0j
             for i in range(n_rx):
-                t = kappa[i] * u
-                ei = complex(math.cos(t), math.sin(t))
+                if it == 0:
+                    ei = ev[i]  # u unchanged since the beamforming
+                else:
+                    t = kappa[i] * u
+                    ei = complex(math.cos(t), math.sin(t))
                 b0 += y[i] * ei
                 b1 += complex(-kappa[i] * y[i].imag, kappa[i] * y[i].real) * ei
                 b2 += (-(kappa[i] ** 2) * y[i]) * ei
@@ -215,10 +218,12 @@ def _fit_tone(zz, e, x, u, kappa, half, passes, use_grid, project, leak_norm, q_
             else:
                 step = 0.05 if f1 > 0 else (-0.05 if f1 < 0 else 0.0)
             u = min(max(u + min(max(step, -0.1), 0.1), -1.0), 1.0)
+        for i in range(n_rx):
+            t = kappa[i] * u
+            ev[i] = complex(math.cos(t), math.sin(t))
     amp = 0j
     for i in range(n_rx):
-        t = kappa[i] * u
-        amp += y[i] * complex(math.cos(t), math.sin(t))
+        amp += y[i] * ev[i]
     return x, u, amp / n_rx
 
 
@@ -303,6 +308,7 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     lm_o = np.empty(npk)
     lr_o = np.zeros(npk)
     ys = np.empty((npk, n_rx), dtype=np.complex128)
+    evs = np.empty((npk, n_rx), dtype=np.complex128)  # exp(i kappa u) of each peak at its current u
     zf = np.empty((2, n_rx, nj), dtype=np.complex128)
     zc = np.empty((2, n_rx, m), dtype=np.complex128)
     res = np.empty((2, n_rx, m), dtype=np.complex128)
@@ -355,8 +361,12 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         for i in range(n_rx):
             for j in range(nj):
                 zf[0, i, j] = zs[p, i, span - h + j]
-        x_o[p], u_o[p], a_o[p] = _fit_tone(zf, 0, 0.0, u0[p], kappa[p], h, n_pass[0], yes, not yes, not yes, q_l, qc_l,
-                                           grid, kgc, kgn, iterations, n, a, phr, phi, ct, st, d, zb, k, y, t_d)
+        for i in range(n_rx):
+            t = kappa[p, i] * u0[p]
+            evs[p, i] = complex(math.cos(t), math.sin(t))
+        x_o[p], u_o[p], a_o[p] = _fit_tone(zf, 0, 0.0, u0[p], evs[p], kappa[p], h, n_pass[0], yes, not yes, not yes,
+                                           q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi, ct, st, d, zb, k, y,
+                                           t_d)
         for i in range(n_rx):
             ys[p, i] = y[i]
     # the known tones: every peak's stage-0 tone per channel, and the peaks of each chirp in ascending order
@@ -372,8 +382,7 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             start[rows[p] + 1] += 1
             f0[p] = k0[p] + x_o[p]
             for i in range(n_rx):
-                t = -(kappa[p, i] * u_o[p])
-                av[p, i] = a_o[p] * complex(math.cos(t), math.sin(t))
+                av[p, i] = a_o[p] * evs[p, i].conjugate()
         for r in range(nrow):
             start[r + 1] += start[r]
         fill = start.copy()
@@ -427,13 +436,13 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             if npair == 2 and deflate:
                 for e in range(2):
                     p, q = pk[e], pk[1 - e]
-                    _tone_sub(zf, e, amps[1 - e], xs[1 - e], us[1 - e], kappa[q], k0[q], k0[p], conv[p], h, n, a,
-                              phr, phi, ct, st, w, k)
+                    _tone_sub(zf, e, amps[1 - e], xs[1 - e], evs[q], k0[q], k0[p], conv[p], h, n, a, phr, phi, ct,
+                              st, w, k)
             for e in range(npair):
                 p = pk[e]
-                x_o[p], u_o[p], a_o[p] = _fit_tone(zf, e, xs[e], us[e], kappa[p], h, n_pass[0], not yes, not yes,
-                                                   not yes, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi, ct,
-                                                   st, d, zb, k, y, t_d)
+                x_o[p], u_o[p], a_o[p] = _fit_tone(zf, e, xs[e], us[e], evs[p], kappa[p], h, n_pass[0], not yes,
+                                                   not yes, not yes, q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr,
+                                                   phi, ct, st, d, zb, k, y, t_d)
                 for i in range(n_rx):
                     ys[p, i] = y[i]
         if not use_leak:
@@ -477,8 +486,8 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             else:  # what is left below the test's threshold stays in the floor
                 lr_o[p] = max(excess[e] - 1.0, 0.0) * dof / (n_rx * n_out)
         # where it fired: the tone and the leakage fitted jointly on all 2L+1 bins (projected), the partner's
-        # current tone subtracted (for both partners before either is refitted); again, one pass from there,
-        # where both fired, with the partner's refitted tone
+        # current tone subtracted (for both partners before either is refitted); again (the same fit) where both
+        # fired, with the partner's refitted tone
         for rnd in range(2 if npair == 2 else 1):
             any_on = False
             for e in range(npair):
@@ -514,16 +523,14 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                     _kernel_row((k0[q] + x_o[q]) - k0[p], span, n, a, phr, phi, ct, st, k)
                     _project_row(k, q_l, qc_l, t_d, kp)
                     for i in range(n_rx):
-                        t = -(kappa[q, i] * u_o[q])
-                        wi = a_o[q] * complex(math.cos(t), math.sin(t)) * conv[p, i]
+                        wi = a_o[q] * evs[q, i].conjugate() * conv[p, i]
                         for c in range(m):
                             res[e, i, c] -= wi * kp[c]
-            npass = n_pass[1] if rnd == 0 else n_pass[0]
-            first = rnd == 0
             for e in range(npair):
                 if sel[e]:
                     p = pk[e]
-                    x_o[p], u_o[p], a_o[p] = _fit_tone(res, e, x_o[p], u_o[p], kappa[p], span, npass, first, not yes, yes,
+                    x_o[p], u_o[p], a_o[p] = _fit_tone(res, e, 0.0, u_o[p], evs[p], kappa[p], span, n_pass[1], yes,
+                                                       not yes, yes,
                                                        q_l, qc_l, lgrid, lkgc, lkgn, iterations, n, a, phr, phi, ct,
                                                        st, d, zb, k, y, t_d)
     return x_o, u_o, a_o, lm_o, lr_o

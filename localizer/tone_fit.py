@@ -146,8 +146,7 @@ def leakage_basis(n: int, span: int, half: int, degree: int = 2) -> tuple[np.nda
 
 
 def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, n: int,
-                          window: str, basis: np.ndarray, iterations: int = 3, passes: int = 2,
-                          grid_start: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                          window: str, basis: np.ndarray, iterations: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Joint least-squares fit of one tone and a smooth leakage, per channel, on all 2L+1 bins of each peak.
 
     The data of channel n at offsets s = -L..L is modelled as A_n K(x - s) + B(s) c_n: the tone
@@ -165,7 +164,7 @@ def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa:
     zz : ndarray of complex, shape (P, n_rx, 2L+1)
         Centred bins around each coarse peak (other known tones already subtracted).
     x0, u0 : ndarray, shape (P,)
-        Starting frequency offset (bins; unused with ``grid_start``: the grid covers +-1 bin) and direction cosine.
+        Starting frequency offset (bins; only its sign-free use: the grid covers +-1 bin) and direction cosine.
     kappa : ndarray, shape (P, n_rx)
         -sign * 2 pi x_n / lambda (see :func:`refine_direction`).
     n : int
@@ -176,10 +175,6 @@ def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa:
         Leakage basis (:func:`leakage_basis`).
     iterations : int
         Newton iterations.
-    passes : int
-        Alternations of the frequency and the direction steps.
-    grid_start : bool
-        Each pass's frequency from the best point of the start grid (else from ``x0``, then the last pass's).
 
     Returns
     -------
@@ -203,13 +198,11 @@ def fit_tone_with_leakage(zz: np.ndarray, x0: np.ndarray, u0: np.ndarray, kappa:
         return np.abs(np.sum(np.conj(k) * zb, axis=-1)) ** 2 / np.sum(np.abs(k) ** 2, axis=-1)
 
     u = np.asarray(u0, dtype=float).copy()
-    x = np.asarray(x0, dtype=float).copy()
     eps = 1e-3
-    for _ in range(passes):  # frequency given direction, direction given frequency
+    for _ in range(2):  # frequency given direction, direction given frequency
         zb = np.einsum("pnm,pn->pm", zp, np.exp(1j * kappa * u[:, None]))
-        if grid_start:
-            gg = np.abs(zb @ kgc_t) ** 2 / kg_norm
-            x = grid[np.argmax(gg, axis=1)]
+        gg = np.abs(zb @ kgc_t) ** 2 / kg_norm
+        x = grid[np.argmax(gg, axis=1)]
         for _ in range(iterations):
             gm, g0, gp = score(x - eps, zb), score(x, zb), score(x + eps, zb)
             d1 = (gp - gm) / (2 * eps)
@@ -358,9 +351,8 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
     the first ended. With the leakage model, one chi-square test of the leakage fitted on the outer
     bins after the peak's and its partner's tones are removed *with their per-channel amplitudes*
     (the tones' array-model mismatch -- wavefront curvature, calibration residual -- is not leakage),
-    and where it fires the joint tone-and-leakage fit (:func:`fit_tone_with_leakage`: grid start,
-    two passes), repeated once (one pass from where it ended) where both sidebands of a pair fired,
-    each with its partner's refitted tone. :func:`localizer.peak_kernels.fit_peaks` computes the same,
+    and where it fires the joint tone-and-leakage fit (:func:`fit_tone_with_leakage`), repeated once
+    where both sidebands of a pair fired, each with its partner's refitted tone. :func:`localizer.peak_kernels.fit_peaks` computes the same,
     compiled, pair by pair.
 
     Parameters
@@ -457,14 +449,13 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         leak_meas = np.where(on, 10 * np.log10(np.maximum(lp - rect_var * dof, 1e-300)
                                                 / (n_rx * n_out * np.maximum(rect_var, 1e-300))), -np.inf)
         # peaks with leakage: the tone and the leakage fitted jointly on all 2L+1 bins (fit_tone_with_leakage),
-        # the partner's current tone subtracted first; again (one pass) where the partner was refitted too
+        # the partner's current tone subtracted first; again where the partner was refitted too
         for rnd in range(2 if paired else 1):
             sel = np.nonzero(on & (on[partner] if rnd else True))[0]
             if not sel.size:
                 break
             zj = zs[sel] - (tone(x, u, amp, jspan, partner)[sel] if paired else 0.0)
-            xs, us, amps = fit_tone_with_leakage(zj, x[sel], u[sel], kappa[sel], n, window, basis, iterations,
-                                                 passes=1 if rnd else 2, grid_start=not rnd)
+            xs, us, amps = fit_tone_with_leakage(zj, x[sel], u[sel], kappa[sel], n, window, basis, iterations)
             x, u, amp = x.copy(), u.copy(), amp.copy()
             x[sel], u[sel], amp[sel] = xs, us, amps
         # what is left below the test's threshold stays in the floor
