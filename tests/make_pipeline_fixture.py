@@ -6,7 +6,10 @@ the commit recorded in the file (before the issue-16 item-6 speed work), so that
 on purpose (a deliberate change of the estimates), from a tree without the change under test
 (``git archive COMMIT | tar -x -C DIR``, this script copied in, ``FIXTURE_SOURCE_COMMIT=COMMIT``), and
 say so in the commit. Regenerated from main 58506f4 (the joint tone-and-leakage fit of f23808b,
-before any of the speed work).
+before any of the speed work), then from branch h41-leak 3a58f0a (a deliberate change of the fit:
+the other tags' tones subtracted before the leakage test, the test with per-channel tone amplitudes;
+the accuracy benchmarks unchanged; the fixes moved by <= 0.43 mm, 0.005 deg azimuth, 0.007 deg
+elevation and 0.51 dB of SNR on the clean capture, <= 0.04 mm and 0.0012 deg with clutter).
 """
 
 from __future__ import annotations
