@@ -302,6 +302,7 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     n_pass = np.empty(2, dtype=np.int64)
     n_pass[0] = 1
     n_pass[1] = 2
+    e0 = n_pass[0] - 1  # 0, as a run-time int
     x_o = np.zeros(npk)
     u_o = np.empty(npk)
     a_o = np.empty(npk, dtype=np.complex128)
@@ -364,7 +365,7 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         for i in range(n_rx):
             t = kappa[p, i] * u0[p]
             evs[p, i] = complex(math.cos(t), math.sin(t))
-        x_o[p], u_o[p], a_o[p] = _fit_tone(zf, 0, 0.0, u0[p], evs[p], kappa[p], h, n_pass[0], yes, not yes, not yes,
+        x_o[p], u_o[p], a_o[p] = _fit_tone(zf, e0, 0.0, u0[p], evs[p], kappa[p], h, n_pass[0], yes, not yes, not yes,
                                            q_l, qc_l, grid, kgc, kgn, iterations, n, a, phr, phi, ct, st, d, zb, k, y,
                                            t_d)
         for i in range(n_rx):
