@@ -7,9 +7,10 @@ up to the order of the double-precision sums and algebraically equal forms (~1e-
 
 1. each peak's tone fitted on its 2h+1 bins from the start grid (:func:`_fit_tone`);
 2. with the leakage model, the *other* peaks of the same chirp (the other tags' sidebands) subtracted
-   from every peak's 2L+1 bins with their fitted tones (:func:`_known_sub`): they are known, not
-   leakage. Their rectangular-window sidelobes (tags 256-768 bins apart, 50-55 dB) were what made the
-   leakage test fire on ~90 % of a four-tag capture's peaks, each then paying the joint fit;
+   with their step-1 tones (:func:`localizer.tone_fit.known_tones`) from every peak's fit bins and
+   leakage coefficients: they are known, not leakage. Their rectangular-window sidelobes (tags 256-768
+   bins apart, 50-55 dB) were what made the leakage test fire on ~90 % of a four-tag capture's peaks,
+   each then paying the joint fit;
 3. the partner sideband's tone subtracted (real sampling) and the fit repeated from where it was;
 4. the chi-square test of the local leakage model on the outer bins, the peak's and its partner's
    tones removed with their per-channel amplitudes (an array-model mismatch of a strong tag --
@@ -303,6 +304,7 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     n_pass[0] = 1
     n_pass[1] = 2
     e0 = n_pass[0] - 1  # 0, as a run-time int
+    min_sep = float(nj)  # known tones closer than the fit's bins are the peak itself, found twice
     x_o = np.zeros(npk)
     u_o = np.empty(npk)
     a_o = np.empty(npk, dtype=np.complex128)
@@ -414,8 +416,9 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             r = rows[p]
             for idx in range(start[r], start[r + 1]):
                 q = order[idx]
-                if q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p]):
-                    continue
+                if (q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p])
+                        or abs(f0[q] - f0[p]) < min_sep):
+                    continue  # (closer than the fit's bins: one tone found twice)
                 _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
                 for b in range(nd):
                     s = 0j
@@ -507,7 +510,8 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                     r = rows[p] if known else 0
                     for idx in range(start[r], start[r + 1] if known else start[r]):
                         q = order[idx]
-                        if q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p]):
+                        if (q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p])
+                                or abs(f0[q] - f0[p]) < min_sep):
                             continue
                         _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
                         for i in range(n_rx):

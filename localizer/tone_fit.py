@@ -421,7 +421,7 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
     if known:
         # the other tags' tones of the same chirp: fitted, hence known, not leakage (their rectangular-window
         # sidelobes, 256-768 bins away, are what made the test fire on most peaks of a multi-tag capture)
-        zs = zs - known_tones(x, u, amp, k0, kappa, partner, conv, rows, upper, paired, n, window, span)
+        zs = zs - known_tones(x, u, amp, k0, kappa, partner, conv, rows, upper, paired, n, window, span, h)
         z = zs[:, :, span - h:span + h + 1]
     if (paired and deflate) or known:
         # Real sampling: each sideband leaks into its partner's bins (2 f_b away), most with a
@@ -463,11 +463,14 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
     return x, u, amp, leak_meas, leak_ratio
 
 
-def known_pairs(rows: np.ndarray, upper: np.ndarray, partner: np.ndarray, paired: bool) -> tuple[np.ndarray, np.ndarray]:
+def known_pairs(rows: np.ndarray, upper: np.ndarray, partner: np.ndarray, paired: bool, freq: np.ndarray,
+                min_sep: float) -> tuple[np.ndarray, np.ndarray]:
     """(p, q) index pairs, p-major and q ascending: peak q's tone lies in peak p's spectrum -- the same chirp and,
-    with complex sampling, the same sideband (the other sideband's tones are in the other half of the spectrum) --
-    and q is neither p nor p's partner (deflated apart)."""
+    with complex sampling, the same sideband (the other sideband's tones are in the other half of the spectrum) --,
+    q is neither p nor p's partner (deflated apart), and the two fitted frequencies ``freq`` (bins) are at least
+    ``min_sep`` apart (closer, they are one tone found twice, e.g. by two tags' overlapping windows)."""
     same = (rows[:, None] == rows[None, :]) & ~np.eye(rows.size, dtype=bool)
+    same &= np.abs(freq[:, None] - freq[None, :]) >= min_sep
     if not paired:
         same &= upper[:, None] == upper[None, :]
     else:
@@ -476,15 +479,15 @@ def known_pairs(rows: np.ndarray, upper: np.ndarray, partner: np.ndarray, paired
 
 
 def known_tones(x: np.ndarray, u: np.ndarray, amp: np.ndarray, k0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
-                conv: np.ndarray, rows: np.ndarray, upper: np.ndarray, paired: bool, n: int, window: str, span: int
-                ) -> np.ndarray:
+                conv: np.ndarray, rows: np.ndarray, upper: np.ndarray, paired: bool, n: int, window: str, span: int,
+                h: int) -> np.ndarray:
     """The fitted tones of the other peaks of each peak's chirp, in its bins s = -L..L, shape (P, n_rx, 2L+1).
 
     Peak q's model amp_q exp(-i kappa_q u_q) K((k0_q + x_q) - (k0_p + s)) (:func:`window_kernel`) in peak p's
     calibration (times ``conv[p]`` when q is of the other sideband type), summed over the pairs of
-    :func:`known_pairs` in their order.
+    :func:`known_pairs` in their order (two fitted frequencies closer than the fit's 2h+1 bins are one tone).
     """
-    op, oq = known_pairs(rows, upper, partner, paired)
+    op, oq = known_pairs(rows, upper, partner, paired, k0 + x, 2 * h + 1)
     out = np.zeros((x.size, kappa.shape[1], 2 * span + 1), dtype=complex)
     if op.size:
         s = np.arange(-span, span + 1)
