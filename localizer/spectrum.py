@@ -350,9 +350,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     leakage_span : int
         Half-width L (bins) of the local leakage model (:func:`fit_leakage`): strong tones far from
         the tag (static clutter at kHz) leak into an unwindowed spectrum as a function that is
-        smooth in the uncentred bins; it is fitted per channel, after removing the tag's own two
-        tones, on the bins h+2..L either side of each peak, and subtracted from the fit's bins when
-        it stands out of the noise (a chi-square test). 0 disables it.
+        smooth in the uncentred bins; it is fitted per channel, after removing the other tags' fitted
+        tones (known, not leakage) and the tag's own two tones, on the bins h+2..L either side of each
+        peak, and where it stands out of the noise (a chi-square test) the tone and the leakage are
+        fitted jointly on all 2L+1 bins (:func:`localizer.tone_fit.fit_peaks_reference`). 0 disables it.
     search_from_rect : bool
         ``upper`` and ``lower`` are the unwindowed spectra: the search window's bins are derived from
         them (:func:`window_from_rect`, the same arithmetic; the pipeline's one-FFT path).

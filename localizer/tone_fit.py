@@ -4,9 +4,11 @@ The interpolation stage of :mod:`localizer.spectrum`, in numpy: the cosine-sum w
 analytic DTFT (:func:`window_kernel`), the Newton refinements of a peak's frequency
 (:func:`refine_frequency`) and direction cosine (:func:`refine_direction`), and the local model of
 the clutter's leakage into an unwindowed spectrum with the joint tone-and-leakage fit
-(:func:`leakage_basis`, :func:`fit_tone_with_leakage`; issue 16, docs/localizer.md). The pipeline
-runs the same computations compiled, peak by peak (:mod:`localizer.peak_kernels`); these are the
-reference they are tested against, and the building blocks of the other users.
+(:func:`leakage_basis`, :func:`fit_tone_with_leakage`; issue 16, docs/localizer.md), and the other
+tags' fitted tones that are subtracted from each peak's bins before the leakage test: known, not
+leakage (:func:`known_tones`). The pipeline runs the same computations compiled, peak pair by peak
+pair (:mod:`localizer.fit_kernels`); these are the reference they are tested against, and the
+building blocks of the other users.
 
 Every name here is also importable from :mod:`localizer.spectrum`.
 
@@ -352,8 +354,8 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
     bins after the peak's and its partner's tones are removed *with their per-channel amplitudes*
     (the tones' array-model mismatch -- wavefront curvature, calibration residual -- is not leakage),
     and where it fires the joint tone-and-leakage fit (:func:`fit_tone_with_leakage`), repeated once
-    where both sidebands of a pair fired, each with its partner's refitted tone. :func:`localizer.peak_kernels.fit_peaks` computes the same,
-    compiled, pair by pair.
+    where both sidebands of a pair fired, each with its partner's refitted tone.
+    :func:`localizer.fit_kernels.fit_peaks` computes the same, compiled, pair by pair.
 
     Parameters
     ----------
