@@ -350,9 +350,10 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     leakage_span : int
         Half-width L (bins) of the local leakage model (:func:`fit_leakage`): strong tones far from
         the tag (static clutter at kHz) leak into an unwindowed spectrum as a function that is
-        smooth in the uncentred bins; it is fitted per channel, after removing the tag's own two
-        tones, on the bins h+2..L either side of each peak, and subtracted from the fit's bins when
-        it stands out of the noise (a chi-square test). 0 disables it.
+        smooth in the uncentred bins; it is fitted per channel, after removing the other tags' fitted
+        tones (known, not leakage) and the tag's own two tones, on the bins h+2..L either side of each
+        peak, and where it stands out of the noise (a chi-square test) the tone and the leakage are
+        fitted jointly on all 2L+1 bins (:func:`localizer.tone_fit.fit_peaks_reference`). 0 disables it.
     search_from_rect : bool
         ``upper`` and ``lower`` are the unwindowed spectra: the search window's bins are derived from
         them (:func:`window_from_rect`, the same arithmetic; the pipeline's one-FFT path).
@@ -555,7 +556,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         conv = np.where(sgn[partner][:, None] < 0, (g / np.conj(g))[None, :], (np.conj(g) / g)[None, :])
     fit = fit_peaks_compiled if compiled else fit_peaks_reference
     x, u, amp, leak_meas, leak_ratio = fit(zs, k0, u, kappa, partner, conv, noise, n_samples, window, search_window,
-                                           iterations, h, same and deflate, use_leak)
+                                           iterations, h, same and deflate, use_leak, rows_p, sgn < 0)
     k0c = _peak_gain(int(n_samples), search_window)  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise * (1.0 + leak_ratio), 1e-30))
