@@ -482,9 +482,12 @@ class Localizer:
                 key = base + int(b)
                 if bad_pair:
                     # a disturbed pair: its radial phase is off by ~pi/2 (PipelineConfig.max_sideband_imbalance_db);
-                    # the tracker keeps the chirp's slot (time) but not its phase, and no fix is made
+                    # the tracker keeps the chirp's slot (time) but not its phase, and no fix is made for it;
+                    # the slot can still complete the start-up or end a gap, releasing earlier chirps' outputs
                     self.n_imbalanced += 1
-                    tr.elevation.update(t_mid, role, math.nan, r_meas, snr, -1)
+                    for o in tr.elevation.update(t_mid, role, math.nan, r_meas, snr, -1):
+                        if o.index >= 0:
+                            outs.append((tr, o))
                     continue
                 truth = (tuple(truth_m[b, ti].tolist()) if truth_m is not None
                          else (math.nan, math.nan, math.nan))

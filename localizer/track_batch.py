@@ -141,10 +141,9 @@ def track_block(loc, pk: Any, t_s: np.ndarray, tx_index: np.ndarray, idx_all: np
         out, valid, py = update_stream(tr.elevation, t_mid[ks], role[ks], np.where(meas, theta_t[ks, ti], np.nan),
                                        r_a[ks, ti], snr_a[ks, ti], keys, before)
         for k, outs in py:
-            if keys[k] < 0:
-                continue  # a disturbed pair's slot: the reference loop drops what its update returns
+            # a disturbed pair's slot makes no fix of its own, but may release earlier chirps' (start-up, gap)
             emit = (int(ks[k]) * nt + ti) << _SHIFT
-            py_rows.extend((emit + j, ti, o) for j, o in enumerate(outs))
+            py_rows.extend((emit + j, ti, o) for j, o in enumerate(outs) if o.index >= 0)
         if valid.any():
             k_rows.append((ti, ks[valid], out[valid]))
     return _fixes(loc, g, k_rows, py_rows, nt, t_act, tx_act, u_a, snr_a, fm_a, theta, sr_a, su_a, truth_m, idx_all,
