@@ -1,11 +1,11 @@
 """Compiled search and fit of :func:`localizer.spectrum.measure_peaks` (numba).
 
-Three calls per block of chirps replace ~150 numpy calls on arrays of a few peaks, whose per-call
+Two calls per block of chirps replace ~150 numpy calls on arrays of a few peaks, whose per-call
 overhead was most of the live chirp's time (issue 16 item 6, docs/localizer.md "Speed"):
 
-* :func:`window_bins`: each tag window's search bins (the cosine window applied to the unwindowed
-  spectrum, calibration and centring), their channel-summed powers and the noise median;
-* :func:`search_pairs`: the preselected beams and the partner search of every chirp and tag;
+* :func:`localizer.search_kernels.search_windows` (re-exported): each tag window's channel-summed
+  search powers (the cosine window applied to the unwindowed spectrum, calibration and centring),
+  the noise median, the preselected beams and the partner search of every chirp and tag;
 * :func:`detect_and_fit`: detection, each peak's bins (:func:`gather_bins`), the fit
   (:func:`fit_peaks`: frequency and direction Newton steps, the partner sideband's deflation, the
   chi-square test of the local leakage model and the joint tone-and-leakage fit, pair by pair) and
@@ -29,29 +29,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.core.extending import intrinsic
+from numba import njit
+
+# the single-precision helpers and the coarse search live in localizer.search_kernels (re-exported here)
+from .search_kernels import _cmul64, _fma32, _kth_smallest, search_windows  # noqa: F401
 
 _EPS = 1e-3  # finite-difference step of the frequency Newton (bins), as in localizer.tone_fit
 _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
-
-
-@intrinsic
-def _fma32(typingctx, a, b, c):
-    """a * b + c in single precision, rounded once (LLVM's fma)."""
-    sig = types.float32(types.float32, types.float32, types.float32)
-
-    def codegen(context, builder, signature, args):
-        f = ir.FloatType()
-        return builder.call(builder.module.declare_intrinsic("llvm.fma", [f], ir.FunctionType(f, [f, f, f])), args)
-    return sig, codegen
-
-
-@njit(**_JIT)
-def _cmul64(x, y):
-    """complex64 product as numpy computes it with FMA (x86-64-v3): re = fma(xr, yr, -(xi yi)), im = fma(xr, yi, xi yr)."""
-    return np.complex64(complex(_fma32(x.real, y.real, -(x.imag * y.imag)), _fma32(x.real, y.imag, x.imag * y.real)))
 
 
 @njit(**_JIT)
@@ -441,215 +425,6 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
 
 
 @njit(**_JIT)
-def search_pairs(xu, xl, psum_u, psum_l, lo, nk, centre, tol, s_up, s_lo, preselect, guard):
-    """The coarse pair search of :func:`localizer.spectrum.measure_peaks` (``preselect`` > 0), every chirp and tag.
-
-    Candidate A: the strongest upper-sideband cell (bin, beam) above f_m - tol among the ``preselect``
-    bins of most channel-summed power, its partner the strongest bin of the lower sideband in the
-    same beam, at least ``guard`` bins below and with (f_up + f_lo)/2 within tol + 1/2 bin of f_m;
-    candidate B the same from the lower sideband. The pair whose weaker peak is stronger wins.
-
-    Parameters
-    ----------
-    xu, xl : ndarray of complex64, shape (B, n_rx, T, W)
-        Calibrated, centred search-window bins of each tag (padded to W; xl may be xu).
-    psum_u, psum_l : ndarray of float32, shape (B, T, W)
-        Their channel-summed powers.
-    lo, nk : ndarray of int64, shape (T,)
-        First bin and width of each window.
-    centre, tol : ndarray of float, shape (T,)
-        f_m and its tolerance (bins).
-    s_up, s_lo : ndarray of complex64, shape (n_beams, n_rx)
-        Beamformers.
-    preselect, guard : int
-
-    Returns
-    -------
-    score : ndarray of float32, shape (B, T)
-        Beamformed power of the pair's weaker peak (-1 if none).
-    i1, k1, k2, sgn : ndarray of int64, shape (B, T)
-        Beam, column of the first and of the second peak, +1 if the first is the upper sideband.
-    """
-    bsz, n_rx, nt, wd = xu.shape
-    n_beams = s_up.shape[0]
-    score = np.empty((bsz, nt), dtype=np.float32)
-    i1_o = np.zeros((bsz, nt), dtype=np.int64)
-    k1_o = np.zeros((bsz, nt), dtype=np.int64)
-    k2_o = np.zeros((bsz, nt), dtype=np.int64)
-    sg_o = np.ones((bsz, nt), dtype=np.int64)
-    top = np.empty(preselect, dtype=np.int64)
-    topv = np.empty(preselect, dtype=np.float32)
-    neg = np.float32(-1.0)
-    for b in range(bsz):
-        for t in range(nt):
-            best = neg
-            for cand in range(2):
-                upper_first = cand == 0
-                x1 = xu if upper_first else xl
-                x2 = xl if upper_first else xu
-                s1 = s_up if upper_first else s_lo
-                s2 = s_lo if upper_first else s_up
-                ps = psum_u if upper_first else psum_l
-                edge = centre[t] - tol[t] if upper_first else centre[t] + tol[t]
-                # the preselected bins: the largest channel sums in the region (-1 outside it)
-                for q in range(preselect):
-                    topv[q] = np.float32(-np.inf)
-                    top[q] = 0
-                for col in range(wd):
-                    kb = float(lo[t] + col)
-                    inreg = col < nk[t] and (kb >= edge if upper_first else kb <= edge)
-                    v = ps[b, t, col] if inreg else neg
-                    if v > topv[preselect - 1]:
-                        q = preselect - 1
-                        while q > 0 and v > topv[q - 1]:
-                            topv[q] = topv[q - 1]
-                            top[q] = top[q - 1]
-                            q -= 1
-                        topv[q] = v
-                        top[q] = col
-                p1 = neg
-                i1 = 0
-                k1 = top[0]
-                for q in range(preselect):
-                    col = top[q]
-                    kb = float(lo[t] + col)
-                    inreg = col < nk[t] and (kb >= edge if upper_first else kb <= edge)
-                    for beam in range(n_beams):
-                        acc = np.complex64(0)
-                        for i in range(n_rx):
-                            acc += x1[b, i, t, col] * s1[beam, i]
-                        pw = acc.real * acc.real + acc.imag * acc.imag if inreg else neg
-                        if pw > p1:
-                            p1 = pw
-                            i1 = beam
-                            k1 = col
-                # the partner: the strongest bin of the other sideband in the same beam
-                p2 = neg
-                k2 = 0
-                first = True
-                for col in range(wd):
-                    kk = lo[t] + col
-                    k1b = lo[t] + k1
-                    ok = kk <= k1b - guard if upper_first else kk >= k1b + guard
-                    mid = 0.5 * (kk + k1b)
-                    ok = ok and abs(mid - centre[t]) <= tol[t] + 0.5 and col < nk[t]
-                    if ok:
-                        acc = np.complex64(0)
-                        for i in range(n_rx):
-                            acc += s2[i1, i] * x2[b, i, t, col]
-                        pw = acc.real * acc.real + acc.imag * acc.imag
-                    else:
-                        pw = neg
-                    if first or pw > p2:
-                        p2 = pw
-                        k2 = col
-                        first = False
-                sc = min(p1, p2)
-                if cand == 0 or sc > best:
-                    best = sc
-                    score[b, t] = sc
-                    i1_o[b, t] = i1
-                    k1_o[b, t] = k1
-                    k2_o[b, t] = k2
-                    sg_o[b, t] = 1 if upper_first else -1
-    return score, i1_o, k1_o, k2_o, sg_o
-
-
-@njit(**_JIT)
-def _kth_smallest(v, kth, work):
-    """The kth smallest value of v (0-based; np.partition's v[kth]), by quickselect on a copy in ``work``."""
-    nv = v.size
-    for i in range(nv):
-        work[i] = v[i]
-    lo, hi = 0, nv - 1
-    while lo < hi:
-        pivot = work[(lo + hi) // 2]
-        i, j = lo, hi
-        while i <= j:
-            while work[i] < pivot:
-                i += 1
-            while work[j] > pivot:
-                j -= 1
-            if i <= j:
-                work[i], work[j] = work[j], work[i]
-                i += 1
-                j -= 1
-        if kth <= j:
-            hi = j
-        elif kth >= i:
-            lo = i
-        else:
-            break
-    return work[kth]
-
-
-@njit(**_JIT)
-def window_bins(upper, lower, fac_u, fac_l, lo, nk, wd, separate, med, n_win, c0, c1, c2):
-    """The search arrays of :func:`localizer.spectrum.measure_peaks`: calibrated, centred window bins, their
-    channel-summed powers and the noise per beamformed bin (median / ``med``), bit for bit numpy's.
-
-    upper, lower (B, n_rx, n_bins) complex64, windowed on the fly when ``n_win`` > 0: bin k of the
-    cosine-sum-windowed spectrum is c0 X_k + sum_m c_m (X_{k-m} + X_{k+m}) (m < n_win <= 3; c_m = (-1)^m a_m / 2
-    in single precision, the roundings of :func:`localizer.spectrum.window_from_rect`); fac_u, fac_l
-    (n_rx, n_bins) complex64 (calibration times centring); lo, nk (T,) window starts and widths; wd the padded width; ``separate``: the lower
-    sideband gets its own bins (complex sampling or a calibration with phases). Returns
-    xu, xl (B, n_rx, T, wd) complex64 (xl is xu unless separate), psum_u, psum_l (B, T, wd) float32 and
-    noise (B, T) float32.
-    """
-    bsz, n_rx, _ = upper.shape
-    nt = lo.size
-    xu = np.zeros((bsz, n_rx, nt, wd), dtype=np.complex64)
-    xl = np.zeros((bsz, n_rx, nt, wd), dtype=np.complex64) if separate else xu
-    psum_u = np.zeros((bsz, nt, wd), dtype=np.float32)
-    psum_l = np.zeros((bsz, nt, wd), dtype=np.float32) if separate else psum_u
-    noise = np.empty((bsz, nt), dtype=np.float32)
-    med32 = np.float32(med)
-    work = np.empty(wd, dtype=np.float32)
-    lower_is_upper = lower.ctypes.data == upper.ctypes.data  # real sampling: one windowed value per bin
-    for b in range(bsz):
-        for t in range(nt):
-            for i in range(n_rx):
-                for c in range(nk[t]):
-                    k = lo[t] + c
-                    w = upper[b, i, k]
-                    if n_win > 0:
-                        re = c0 * w.real
-                        im = c0 * w.imag
-                        if n_win > 1:
-                            re = re + c1 * (upper[b, i, k - 1].real + upper[b, i, k + 1].real)
-                            im = im + c1 * (upper[b, i, k - 1].imag + upper[b, i, k + 1].imag)
-                        if n_win > 2:
-                            re = re + c2 * (upper[b, i, k - 2].real + upper[b, i, k + 2].real)
-                            im = im + c2 * (upper[b, i, k - 2].imag + upper[b, i, k + 2].imag)
-                        w = np.complex64(complex(re, im))
-                    v = _cmul64(w, fac_u[i, k])
-                    xu[b, i, t, c] = v
-                    pw = v.real * v.real + v.imag * v.imag
-                    psum_u[b, t, c] = pw if i == 0 else psum_u[b, t, c] + pw
-                    if separate:
-                        if n_win > 0 and lower_is_upper:
-                            wl = w
-                        else:
-                            wl = lower[b, i, k]
-                            if n_win > 0:
-                                re = c0 * wl.real
-                                im = c0 * wl.imag
-                                if n_win > 1:
-                                    re = re + c1 * (lower[b, i, k - 1].real + lower[b, i, k + 1].real)
-                                    im = im + c1 * (lower[b, i, k - 1].imag + lower[b, i, k + 1].imag)
-                                if n_win > 2:
-                                    re = re + c2 * (lower[b, i, k - 2].real + lower[b, i, k + 2].real)
-                                    im = im + c2 * (lower[b, i, k - 2].imag + lower[b, i, k + 2].imag)
-                                wl = np.complex64(complex(re, im))
-                        v = _cmul64(wl, fac_l[i, k])
-                        xl[b, i, t, c] = v
-                        pw = v.real * v.real + v.imag * v.imag
-                        psum_l[b, t, c] = pw if i == 0 else psum_l[b, t, c] + pw
-            noise[b, t] = _kth_smallest(psum_u[b, t, :nk[t]], nk[t] // 2, work) / med32  # upper middle
-    return xu, xl, psum_u, psum_l, noise
-
-
-@njit(**_JIT)
 def gather_bins(r_up, r_lo, rows, k0, upper_peak, span, g_u, g_l, cvec):
     """zs[p, i, s] = r[rows_p, i, k_s] g_i cvec[k_s] (complex64 products, then complex128), k_s = clip(k0_p + s - span):
     the bins of each peak for the fit, from ``r_up`` (upper-sideband peaks, gain g_u) or ``r_lo`` (g_l)."""
@@ -674,7 +449,7 @@ def gather_bins(r_up, r_lo, rows, k0, upper_peak, span, g_u, g_l, cvec):
 def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up, r_lo, g_u, g_l, cvec, ugrid, xr,
                    wavelength_m, conv_u, conv_l, paired, deflate, use_leak, span, n, iterations, h, rect_var_den,
                    sample_rate_hz, k0c, consts, det_o, f_o, u_o, ph_o, snr_o, leak_o):
-    """Detection, peak bins, fit and results of :func:`localizer.spectrum.measure_peaks` after :func:`search_pairs`.
+    """Detection, peak bins, fit and results of :func:`localizer.spectrum.measure_peaks` after :func:`localizer.search_kernels.search_windows`.
 
     A tag is detected on a chirp when its pair's weaker peak is ``min_snr_db`` above the noise (single
     precision, as numpy has it). Each detected pair's bins are gathered (:func:`gather_bins`) and fitted

@@ -271,6 +271,29 @@ def _gains(cal_bytes: bytes | None, n_rx: int, n_samples: int, n_bins: int, cent
 
 
 @functools.lru_cache(maxsize=32)
+def _gains_split(cal_bytes: bytes | None, n_rx: int, n_samples: int, n_bins: int, centred: bool, separate: bool
+                 ) -> tuple:
+    """Real and imaginary parts (float32, contiguous, read-only) of :func:`_gains`' upper and lower factors (the
+    upper's twice unless ``separate``): the compiled search's split layout (cached)."""
+    fac_u, fac_l = _gains(cal_bytes, n_rx, n_samples, n_bins, centred)[5:]
+    out = tuple(np.ascontiguousarray(p(f)) for f in (fac_u, fac_l if separate else fac_u) for p in (np.real, np.imag))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _beams_split(rx_x: tuple, wavelength_m: float, n_beams: int) -> tuple:
+    """Real and imaginary parts of :func:`_rx_beams`' upper and lower beamformers, transposed (n_rx, n_beams),
+    float32 (cached, read-only)."""
+    s_up, s_lo = _rx_beams(rx_x, wavelength_m, n_beams)[2:]
+    out = tuple(np.ascontiguousarray(p(s.T)) for s in (s_up, s_lo) for p in (np.real, np.imag))
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=32)
 def _rx_beams(rx_x: tuple, wavelength_m: float, n_beams: int) -> tuple:
     """Rx coordinates about their mean and the coarse beams of :func:`_beams` (cached)."""
     xr = np.asarray(rx_x, dtype=float) - float(np.mean(rx_x))
@@ -380,13 +403,11 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         a_w = _coeffs(window)
         n_win = len(a_w)
         wcoef[:n_win] = [a_w[0]] + [(-1) ** m * 0.5 * a_w[m] for m in range(1, n_win)]
-        if not (compiled and preselect):  # the numpy search reads windowed arrays
-            upper, lower = _windowed_windows(upper, lower, window, windows, half_bins)
-            same = lower is upper
     cal = None if (centred or calibration is None) else np.asarray(calibration, dtype=complex).reshape(-1)
-    cvec, g, cal_phase, gu, gl, fac_u, fac_l = _gains(None if cal is None else cal.tobytes(), n_rx, int(n_samples),
-                                                      int(n_bins), bool(centred))
-    xr, ugrid, s_up, s_lo = _rx_beams(tuple(np.asarray(rx_x_m, dtype=float).tolist()), float(wavelength_m), int(n_beams))
+    cal_key = None if cal is None else cal.tobytes()
+    cvec, g, cal_phase, gu, gl, fac_u, fac_l = _gains(cal_key, n_rx, int(n_samples), int(n_bins), bool(centred))
+    rx_key = tuple(np.asarray(rx_x_m, dtype=float).tolist())
+    xr, ugrid, s_up, s_lo = _rx_beams(rx_key, float(wavelength_m), int(n_beams))
     med = _noise_median_factor(n_rx)
     nt = len(windows)
     shape = (bsz, nt)
@@ -415,37 +436,47 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         nk_a = np.array(nks)
         c_a = np.array([windows[t].centre_bin for t in tags])[:, None]
         tol_a = np.array([windows[t].tol_bins for t in tags])[:, None]
-        if not (compiled and preselect):
-            col = np.arange(wmax)[None, :]
-            valid = col < nk_a[:, None]  # (T, W)
-            kk = lo_a + col  # bin numbers (T, W)
-        # calibration and centring of each window's bins, written into the padded array (B, n_rx, T, W);
-        # slices, not a gather: a slice's product is the one of the per-tag search, bit for bit
-        if compiled:
-            from .peak_kernels import window_bins
+        # the compiled noise and pair search (localizer.search_kernels), then the detection and fit
+        # (localizer.peak_kernels); needs the window's taps inside the spectrum
+        if compiled and preselect and min(los) >= max(n_win - 1, 0) and max(los[i] + nks[i] for i in range(nw)) \
+                + max(n_win - 1, 0) <= n_bins:
+            from .search_kernels import search_windows
 
             c = np.ascontiguousarray  # one compiled signature (a copy only for sliced complex-sampling spectra)
-            xu, xl, psum, pl_sum, noise_a = window_bins(
-                c(upper, dtype=np.complex64), c(lower, dtype=np.complex64), fac_u, fac_l,
-                np.array(los, dtype=np.int64), np.array(nks, dtype=np.int64), int(wmax), not (same and not cal_phase), med,
-                n_win, *(np.float32(v) for v in wcoef))
-            if same and not cal_phase:
-                xl = xu
-        else:
-            xu = np.zeros((bsz, n_rx, nw, wmax), dtype=np.complex64)
-            xl = xu if (same and not cal_phase) else np.zeros_like(xu)
-            for w_i, (lo, nk) in enumerate(zip(los, nks)):
-                np.multiply(upper[:, :, lo:lo + nk], (gu * cvec[lo:lo + nk]).astype(np.complex64),
-                            out=xu[:, :, w_i, :nk])
-                if xl is not xu:
-                    np.multiply(lower[:, :, lo:lo + nk], (gl * cvec[lo:lo + nk]).astype(np.complex64),
-                                out=xl[:, :, w_i, :nk])
-            # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
-            psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)  # (B, T, W)
-            # median over each window's own bins (upper middle)
-            noise_a = np.empty((bsz, nw), dtype=psum.dtype)
-            for w_i, nk in enumerate(nks):
-                noise_a[:, w_i] = np.partition(psum[:, w_i, :nk], nk // 2, axis=1)[:, nk // 2] / med
+            sep = not (same and not cal_phase)  # the lower sideband has its own bins
+            up_f = c(upper, dtype=np.complex64).view(np.float32)
+            lw_f = c(lower, dtype=np.complex64).view(np.float32) if sep else up_f
+            fur, fui, flr, fli = _gains_split(cal_key, n_rx, int(n_samples), int(n_bins), bool(centred), sep)
+            bur, bui, blr, bli = _beams_split(rx_key, float(wavelength_m), int(n_beams))
+            *cand, noise_a = search_windows(
+                up_f, lw_f, fur, fui, flr, fli, np.array(los, dtype=np.int64), np.array(nks, dtype=np.int64),
+                int(wmax), sep, med, n_win, *(np.float32(v) for v in wcoef), c_a[:, 0].astype(float),
+                tol_a[:, 0].astype(float), bur, bui, blr, bli, int(preselect), int(guard_bins))
+            return _detect_and_fit_compiled(out, res, cand, noise_a, lo_a[:, 0], tags, min_snr_db, refine, upper,
+                                            lower, gu, gl, cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak,
+                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz)
+        if n_win:  # the numpy search reads windowed arrays
+            upper, lower = _windowed_windows(upper, lower, window, windows, half_bins)
+            same = lower is upper
+        col = np.arange(wmax)[None, :]
+        valid = col < nk_a[:, None]  # (T, W)
+        kk = lo_a + col  # bin numbers (T, W)
+        # calibration and centring of each window's bins, written into the padded array (B, n_rx, T, W);
+        # slices, not a gather: a slice's product is the one of the per-tag search, bit for bit
+        xu = np.zeros((bsz, n_rx, nw, wmax), dtype=np.complex64)
+        xl = xu if (same and not cal_phase) else np.zeros_like(xu)
+        for w_i, (lo, nk) in enumerate(zip(los, nks)):
+            np.multiply(upper[:, :, lo:lo + nk], (gu * cvec[lo:lo + nk]).astype(np.complex64),
+                        out=xu[:, :, w_i, :nk])
+            if xl is not xu:
+                np.multiply(lower[:, :, lo:lo + nk], (gl * cvec[lo:lo + nk]).astype(np.complex64),
+                            out=xl[:, :, w_i, :nk])
+        # noise power of one beamformed bin = channel-summed noise power (|steering| = 1)
+        psum = np.sum(xu.real ** 2 + xu.imag ** 2, axis=1)  # (B, T, W)
+        # median over each window's own bins (upper middle)
+        noise_a = np.empty((bsz, nw), dtype=psum.dtype)
+        for w_i, nk in enumerate(nks):
+            noise_a[:, w_i] = np.partition(psum[:, w_i, :nk], nk // 2, axis=1)[:, nk // 2] / med
         tcol = np.arange(nw)[None, :, None]
         rr = rows[:, None, None]
         if not preselect:
@@ -455,16 +486,6 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
             pl = pu[:, :, ::-1] if xl is xu else bl.real ** 2 + bl.imag ** 2
         # candidate A: strongest upper-sideband cell above f_m - tol, partner in the same beam of `lower`;
         # candidate B: strongest lower-sideband cell below f_m + tol, partner in the same beam of `upper`
-        if preselect and compiled:
-            # the compiled search, detection, fit and results (localizer.peak_kernels)
-            from .peak_kernels import search_pairs
-
-            cand = search_pairs(xu, xl, psum, pl_sum, lo_a[:, 0].astype(np.int64), nk_a.astype(np.int64),
-                                c_a[:, 0].astype(float), tol_a[:, 0].astype(float), s_up, s_lo, int(preselect),
-                                int(guard_bins))
-            return _detect_and_fit_compiled(out, res, cand, noise_a, lo_a[:, 0], tags, min_snr_db, refine, upper,
-                                            lower, gu, gl, cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak,
-                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz)
         cands = []
         for x1, x2, s1, s2, region, sgn_first in ((xu, xl, s_up, s_lo, (kk >= c_a - tol_a) & valid, +1),
                                                    (xl, xu, s_lo, s_up, (kk <= c_a + tol_a) & valid, -1)):

@@ -1,0 +1,394 @@
+"""Compiled coarse search of :func:`localizer.spectrum.measure_peaks` (numba): one call per block of chirps.
+
+:func:`search_windows` does, for every chirp and tag window, what the numpy reference
+(``measure_peaks(..., compiled=False)``) does with its padded (B, n_rx, T, W) arrays, without
+materialising them (issue 16 item 6, docs/localizer.md "Speed"):
+
+1. the channel-summed power of every search bin: the cosine window applied to the unwindowed
+   spectrum (a 3- or 5-tap convolution), the calibration times centring factor (a complex64 product
+   with FMA, as numpy computes it on x86-64-v3) and |.|^2 summed over the Rx in order -- one
+   vectorized pass per Rx row over contiguous float32 data (:func:`_row_powers`);
+2. the noise per beamformed bin, the median of those powers over the window (:func:`_select_kth`: an
+   exact selection that brackets the median by the previous chirp's value, with quickselect as the
+   fallback);
+3. the pair search: the ``preselect`` bins of most power, their 24 beams, the partner in the same
+   beam. Only the few bins it reads get their complex values (:func:`_bin_values`, the same
+   arithmetic as step 1): the preselected bins whose power bound n_rx * sum|x|^2 (Cauchy-Schwarz,
+   |steering| = 1) can still beat the best cell, and the partner bins whose mid-frequency lies
+   within the tolerance of f_m (a few bins once the tag is tracked).
+
+Every value is the numpy reference's bit for bit (the same float32 operations in the same order,
+only vectorized across bins or beams); the pruning skips only cells that cannot be chosen, so the
+chosen bins, beams, scores and noise are identical (``tests/test_peak_kernels.py``).
+
+Compiled on first use and cached on disk (``cache=True``, ``error_model="numpy"``, no fastmath).
+
+References
+----------
+DragonFly paper, section 3.1 (eq. 3); :mod:`localizer.spectrum` for the search itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core.extending import intrinsic
+
+_JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
+_BOUND = 1.001  # slack on the Cauchy-Schwarz bound of a beamformed power (float32 rounding is ~1e-6)
+
+
+@intrinsic
+def _fma32(typingctx, a, b, c):
+    """a * b + c in single precision, rounded once (LLVM's fma; vectorizes to vfmadd)."""
+    sig = types.float32(types.float32, types.float32, types.float32)
+
+    def codegen(context, builder, signature, args):
+        f = ir.FloatType()
+        return builder.call(builder.module.declare_intrinsic("llvm.fma", [f], ir.FunctionType(f, [f, f, f])), args)
+    return sig, codegen
+
+
+@njit(**_JIT)
+def _cmul64(x, y):
+    """complex64 product as numpy computes it with FMA (x86-64-v3): re = fma(xr, yr, -(xi yi)), im = fma(xr, yi, xi yr)."""
+    return np.complex64(complex(_fma32(x.real, y.real, -(x.imag * y.imag)), _fma32(x.real, y.imag, x.imag * y.real)))
+
+
+@njit(**_JIT)
+def _kth_smallest(v, kth, work):
+    """The kth smallest value of v (0-based; np.partition's v[kth]), by quickselect on a copy in ``work``."""
+    nv = v.size
+    for i in range(nv):
+        work[i] = v[i]
+    lo, hi = 0, nv - 1
+    while lo < hi:
+        pivot = work[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while work[i] < pivot:
+                i += 1
+            while work[j] > pivot:
+                j -= 1
+            if i <= j:
+                work[i], work[j] = work[j], work[i]
+                i += 1
+                j -= 1
+        if kth <= j:
+            hi = j
+        elif kth >= i:
+            lo = i
+        else:
+            break
+    return work[kth]
+
+
+@njit(**_JIT)
+def _rank_select(w, m, kth):
+    """The kth smallest of w[:m] by counting (branch-free, O(m^2 / SIMD width)): the largest value with at most
+    kth values below it."""
+    best = w[0]
+    found = False
+    for j in range(m):
+        x = w[j]
+        below = 0
+        for r in range(m):
+            below += w[r] < x
+        if below <= kth and (not found or x > best):
+            best = x
+            found = True
+    return best
+
+
+@njit(**_JIT)
+def _select_kth(v, nv, kth, hint, work):
+    """The kth smallest of v[:nv] (np.partition's), exactly; ``hint`` a guess of it (e.g. the previous chirp's
+    median of the same window; NaN: none).
+
+    One branch-free pass counts the values below [0.92 hint, 1.09 hint] and gathers those inside; when the
+    kth lies inside and they are few, it is selected among them (:func:`_rank_select`), else by quickselect
+    over all (:func:`_kth_smallest`). ``work`` holds at least nv + 1 values.
+    """
+    if hint == hint and hint > 0:
+        lo = np.float32(0.92) * hint
+        hi = np.float32(1.09) * hint
+        n_lo = 0
+        m = 0
+        for i in range(nv):
+            x = v[i]
+            n_lo += x < lo
+            work[m] = x
+            m += (x >= lo) & (x <= hi)
+        if n_lo <= kth < n_lo + m:
+            if m <= 96:
+                return _rank_select(work, m, kth - n_lo)
+            return _kth_smallest(work[:m], kth - n_lo, work[m:m + m])
+    return _kth_smallest(v[:nv], kth, work)
+
+
+@njit(**_JIT)
+def _row_powers(xf, fr, fi, base, nk, n_win, c0, c1, c2, ps):
+    """ps[c] += |v_c|^2, c < nk: v_c = (window of the spectrum at bin base + c) x (fr + i fi)[base + c].
+
+    xf: one Rx row of the unwindowed spectrum as float32 (re, im interleaved, 2 n_bins); fr, fi: the row's
+    calibration-times-centring factor (n_bins,). The windowed bin is c0 X_k + c1 (X_{k-1} + X_{k+1}) +
+    c2 (X_{k-2} + X_{k+2}) for ``n_win`` = 2 or 3 window terms (c0 X_k for 1, X_k for 0), re and im alike;
+    the product is :func:`_cmul64`'s. One loop per window length, over contiguous data: it vectorizes.
+    """
+    f_r = fr[base:base + nk]
+    f_i = fi[base:base + nk]
+    if n_win == 2:
+        x = xf[2 * (base - 1):2 * (base + nk + 1)]
+        for c in range(nk):
+            re = c0 * x[2 * c + 2]
+            im = c0 * x[2 * c + 3]
+            re = re + c1 * (x[2 * c] + x[2 * c + 4])
+            im = im + c1 * (x[2 * c + 1] + x[2 * c + 5])
+            vr = _fma32(re, f_r[c], -(im * f_i[c]))
+            vi = _fma32(re, f_i[c], im * f_r[c])
+            ps[c] += vr * vr + vi * vi
+    elif n_win == 3:
+        x = xf[2 * (base - 2):2 * (base + nk + 2)]
+        for c in range(nk):
+            re = c0 * x[2 * c + 4]
+            im = c0 * x[2 * c + 5]
+            re = re + c1 * (x[2 * c + 2] + x[2 * c + 6])
+            im = im + c1 * (x[2 * c + 3] + x[2 * c + 7])
+            re = re + c2 * (x[2 * c] + x[2 * c + 8])
+            im = im + c2 * (x[2 * c + 1] + x[2 * c + 9])
+            vr = _fma32(re, f_r[c], -(im * f_i[c]))
+            vi = _fma32(re, f_i[c], im * f_r[c])
+            ps[c] += vr * vr + vi * vi
+    else:
+        x = xf[2 * base:2 * (base + nk)]
+        for c in range(nk):
+            re = x[2 * c]
+            im = x[2 * c + 1]
+            if n_win == 1:
+                re = c0 * re
+                im = c0 * im
+            vr = _fma32(re, f_r[c], -(im * f_i[c]))
+            vi = _fma32(re, f_i[c], im * f_r[c])
+            ps[c] += vr * vr + vi * vi
+
+
+@njit(**_JIT)
+def _bin_values(xs, b, fr, fi, k, n_win, c0, c1, c2, vr, vi):
+    """vr[i] + i vi[i]: bin k of Rx i, windowed and calibrated as in :func:`_row_powers` (xs (B, n_rx, 2 n_bins))."""
+    for i in range(xs.shape[1]):
+        x = xs[b, i]
+        re = x[2 * k]
+        im = x[2 * k + 1]
+        if n_win > 0:
+            re = c0 * re
+            im = c0 * im
+            if n_win > 1:
+                re = re + c1 * (x[2 * k - 2] + x[2 * k + 2])
+                im = im + c1 * (x[2 * k - 1] + x[2 * k + 3])
+            if n_win > 2:
+                re = re + c2 * (x[2 * k - 4] + x[2 * k + 4])
+                im = im + c2 * (x[2 * k - 3] + x[2 * k + 5])
+        vr[i] = _fma32(re, fr[i, k], -(im * fi[i, k]))
+        vi[i] = _fma32(re, fi[i, k], im * fr[i, k])
+
+
+@njit(**_JIT)
+def _region(base, n_t, edge, upper_first):
+    """Columns [r_a, r_b) of a window (bins base + col, col < n_t) with bin >= edge (upper first) or <= edge."""
+    r_a = 0
+    r_b = n_t
+    if not edge == edge:
+        return 0, 0  # NaN edge: no bin is in the region
+    if upper_first:
+        if edge > base:
+            r_a = min(int(np.ceil(min(edge - base, float(n_t)))), n_t)
+        while r_a > 0 and float(base + r_a - 1) >= edge:
+            r_a -= 1
+        while r_a < n_t and not float(base + r_a) >= edge:
+            r_a += 1
+    else:
+        r_b = max(min(int(np.floor(max(edge - base, -1.0))) + 1, n_t), 0)
+        while r_b < n_t and float(base + r_b) <= edge:
+            r_b += 1
+        while r_b > 0 and not float(base + r_b - 1) <= edge:
+            r_b -= 1
+    return r_a, r_b
+
+
+@njit(**_JIT)
+def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_win, c0, c1, c2, centre, tol,
+                   bu_r, bu_i, bl_r, bl_i, preselect, guard):
+    """Noise and coarse pair search of every chirp and tag window (:func:`localizer.spectrum.measure_peaks`).
+
+    Candidate A: the strongest upper-sideband cell (bin, beam) above f_m - tol among the ``preselect``
+    bins of most channel-summed power, its partner the strongest bin of the lower sideband in the
+    same beam, at least ``guard`` bins below and with (f_up + f_lo)/2 within tol + 1/2 bin of f_m;
+    candidate B the same from the lower sideband. The pair whose weaker peak is stronger wins.
+
+    Parameters
+    ----------
+    up, lw : ndarray of float32, shape (B, n_rx, 2 n_bins)
+        Unwindowed upper and lower sideband spectra (complex64 viewed as float32; lw may be up).
+    fu_r, fu_i, fl_r, fl_i : ndarray of float32, shape (n_rx, n_bins)
+        Real and imaginary parts of each sideband's calibration times centring.
+    lo, nk : ndarray of int64, shape (T,)
+        First bin and width of each window (lo >= 3, lo + nk + 3 <= n_bins); wd >= max(nk) the padded width.
+    separate : bool
+        The lower sideband has its own bins (complex sampling or a calibration with phases).
+    med : float
+        Median / mean of the channel-summed noise power (noise = median / med).
+    n_win : int
+        Window terms (0: the spectra are used as they are); c0, c1, c2 float32 coefficients
+        ((-1)^m a_m / 2 for m > 0, :func:`localizer.spectrum.window_from_rect`'s roundings).
+    centre, tol : ndarray of float, shape (T,)
+        f_m and its tolerance (bins).
+    bu_r, bu_i, bl_r, bl_i : ndarray of float32, shape (n_rx, n_beams)
+        Real and imaginary parts of the upper and lower beamformers (transposed).
+    preselect, guard : int
+
+    Returns
+    -------
+    score : ndarray of float32, shape (B, T)
+        Beamformed power of the pair's weaker peak (-1 if none).
+    i1, k1, k2, sgn : ndarray of int64, shape (B, T)
+        Beam, column of the first and of the second peak, +1 if the first is the upper sideband.
+    noise : ndarray of float32, shape (B, T)
+        Noise power of one beamformed bin.
+    """
+    bsz, n_rx, _ = up.shape
+    nt = lo.size
+    n_beams = bu_r.shape[1]
+    score = np.empty((bsz, nt), dtype=np.float32)
+    i1_o = np.zeros((bsz, nt), dtype=np.int64)
+    k1_o = np.zeros((bsz, nt), dtype=np.int64)
+    k2_o = np.zeros((bsz, nt), dtype=np.int64)
+    sg_o = np.ones((bsz, nt), dtype=np.int64)
+    noise = np.empty((bsz, nt), dtype=np.float32)
+    med32 = np.float32(med)
+    ps_u = np.empty(wd, dtype=np.float32)
+    ps_l = np.empty(wd, dtype=np.float32) if separate else ps_u
+    work = np.empty(2 * wd + 2, dtype=np.float32)
+    hint = np.full(nt, np.float32(np.nan), dtype=np.float32)
+    top = np.empty(preselect, dtype=np.int64)
+    topv = np.empty(preselect, dtype=np.float32)
+    vr = np.empty(n_rx, dtype=np.float32)
+    vi = np.empty(n_rx, dtype=np.float32)
+    acr = np.empty(n_beams, dtype=np.float32)
+    aci = np.empty(n_beams, dtype=np.float32)
+    neg = np.float32(-1.0)
+    zero = np.float32(0.0)
+    for b in range(bsz):
+        for t in range(nt):
+            n_t = nk[t]
+            base = lo[t]
+            for c in range(n_t):
+                ps_u[c] = zero  # 0 + p == p: the channel sum is numpy's, starting from Rx 0
+                ps_l[c] = zero
+            for i in range(n_rx):
+                _row_powers(up[b, i], fu_r[i], fu_i[i], base, n_t, n_win, c0, c1, c2, ps_u)
+                if separate:
+                    _row_powers(lw[b, i], fl_r[i], fl_i[i], base, n_t, n_win, c0, c1, c2, ps_l)
+            m_t = _select_kth(ps_u, n_t, n_t // 2, hint[t], work)  # upper middle
+            hint[t] = m_t
+            noise[b, t] = m_t / med32
+            best = neg
+            for cand in range(2):
+                upper_first = cand == 0
+                ps = ps_u if upper_first else ps_l
+                edge = centre[t] - tol[t] if upper_first else centre[t] + tol[t]
+                # the preselected bins: the largest channel sums in the region, ties to the lower column; free slots
+                # take the first columns outside it (the reference scans every column with -1 outside the region)
+                r_a, r_b = _region(base, n_t, edge, upper_first)
+                for q in range(preselect):
+                    topv[q] = np.float32(-np.inf)
+                    top[q] = 0
+                n_top = 0
+                for col in range(r_a, r_b):
+                    v = ps[col]
+                    if v > topv[preselect - 1]:
+                        q = preselect - 1
+                        while q > 0 and v > topv[q - 1]:
+                            topv[q] = topv[q - 1]
+                            top[q] = top[q - 1]
+                            q -= 1
+                        topv[q] = v
+                        top[q] = col
+                        n_top = min(n_top + 1, preselect)
+                col = 0
+                while n_top < preselect and col < wd:
+                    if col < r_a or col >= r_b:
+                        topv[n_top] = neg
+                        top[n_top] = col
+                        n_top += 1
+                    col += 1
+                p1 = neg
+                i1 = 0
+                k1 = top[0]
+                for q in range(preselect):
+                    col = top[q]
+                    if col < r_a or col >= r_b or n_rx * _BOUND * topv[q] < p1:
+                        continue  # outside the region (power -1), or no beam of this bin can beat p1
+                    if upper_first:
+                        _bin_values(up, b, fu_r, fu_i, base + col, n_win, c0, c1, c2, vr, vi)
+                        s_r, s_i = bu_r, bu_i
+                    else:
+                        _bin_values(lw, b, fl_r, fl_i, base + col, n_win, c0, c1, c2, vr, vi)
+                        s_r, s_i = bl_r, bl_i
+                    for beam in range(n_beams):
+                        acr[beam] = zero
+                        aci[beam] = zero
+                    for i in range(n_rx):  # acc += x s, complex64 as numba multiplies it, beams in parallel
+                        xr_i = vr[i]
+                        xi_i = vi[i]
+                        for beam in range(n_beams):
+                            acr[beam] += xr_i * s_r[i, beam] - xi_i * s_i[i, beam]
+                            aci[beam] += xr_i * s_i[i, beam] + xi_i * s_r[i, beam]
+                    for beam in range(n_beams):
+                        pw = acr[beam] * acr[beam] + aci[beam] * aci[beam]
+                        if pw > p1:
+                            p1 = pw
+                            i1 = beam
+                            k1 = col
+                # the partner: the strongest bin of the other sideband in the same beam, among the columns whose
+                # mid-frequency with k1 can lie within the tolerance (each still tested as the reference does)
+                k1b = base + k1
+                c_a = max(int(np.floor(2.0 * (centre[t] - tol[t] - 0.5) - k1b)) - base - 1, 0)
+                c_b = min(int(np.ceil(2.0 * (centre[t] + tol[t] + 0.5) - k1b)) - base + 1, wd - 1)
+                p2 = neg
+                k2 = 0
+                if upper_first:
+                    t_r, t_i = bl_r, bl_i
+                else:
+                    t_r, t_i = bu_r, bu_i
+                for col in range(c_a, c_b + 1):
+                    kk = base + col
+                    ok = kk <= k1b - guard if upper_first else kk >= k1b + guard
+                    mid = 0.5 * (kk + k1b)
+                    ok = ok and abs(mid - centre[t]) <= tol[t] + 0.5 and col < n_t
+                    if not ok:
+                        continue  # pw = -1: taken only as the first column's value, which p2 already is
+                    if upper_first:
+                        _bin_values(lw, b, fl_r, fl_i, kk, n_win, c0, c1, c2, vr, vi)
+                    else:
+                        _bin_values(up, b, fu_r, fu_i, kk, n_win, c0, c1, c2, vr, vi)
+                    ar = zero
+                    ai = zero
+                    for i in range(n_rx):  # acc += s x
+                        sr = t_r[i, i1]
+                        si = t_i[i, i1]
+                        ar += sr * vr[i] - si * vi[i]
+                        ai += sr * vi[i] + si * vr[i]
+                    pw = ar * ar + ai * ai
+                    if col == 0 or pw > p2:
+                        p2 = pw
+                        k2 = col
+                sc = min(p1, p2)
+                if cand == 0 or sc > best:
+                    best = sc
+                    score[b, t] = sc
+                    i1_o[b, t] = i1
+                    k1_o[b, t] = k1
+                    k2_o[b, t] = k2
+                    sg_o[b, t] = 1 if upper_first else -1
+    return score, i1_o, k1_o, k2_o, sg_o, noise
