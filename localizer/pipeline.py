@@ -299,6 +299,7 @@ class Localizer:
         self.tag_array = [TagArrayState() for _ in self.tags]
         self.n_chirps = 0
         self.n_imbalanced = 0  # chirps whose sideband pair failed the power-balance gate
+        self._spec_out: np.ndarray | None = None  # the unwindowed spectra's array, reused by every block (process_block)
         self.enbw = enbw_bins(config.window, n)
         # beamformed windowed-bin SNR minus the per-channel rectangular-window SNR (dB)
         self.snr_offset_db = 10 * math.log10(profile.n_rx) - 10 * math.log10(self.enbw)
@@ -428,13 +429,17 @@ class Localizer:
         active = tx_index >= 0
         if not active.any():
             return []
-        xa = x[active]
+        xa = x if active.all() else x[active]  # no copy of a block without idle chirps
         wins = self._tag_windows()
         refine = None
         from_rect = self.config.refine_window == "rect" and self.config.window != "rect"
         if from_rect:
-            # one unwindowed FFT; the search window's bins follow from it by a short convolution
-            refine = raw_spectra(xa, "rect")
+            # one unwindowed FFT; the search window's bins follow from it by a short convolution. Its result goes
+            # into an array kept from block to block (a fresh one costs the zeroing of its pages)
+            shape = xa.shape[:-1] + (self.n // 2 + 1,)
+            if self._spec_out is None or self._spec_out.shape != shape:
+                self._spec_out = np.empty(shape, dtype=np.complex64)
+            refine = raw_spectra(xa, "rect", out=self._spec_out)
             upper, lower = refine
         else:
             upper, lower = raw_spectra(xa, self.config.window)

@@ -36,6 +36,8 @@ from numba import njit, types
 from numba.core.extending import intrinsic
 
 _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
+_BRACKET_LO, _BRACKET_HI = 0.94, 1.065  # of the previous chirp's median: holds the next one ~99 % of the time
+_RANK_MAX = 96  # up to this many values in the bracket: selection by counting, else quickselect
 _BOUND = 1.001  # slack on the Cauchy-Schwarz bound of a beamformed power (float32 rounding is ~1e-6)
 
 
@@ -106,13 +108,13 @@ def _select_kth(v, nv, kth, hint, work):
     """The kth smallest of v[:nv] (np.partition's), exactly; ``hint`` a guess of it (e.g. the previous chirp's
     median of the same window; NaN: none).
 
-    One branch-free pass counts the values below [0.92 hint, 1.09 hint] and gathers those inside; when the
+    One branch-free pass counts the values below [0.87 hint, 1.15 hint] and gathers those inside; when the
     kth lies inside and they are few, it is selected among them (:func:`_rank_select`), else by quickselect
     over all (:func:`_kth_smallest`). ``work`` holds at least nv + 1 values.
     """
     if hint == hint and hint > 0:
-        lo = np.float32(0.92) * hint
-        hi = np.float32(1.09) * hint
+        lo = np.float32(_BRACKET_LO) * hint
+        hi = np.float32(_BRACKET_HI) * hint
         n_lo = 0
         m = 0
         for i in range(nv):
@@ -121,7 +123,7 @@ def _select_kth(v, nv, kth, hint, work):
             work[m] = x
             m += (x >= lo) & (x <= hi)
         if n_lo <= kth < n_lo + m:
-            if m <= 96:
+            if m <= _RANK_MAX:
                 return _rank_select(work, m, kth - n_lo)
             return _kth_smallest(work[:m], kth - n_lo, work[m:m + m])
     return _kth_smallest(v[:nv], kth, work)
@@ -217,6 +219,156 @@ def _region(base, n_t, edge, upper_first):
 
 
 @njit(**_JIT)
+def _beams_of_bin(xs, b, fr, fi, k, n_win, c0, c1, c2, s_r, s_i, vr, vi, acr, aci, p1, i1):
+    """The beamformed powers of bin k (every beam of s (n_rx, n_beams)); returns the first beam stronger than p1
+    and its power, or (p1, i1) unchanged. acc += x s in complex64 as numba multiplies it, beams in parallel."""
+    _bin_values(xs, b, fr, fi, k, n_win, c0, c1, c2, vr, vi)
+    n_beams = s_r.shape[1]
+    zero = np.float32(0.0)
+    for beam in range(n_beams):
+        acr[beam] = zero
+        aci[beam] = zero
+    for i in range(vr.size):
+        xr_i = vr[i]
+        xi_i = vi[i]
+        for beam in range(n_beams):
+            acr[beam] += xr_i * s_r[i, beam] - xi_i * s_i[i, beam]
+            aci[beam] += xr_i * s_i[i, beam] + xi_i * s_r[i, beam]
+    for beam in range(n_beams):
+        pw = acr[beam] * acr[beam] + aci[beam] * aci[beam]
+        if pw > p1:
+            p1 = pw
+            i1 = beam
+    return p1, i1
+
+
+@njit(**_JIT)
+def _first_peak(xs, b, fr, fi, s_r, s_i, ps, base, r_a, r_b, wd, n_win, c0, c1, c2, preselect, top, topv, vr, vi,
+                acr, aci):
+    """The strongest cell (power, beam, column) among the ``preselect`` columns of most channel-summed power ps in
+    the region [r_a, r_b) (the reference: ties to the lower column; free slots take the first columns outside the
+    region, power -1; then each bin's beams in that order, the first strictly stronger cell wins).
+
+    Fast path: the region's strongest column alone, when no other column's bound n_rx ps can reach its best cell
+    (a tone well above the noise) -- then no other preselected bin can win; else the reference's procedure, with
+    the bins whose bound cannot beat the best cell so far skipped.
+    """
+    n_rx = vr.size
+    neg = np.float32(-1.0)
+    col0 = -1
+    m0 = np.float32(-np.inf)
+    for col in range(r_a, r_b):
+        v = ps[col]
+        if v > m0:
+            m0 = v
+            col0 = col
+    if col0 >= 0:
+        p1, i1 = _beams_of_bin(xs, b, fr, fi, base + col0, n_win, c0, c1, c2, s_r, s_i, vr, vi, acr, aci, neg, 0)
+        fast = True
+        for col in range(r_a, r_b):
+            if col != col0 and not (n_rx * _BOUND * ps[col] < p1):
+                fast = False
+                break
+        if fast:
+            return p1, i1, col0
+    for q in range(preselect):
+        topv[q] = np.float32(-np.inf)
+        top[q] = 0
+    n_top = 0
+    for col in range(r_a, r_b):
+        v = ps[col]
+        if v > topv[preselect - 1]:
+            q = preselect - 1
+            while q > 0 and v > topv[q - 1]:
+                topv[q] = topv[q - 1]
+                top[q] = top[q - 1]
+                q -= 1
+            topv[q] = v
+            top[q] = col
+            n_top = min(n_top + 1, preselect)
+    col = 0
+    while n_top < preselect and col < wd:
+        if col < r_a or col >= r_b:
+            topv[n_top] = neg
+            top[n_top] = col
+            n_top += 1
+        col += 1
+    p1 = neg
+    i1 = 0
+    k1 = top[0]
+    for q in range(preselect):
+        col = top[q]
+        if col < r_a or col >= r_b or n_rx * _BOUND * topv[q] < p1:
+            continue  # outside the region (power -1), or no beam of this bin can beat p1
+        pn, i1 = _beams_of_bin(xs, b, fr, fi, base + col, n_win, c0, c1, c2, s_r, s_i, vr, vi, acr, aci, p1, i1)
+        if pn > p1:
+            p1 = pn
+            k1 = col
+    return p1, i1, k1
+
+
+@njit(**_JIT)
+def _partner(xs, b, fr, fi, s_r, s_i, ps, base, n_t, wd, k1, i1, centre, tol, guard, upper_first, n_win, c0, c1, c2,
+             vr, vi):
+    """The partner of the first peak (column k1, beam i1): the strongest bin of the other sideband in beam i1 at
+    least ``guard`` bins beyond k1 with the pair's mid-frequency within tol + 1/2 of f_m (the reference: the first
+    strongest column; -1 and column 0 if none). Only the columns whose mid-frequency can fit are visited (each
+    tested as the reference does), and of those only the ones whose bound n_rx ps can reach the power of the
+    column of most ps; returns (power, column)."""
+    n_rx = vr.size
+    neg = np.float32(-1.0)
+    k1b = base + k1
+    c_a = max(int(np.floor(2.0 * (centre - tol - 0.5) - k1b)) - base - 1, 0)
+    c_b = min(int(np.ceil(2.0 * (centre + tol + 0.5) - k1b)) - base + 1, wd - 1)
+    seed = -1
+    sv = np.float32(-np.inf)
+    for col in range(c_a, c_b + 1):
+        if _partner_ok(base + col, k1b, col, n_t, centre, tol, guard, upper_first) and ps[col] > sv:
+            sv = ps[col]
+            seed = col
+    p_seed = neg
+    if seed >= 0:
+        p_seed = _beam_power(xs, b, fr, fi, base + seed, n_win, c0, c1, c2, s_r, s_i, i1, vr, vi)
+    p2 = neg
+    k2 = 0
+    for col in range(c_a, c_b + 1):
+        if not _partner_ok(base + col, k1b, col, n_t, centre, tol, guard, upper_first):
+            continue  # power -1: taken only as the first column's value, which p2 already is
+        if col == seed:
+            pw = p_seed
+        elif n_rx * _BOUND * ps[col] < p_seed:
+            continue  # below the seed's power: never the strongest
+        else:
+            pw = _beam_power(xs, b, fr, fi, base + col, n_win, c0, c1, c2, s_r, s_i, i1, vr, vi)
+        if col == 0 or pw > p2:
+            p2 = pw
+            k2 = col
+    return p2, k2
+
+
+@njit(**_JIT)
+def _partner_ok(kk, k1b, col, n_t, centre, tol, guard, upper_first):
+    """Whether bin kk can be the partner of the first peak at bin k1b (the reference's test, in float64)."""
+    ok = kk <= k1b - guard if upper_first else kk >= k1b + guard
+    mid = 0.5 * (kk + k1b)
+    return ok and abs(mid - centre) <= tol + 0.5 and col < n_t
+
+
+@njit(**_JIT)
+def _beam_power(xs, b, fr, fi, k, n_win, c0, c1, c2, s_r, s_i, beam, vr, vi):
+    """|sum_i s_i x_i|^2 of bin k in one beam (acc += s x, complex64 as numba multiplies it)."""
+    _bin_values(xs, b, fr, fi, k, n_win, c0, c1, c2, vr, vi)
+    ar = np.float32(0.0)
+    ai = np.float32(0.0)
+    for i in range(vr.size):
+        sr = s_r[i, beam]
+        si = s_i[i, beam]
+        ar += sr * vr[i] - si * vi[i]
+        ai += sr * vi[i] + si * vr[i]
+    return ar * ar + ai * ai
+
+
+@njit(**_JIT)
 def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_win, c0, c1, c2, centre, tol,
                    bu_r, bu_i, bl_r, bl_i, preselect, guard):
     """Noise and coarse pair search of every chirp and tag window (:func:`localizer.spectrum.measure_peaks`).
@@ -276,7 +428,6 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
     vi = np.empty(n_rx, dtype=np.float32)
     acr = np.empty(n_beams, dtype=np.float32)
     aci = np.empty(n_beams, dtype=np.float32)
-    neg = np.float32(-1.0)
     zero = np.float32(0.0)
     for b in range(bsz):
         for t in range(nt):
@@ -290,99 +441,23 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
                 if separate:
                     _row_powers(lw[b, i], fl_r[i], fl_i[i], base, n_t, n_win, c0, c1, c2, ps_l)
             m_t = _select_kth(ps_u, n_t, n_t // 2, hint[t], work)  # upper middle
-            hint[t] = m_t
+            hint[t] = m_t if not hint[t] == hint[t] else np.float32(0.5) * (hint[t] + m_t)  # a running median
             noise[b, t] = m_t / med32
-            best = neg
+            best = np.float32(-1.0)
             for cand in range(2):
                 upper_first = cand == 0
-                ps = ps_u if upper_first else ps_l
-                edge = centre[t] - tol[t] if upper_first else centre[t] + tol[t]
-                # the preselected bins: the largest channel sums in the region, ties to the lower column; free slots
-                # take the first columns outside it (the reference scans every column with -1 outside the region)
-                r_a, r_b = _region(base, n_t, edge, upper_first)
-                for q in range(preselect):
-                    topv[q] = np.float32(-np.inf)
-                    top[q] = 0
-                n_top = 0
-                for col in range(r_a, r_b):
-                    v = ps[col]
-                    if v > topv[preselect - 1]:
-                        q = preselect - 1
-                        while q > 0 and v > topv[q - 1]:
-                            topv[q] = topv[q - 1]
-                            top[q] = top[q - 1]
-                            q -= 1
-                        topv[q] = v
-                        top[q] = col
-                        n_top = min(n_top + 1, preselect)
-                col = 0
-                while n_top < preselect and col < wd:
-                    if col < r_a or col >= r_b:
-                        topv[n_top] = neg
-                        top[n_top] = col
-                        n_top += 1
-                    col += 1
-                p1 = neg
-                i1 = 0
-                k1 = top[0]
-                for q in range(preselect):
-                    col = top[q]
-                    if col < r_a or col >= r_b or n_rx * _BOUND * topv[q] < p1:
-                        continue  # outside the region (power -1), or no beam of this bin can beat p1
-                    if upper_first:
-                        _bin_values(up, b, fu_r, fu_i, base + col, n_win, c0, c1, c2, vr, vi)
-                        s_r, s_i = bu_r, bu_i
-                    else:
-                        _bin_values(lw, b, fl_r, fl_i, base + col, n_win, c0, c1, c2, vr, vi)
-                        s_r, s_i = bl_r, bl_i
-                    for beam in range(n_beams):
-                        acr[beam] = zero
-                        aci[beam] = zero
-                    for i in range(n_rx):  # acc += x s, complex64 as numba multiplies it, beams in parallel
-                        xr_i = vr[i]
-                        xi_i = vi[i]
-                        for beam in range(n_beams):
-                            acr[beam] += xr_i * s_r[i, beam] - xi_i * s_i[i, beam]
-                            aci[beam] += xr_i * s_i[i, beam] + xi_i * s_r[i, beam]
-                    for beam in range(n_beams):
-                        pw = acr[beam] * acr[beam] + aci[beam] * aci[beam]
-                        if pw > p1:
-                            p1 = pw
-                            i1 = beam
-                            k1 = col
-                # the partner: the strongest bin of the other sideband in the same beam, among the columns whose
-                # mid-frequency with k1 can lie within the tolerance (each still tested as the reference does)
-                k1b = base + k1
-                c_a = max(int(np.floor(2.0 * (centre[t] - tol[t] - 0.5) - k1b)) - base - 1, 0)
-                c_b = min(int(np.ceil(2.0 * (centre[t] + tol[t] + 0.5) - k1b)) - base + 1, wd - 1)
-                p2 = neg
-                k2 = 0
-                if upper_first:
-                    t_r, t_i = bl_r, bl_i
+                if upper_first:  # the first peak's sideband and the partner's
+                    x1, f1r, f1i, s1r, s1i, ps1 = up, fu_r, fu_i, bu_r, bu_i, ps_u
+                    x2, f2r, f2i, s2r, s2i, ps2 = lw, fl_r, fl_i, bl_r, bl_i, ps_l
                 else:
-                    t_r, t_i = bu_r, bu_i
-                for col in range(c_a, c_b + 1):
-                    kk = base + col
-                    ok = kk <= k1b - guard if upper_first else kk >= k1b + guard
-                    mid = 0.5 * (kk + k1b)
-                    ok = ok and abs(mid - centre[t]) <= tol[t] + 0.5 and col < n_t
-                    if not ok:
-                        continue  # pw = -1: taken only as the first column's value, which p2 already is
-                    if upper_first:
-                        _bin_values(lw, b, fl_r, fl_i, kk, n_win, c0, c1, c2, vr, vi)
-                    else:
-                        _bin_values(up, b, fu_r, fu_i, kk, n_win, c0, c1, c2, vr, vi)
-                    ar = zero
-                    ai = zero
-                    for i in range(n_rx):  # acc += s x
-                        sr = t_r[i, i1]
-                        si = t_i[i, i1]
-                        ar += sr * vr[i] - si * vi[i]
-                        ai += sr * vi[i] + si * vr[i]
-                    pw = ar * ar + ai * ai
-                    if col == 0 or pw > p2:
-                        p2 = pw
-                        k2 = col
+                    x1, f1r, f1i, s1r, s1i, ps1 = lw, fl_r, fl_i, bl_r, bl_i, ps_l
+                    x2, f2r, f2i, s2r, s2i, ps2 = up, fu_r, fu_i, bu_r, bu_i, ps_u
+                edge = centre[t] - tol[t] if upper_first else centre[t] + tol[t]
+                r_a, r_b = _region(base, n_t, edge, upper_first)
+                p1, i1, k1 = _first_peak(x1, b, f1r, f1i, s1r, s1i, ps1, base, r_a, r_b, wd, n_win, c0, c1, c2,
+                                         preselect, top, topv, vr, vi, acr, aci)
+                p2, k2 = _partner(x2, b, f2r, f2i, s2r, s2i, ps2, base, n_t, wd, k1, i1, centre[t], tol[t], guard,
+                                  upper_first, n_win, c0, c1, c2, vr, vi)
                 sc = min(p1, p2)
                 if cand == 0 or sc > best:
                     best = sc

@@ -52,7 +52,8 @@ from .tone_fit import (WINDOW_COEFFS, _coeffs, _dirichlet_c, _grid_kernel, _leak
                        refine_direction, refine_frequency, window_kernel)
 
 
-def raw_spectra(samples: np.ndarray, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:
+def raw_spectra(samples: np.ndarray, window: str = "hann", out: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Windowed fast-time FFT of one chirp or a batch, phase referenced to the chirp *start*.
 
     The cheap half of :func:`sideband_spectra`: :func:`measure_peaks` applies the centring and
@@ -64,6 +65,11 @@ def raw_spectra(samples: np.ndarray, window: str = "hann") -> tuple[np.ndarray, 
         IF samples (V), real or complex. Computed in single precision (complex64).
     window : str
         Window name.
+    out : ndarray of complex64, shape (..., n_rx, n_samples // 2 + 1), optional
+        Real samples: the array the spectrum is written into (and returned), e.g. one kept by the
+        caller from block to block. A fresh 17 MB result per 128-chirp block costs the kernel's
+        zeroing of new pages, ~40 % of the FFT's own time (issue 16 item 6); the values are the
+        same (the same pocketfft transform). Ignored for complex samples.
 
     Returns
     -------
@@ -79,8 +85,35 @@ def raw_spectra(samples: np.ndarray, window: str = "hann") -> tuple[np.ndarray, 
         full = sfft.fft(xc if w is None else xc * w, axis=-1)
         return full[..., :nb], np.conj(full[..., (-np.arange(nb)) % n])
     xr = x.astype(np.float32, copy=False)
-    spec = sfft.rfft(xr if w is None else xr * w, axis=-1)
+    spec = _rfft32(xr if w is None else xr * w, out)
     return spec, spec
+
+
+def _rfft32(x: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+    """scipy.fft.rfft of float32 ``x`` along the last axis, into ``out`` when it fits (C-contiguous complex64 of
+    the result's shape): scipy's own pocketfft binding, which takes an output array (scipy.fft.rfft does not)."""
+    if out is not None and _R2C is not None and out.dtype == np.complex64 and out.flags.c_contiguous \
+            and out.shape == x.shape[:-1] + (x.shape[-1] // 2 + 1,) and not np.shares_memory(out, x):
+        return _R2C(x, (x.ndim - 1,), True, 0, out, 1)
+    return sfft.rfft(x, axis=-1)
+
+
+def _r2c_binding():
+    """pocketfft's r2c(a, axes, forward, inorm, out, nthreads), if this scipy has it and it gives scipy.fft.rfft's
+    values bit for bit (checked once); else None (then every call allocates its result)."""
+    try:
+        from scipy.fft._pocketfft import pypocketfft
+
+        r2c = pypocketfft.r2c
+        x = np.cos(np.arange(2 * 24, dtype=np.float32) * np.float32(0.7)).reshape(2, 24)
+        o = np.empty((2, 13), dtype=np.complex64)
+        ok = r2c(x, (1,), True, 0, o, 1) is o and np.array_equal(o, sfft.rfft(x, axis=-1))
+        return r2c if ok else None
+    except Exception:  # a private binding: any change of it falls back to the public call
+        return None
+
+
+_R2C = _r2c_binding()
 
 
 def window_from_rect(rect: np.ndarray, window: str, lo: int, hi: int, out: np.ndarray | None = None) -> np.ndarray:
