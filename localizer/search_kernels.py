@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
 from numba.core.extending import intrinsic
 
 _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
@@ -49,6 +50,24 @@ def _fma32(typingctx, a, b, c):
     def codegen(context, builder, signature, args):
         f = ir.FloatType()
         return builder.call(builder.module.declare_intrinsic("llvm.fma", [f], ir.FunctionType(f, [f, f, f])), args)
+    return sig, codegen
+
+
+@intrinsic
+def _prefetch(typingctx, arr, b, i, j):
+    """Prefetch the cache line of arr[b, i, j] (LLVM's prefetch: read, high locality, data cache); no effect on
+    the values."""
+    sig = types.void(arr, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, list(args[1:]), wraparound=False)
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, i32, i32,
+                                                                                             i32]), "llvm.prefetch.p0")
+        builder.call(fn, [builder.bitcast(ptr, cgutils.voidptr_t), i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
     return sig, codegen
 
 
@@ -130,72 +149,78 @@ def _select_kth(v, nv, kth, hint, work):
 
 
 @njit(**_JIT)
-def _row_powers(xf, fr, fi, base, nk, n_win, c0, c1, c2, ps):
+def _row_powers(xf, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
     """ps[c] += |v_c|^2, c < nk: v_c = (window of the spectrum at bin base + c) x (fr + i fi)[base + c].
 
     xf: one Rx row of the unwindowed spectrum as float32 (re, im interleaved, 2 n_bins); fr, fi: the row's
-    calibration-times-centring factor (n_bins,). The windowed bin is c0 X_k + c1 (X_{k-1} + X_{k+1}) +
-    c2 (X_{k-2} + X_{k+2}) for ``n_win`` = 2 or 3 window terms (c0 X_k for 1, X_k for 0), re and im alike;
-    the product is :func:`_cmul64`'s. One loop per window length, over contiguous data: it vectorizes.
+    calibration-times-centring factor (n_bins,); y: work array (>= 2 nk). The windowed bin is c0 X_k +
+    c1 (X_{k-1} + X_{k+1}) + c2 (X_{k-2} + X_{k+2}) for ``n_win`` = 2 or 3 window terms (c0 X_k for 1,
+    X_k for 0): the same operations on re and im, so it runs over the interleaved floats as one stencil
+    (no shuffles); then the product (:func:`_cmul64`'s) and the power, one deinterleave of y. Both loops
+    run over contiguous data with no branch: they vectorize (8 floats per AVX2 operation).
     """
     f_r = fr[base:base + nk]
     f_i = fi[base:base + nk]
-    if n_win == 2:
-        x = xf[2 * (base - 1):2 * (base + nk + 1)]
-        for c in range(nk):
-            re = c0 * x[2 * c + 2]
-            im = c0 * x[2 * c + 3]
-            re = re + c1 * (x[2 * c] + x[2 * c + 4])
-            im = im + c1 * (x[2 * c + 1] + x[2 * c + 5])
-            vr = _fma32(re, f_r[c], -(im * f_i[c]))
-            vi = _fma32(re, f_i[c], im * f_r[c])
-            ps[c] += vr * vr + vi * vi
-    elif n_win == 3:
-        x = xf[2 * (base - 2):2 * (base + nk + 2)]
-        for c in range(nk):
-            re = c0 * x[2 * c + 4]
-            im = c0 * x[2 * c + 5]
-            re = re + c1 * (x[2 * c + 2] + x[2 * c + 6])
-            im = im + c1 * (x[2 * c + 3] + x[2 * c + 7])
-            re = re + c2 * (x[2 * c] + x[2 * c + 8])
-            im = im + c2 * (x[2 * c + 1] + x[2 * c + 9])
-            vr = _fma32(re, f_r[c], -(im * f_i[c]))
-            vi = _fma32(re, f_i[c], im * f_r[c])
-            ps[c] += vr * vr + vi * vi
-    else:
+    m = 2 * nk
+    if n_win == 0:
         x = xf[2 * base:2 * (base + nk)]
-        for c in range(nk):
-            re = x[2 * c]
-            im = x[2 * c + 1]
-            if n_win == 1:
-                re = c0 * re
-                im = c0 * im
-            vr = _fma32(re, f_r[c], -(im * f_i[c]))
-            vi = _fma32(re, f_i[c], im * f_r[c])
-            ps[c] += vr * vr + vi * vi
+        for j in range(m):
+            y[j] = x[j]
+    elif n_win == 1:
+        x = xf[2 * base:2 * (base + nk)]
+        for j in range(m):
+            y[j] = c0 * x[j]
+    elif n_win == 2:
+        x = xf[2 * (base - 1):2 * (base + nk + 1)]
+        for j in range(m):
+            y[j] = c0 * x[j + 2] + c1 * (x[j] + x[j + 4])
+    else:
+        x = xf[2 * (base - 2):2 * (base + nk + 2)]
+        for j in range(m):
+            y[j] = c0 * x[j + 4] + c1 * (x[j + 2] + x[j + 6]) + c2 * (x[j] + x[j + 8])
+    for c in range(nk):
+        re = y[2 * c]
+        im = y[2 * c + 1]
+        vr = _fma32(re, f_r[c], -(im * f_i[c]))
+        vi = _fma32(re, f_i[c], im * f_r[c])
+        ps[c] += vr * vr + vi * vi
 
 
 @njit(**_JIT)
+def _prefetch_windows(xs, b, lo, nk, reach):
+    """Ask the cache for chirp b's window bins (lo - reach .. lo + nk + reach of every Rx row), one prefetch per
+    64-byte line: read while the chirp before is searched, they are in cache when its turn comes (the block's
+    spectra, 17 MB, are not)."""
+    for i in range(xs.shape[1]):
+        for t in range(lo.size):
+            a = 2 * max(lo[t] - reach, 0)
+            e = min(2 * (lo[t] + nk[t] + reach), xs.shape[2] - 1)
+            for j in range(a, e, 16):
+                _prefetch(xs, b, i, j)
+            _prefetch(xs, b, i, e)
+
+
+@njit(inline="always", **_JIT)
 def _bin_values(xs, b, fr, fi, k, n_win, c0, c1, c2, vr, vi):
     """vr[i] + i vi[i]: bin k of Rx i, windowed and calibrated as in :func:`_row_powers` (xs (B, n_rx, 2 n_bins))."""
+    j = 2 * k
     for i in range(xs.shape[1]):
-        x = xs[b, i]
-        re = x[2 * k]
-        im = x[2 * k + 1]
+        re = xs[b, i, j]
+        im = xs[b, i, j + 1]
         if n_win > 0:
             re = c0 * re
             im = c0 * im
             if n_win > 1:
-                re = re + c1 * (x[2 * k - 2] + x[2 * k + 2])
-                im = im + c1 * (x[2 * k - 1] + x[2 * k + 3])
+                re = re + c1 * (xs[b, i, j - 2] + xs[b, i, j + 2])
+                im = im + c1 * (xs[b, i, j - 1] + xs[b, i, j + 3])
             if n_win > 2:
-                re = re + c2 * (x[2 * k - 4] + x[2 * k + 4])
-                im = im + c2 * (x[2 * k - 3] + x[2 * k + 5])
+                re = re + c2 * (xs[b, i, j - 4] + xs[b, i, j + 4])
+                im = im + c2 * (xs[b, i, j - 3] + xs[b, i, j + 5])
         vr[i] = _fma32(re, fr[i, k], -(im * fi[i, k]))
         vi[i] = _fma32(re, fi[i, k], im * fr[i, k])
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _region(base, n_t, edge, upper_first):
     """Columns [r_a, r_b) of a window (bins base + col, col < n_t) with bin >= edge (upper first) or <= edge."""
     r_a = 0
@@ -218,7 +243,7 @@ def _region(base, n_t, edge, upper_first):
     return r_a, r_b
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _beams_of_bin(xs, b, fr, fi, k, n_win, c0, c1, c2, s_r, s_i, vr, vi, acr, aci, p1, i1):
     """The beamformed powers of bin k (every beam of s (n_rx, n_beams)); returns the first beam stronger than p1
     and its power, or (p1, i1) unchanged. acc += x s in complex64 as numba multiplies it, beams in parallel."""
@@ -249,9 +274,11 @@ def _first_peak(xs, b, fr, fi, s_r, s_i, ps, base, r_a, r_b, wd, n_win, c0, c1, 
     the region [r_a, r_b) (the reference: ties to the lower column; free slots take the first columns outside the
     region, power -1; then each bin's beams in that order, the first strictly stronger cell wins).
 
-    Fast path: the region's strongest column alone, when no other column's bound n_rx ps can reach its best cell
-    (a tone well above the noise) -- then no other preselected bin can win; else the reference's procedure, with
-    the bins whose bound cannot beat the best cell so far skipped.
+    Fast path: the region's strongest column is beamformed first (it is the first preselected one); a column
+    whose bound n_rx ps (Cauchy-Schwarz, |steering| = 1) cannot reach that cell's power can neither win nor
+    precede a column that can, so only the few that can (a tone's main lobe) are ranked and beamformed. Many
+    such columns (no tone) or a NaN: the reference's procedure, skipping the bins whose bound cannot beat the
+    best cell so far.
     """
     n_rx = vr.size
     neg = np.float32(-1.0)
@@ -264,13 +291,42 @@ def _first_peak(xs, b, fr, fi, s_r, s_i, ps, base, r_a, r_b, wd, n_win, c0, c1, 
             col0 = col
     if col0 >= 0:
         p1, i1 = _beams_of_bin(xs, b, fr, fi, base + col0, n_win, c0, c1, c2, s_r, s_i, vr, vi, acr, aci, neg, 0)
-        fast = True
+        k1 = col0
+        p_0 = p1
+        kb = n_rx * _BOUND
+        n_l = 0  # the columns whose bound can reach p_0 (col0 is one): counted branch-free
         for col in range(r_a, r_b):
-            if col != col0 and not (n_rx * _BOUND * ps[col] < p1):
-                fast = False
-                break
-        if fast:
-            return p1, i1, col0
+            n_l += not (kb * ps[col] < p_0)
+        if n_l <= 1:
+            return p1, i1, k1
+        if n_l <= top.size:
+            # those columns precede every other one in the reference's order (their ps is larger), col0 first:
+            # the first ``preselect`` of them, in that order (ps descending, ties to the lower column), are the
+            # preselected bins that can still win; each is beamformed unless its bound falls below p1 by then
+            n_l = 0
+            clean = True
+            for col in range(r_a, r_b):
+                v = ps[col]
+                if col != col0 and not (kb * v < p_0):
+                    clean = clean and v == v
+                    q = n_l
+                    while q > 0 and v > topv[q - 1]:
+                        topv[q] = topv[q - 1]
+                        top[q] = top[q - 1]
+                        q -= 1
+                    topv[q] = v
+                    top[q] = col
+                    n_l += 1
+            if clean:  # (a NaN power is never preselected: the reference's procedure below)
+                for q in range(min(n_l, preselect - 1)):
+                    if kb * topv[q] < p1:
+                        continue
+                    pn, i1 = _beams_of_bin(xs, b, fr, fi, base + top[q], n_win, c0, c1, c2, s_r, s_i, vr, vi, acr,
+                                           aci, p1, i1)
+                    if pn > p1:
+                        p1 = pn
+                        k1 = top[q]
+                return p1, i1, k1
     for q in range(preselect):
         topv[q] = np.float32(-np.inf)
         top[q] = 0
@@ -346,7 +402,7 @@ def _partner(xs, b, fr, fi, s_r, s_i, ps, base, n_t, wd, k1, i1, centre, tol, gu
     return p2, k2
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _partner_ok(kk, k1b, col, n_t, centre, tol, guard, upper_first):
     """Whether bin kk can be the partner of the first peak at bin k1b (the reference's test, in float64)."""
     ok = kk <= k1b - guard if upper_first else kk >= k1b + guard
@@ -354,7 +410,7 @@ def _partner_ok(kk, k1b, col, n_t, centre, tol, guard, upper_first):
     return ok and abs(mid - centre) <= tol + 0.5 and col < n_t
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _beam_power(xs, b, fr, fi, k, n_win, c0, c1, c2, s_r, s_i, beam, vr, vi):
     """|sum_i s_i x_i|^2 of bin k in one beam (acc += s x, complex64 as numba multiplies it)."""
     _bin_values(xs, b, fr, fi, k, n_win, c0, c1, c2, vr, vi)
@@ -422,14 +478,21 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
     ps_l = np.empty(wd, dtype=np.float32) if separate else ps_u
     work = np.empty(2 * wd + 2, dtype=np.float32)
     hint = np.full(nt, np.float32(np.nan), dtype=np.float32)
-    top = np.empty(preselect, dtype=np.int64)
-    topv = np.empty(preselect, dtype=np.float32)
+    top = np.empty(max(preselect, 8), dtype=np.int64)  # >= preselect: _first_peak's ranked columns
+    topv = np.empty(max(preselect, 8), dtype=np.float32)
     vr = np.empty(n_rx, dtype=np.float32)
     vi = np.empty(n_rx, dtype=np.float32)
     acr = np.empty(n_beams, dtype=np.float32)
     aci = np.empty(n_beams, dtype=np.float32)
     zero = np.float32(0.0)
+    y = np.empty(2 * wd, dtype=np.float32)
+    reach = max(n_win - 1, 0)
+    _prefetch_windows(up, 0, lo, nk, reach)
     for b in range(bsz):
+        if b + 1 < bsz:
+            _prefetch_windows(up, b + 1, lo, nk, reach)
+            if separate and lw.ctypes.data != up.ctypes.data:
+                _prefetch_windows(lw, b + 1, lo, nk, reach)
         for t in range(nt):
             n_t = nk[t]
             base = lo[t]
@@ -437,9 +500,9 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
                 ps_u[c] = zero  # 0 + p == p: the channel sum is numpy's, starting from Rx 0
                 ps_l[c] = zero
             for i in range(n_rx):
-                _row_powers(up[b, i], fu_r[i], fu_i[i], base, n_t, n_win, c0, c1, c2, ps_u)
+                _row_powers(up[b, i], fu_r[i], fu_i[i], base, n_t, n_win, c0, c1, c2, ps_u, y)
                 if separate:
-                    _row_powers(lw[b, i], fl_r[i], fl_i[i], base, n_t, n_win, c0, c1, c2, ps_l)
+                    _row_powers(lw[b, i], fl_r[i], fl_i[i], base, n_t, n_win, c0, c1, c2, ps_l, y)
             m_t = _select_kth(ps_u, n_t, n_t // 2, hint[t], work)  # upper middle
             hint[t] = m_t if not hint[t] == hint[t] else np.float32(0.5) * (hint[t] + m_t)  # a running median
             noise[b, t] = m_t / med32
