@@ -37,8 +37,8 @@ from numba.core import cgutils
 from numba.core.extending import intrinsic
 
 _JIT = dict(cache=True, error_model="numpy")  # no fastmath: IEEE arithmetic, as numpy's
-_BRACKET_LO, _BRACKET_HI = 0.94, 1.065  # of the previous chirp's median: holds the next one ~99 % of the time
-_RANK_MAX = 96  # up to this many values in the bracket: selection by counting, else quickselect
+_BRACKET_LO, _BRACKET_HI = 0.88, 1.13  # about the running median: holds the next chirp's ~99 % of the time
+_RANK_MAX = 48  # up to this many values in the bracket: selection by counting, else quickselect
 _BOUND = 1.001  # slack on the Cauchy-Schwarz bound of a beamformed power (float32 rounding is ~1e-6)
 
 
@@ -66,7 +66,7 @@ def _prefetch(typingctx, arr, b, i, j):
         i32 = ir.IntType(32)
         fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [cgutils.voidptr_t, i32, i32,
                                                                                              i32]), "llvm.prefetch.p0")
-        builder.call(fn, [builder.bitcast(ptr, cgutils.voidptr_t), i32(0), i32(3), i32(1)])
+        builder.call(fn, [builder.bitcast(ptr, cgutils.voidptr_t), i32(0), i32(1), i32(1)])
         return context.get_dummy_value()
     return sig, codegen
 
@@ -122,67 +122,100 @@ def _rank_select(w, m, kth):
     return best
 
 
+@njit(inline="always", **_JIT)
+def _gather(src, s0, n, lo, hi, dst, d0):
+    """Count src[s0:s0+n] below lo and copy those in [lo, hi] to dst[d0:] (branch-free; dst needs n + 1 values)."""
+    n_lo = 0
+    m = 0
+    for i in range(n):
+        x = src[s0 + i]
+        n_lo += x < lo
+        dst[d0 + m] = x
+        m += (x >= lo) & (x <= hi)
+    return n_lo, m
+
+
 @njit(**_JIT)
 def _select_kth(v, nv, kth, hint, work):
-    """The kth smallest of v[:nv] (np.partition's), exactly; ``hint`` a guess of it (e.g. the previous chirp's
-    median of the same window; NaN: none).
+    """The kth smallest of v[:nv] (np.partition's, NaN largest), exactly; ``hint`` a guess of it (e.g. a running
+    median of the same window over the chirps before; NaN: none).
 
-    One branch-free pass counts the values below [0.87 hint, 1.15 hint] and gathers those inside; when the
-    kth lies inside and they are few, it is selected among them (:func:`_rank_select`), else by quickselect
-    over all (:func:`_kth_smallest`). ``work`` holds at least nv + 1 values.
+    A branch-free pass counts the values below [0.88 hint, 1.13 hint] and gathers those inside (~55 of 220
+    for a noise floor); when the kth lies among them, the bracket is narrowed around the rank's place by
+    interpolation (the values in it are nearly uniform) to a handful, selected by counting
+    (:func:`_rank_select`). Whatever the pivots, the count below each bracket keeps the rank exact; a
+    bracket that misses falls back to quickselect (:func:`_kth_smallest`). ``work`` holds >= 4 nv + 4 values.
     """
     if hint == hint and hint > 0:
         lo = np.float32(_BRACKET_LO) * hint
         hi = np.float32(_BRACKET_HI) * hint
-        n_lo = 0
-        m = 0
-        for i in range(nv):
-            x = v[i]
-            n_lo += x < lo
-            work[m] = x
-            m += (x >= lo) & (x <= hi)
+        n_lo, m = _gather(v, 0, nv, lo, hi, work, 0)
         if n_lo <= kth < n_lo + m:
+            r = kth - n_lo
+            base = 0
+            for _ in range(3):
+                if m <= 12:
+                    break
+                f = (r + 0.5) / m
+                d = max(3.0, np.sqrt(m)) / m
+                p_a = np.float32(lo + (hi - lo) * max(f - d, 0.0))
+                p_b = np.float32(lo + (hi - lo) * min(f + d, 1.0))
+                c, m2 = _gather(work, base, m, p_a, p_b, work, base + m)
+                if not (c <= r < c + m2):
+                    break  # keep the bracket (any pivot keeps the count exact, a missed one just costs time)
+                base += m
+                m = m2
+                r -= c
+                lo = p_a
+                hi = p_b
             if m <= _RANK_MAX:
-                return _rank_select(work, m, kth - n_lo)
-            return _kth_smallest(work[:m], kth - n_lo, work[m:m + m])
+                return _rank_select(work[base:base + m], m, r)
+            return _kth_smallest(work[base:base + m], r, work[base + m:base + 2 * m])
     return _kth_smallest(v[:nv], kth, work)
 
 
-@njit(**_JIT)
-def _row_powers(xf, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
-    """ps[c] += |v_c|^2, c < nk: v_c = (window of the spectrum at bin base + c) x (fr + i fi)[base + c].
+@njit(inline="always", **_JIT)
+def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
+    """ps[c] += |v_c|^2, c < nk: v_c = (window of Rx i's spectrum at bin base + c) x (fr + i fi)[i, base + c].
 
-    xf: one Rx row of the unwindowed spectrum as float32 (re, im interleaved, 2 n_bins); fr, fi: the row's
-    calibration-times-centring factor (n_bins,); y: work array (>= 2 nk). The windowed bin is c0 X_k +
+    xs (B, n_rx, 2 n_bins): the unwindowed spectra as float32 (re, im interleaved); fr, fi (n_rx, n_bins): the
+    calibration-times-centring factors; y: work array (>= 2 nk). The windowed bin is c0 X_k +
     c1 (X_{k-1} + X_{k+1}) + c2 (X_{k-2} + X_{k+2}) for ``n_win`` = 2 or 3 window terms (c0 X_k for 1,
     X_k for 0): the same operations on re and im, so it runs over the interleaved floats as one stencil
     (no shuffles); then the product (:func:`_cmul64`'s) and the power, one deinterleave of y. Both loops
-    run over contiguous data with no branch: they vectorize (8 floats per AVX2 operation).
+    run over contiguous data with no branch and unsigned indices (no negative-index wrap, no array views
+    and their reference counts): they vectorize (8 floats per AVX2 operation).
     """
-    f_r = fr[base:base + nk]
-    f_i = fi[base:base + nk]
-    m = 2 * nk
+    ub = np.uint64(b)
+    ui = np.uint64(i)
+    one = np.uint64(1)
+    two = np.uint64(2)
+    m = np.uint64(2 * nk)
     if n_win == 0:
-        x = xf[2 * base:2 * (base + nk)]
+        o = np.uint64(2 * base)
         for j in range(m):
-            y[j] = x[j]
+            y[j] = xs[ub, ui, o + j]
     elif n_win == 1:
-        x = xf[2 * base:2 * (base + nk)]
+        o = np.uint64(2 * base)
         for j in range(m):
-            y[j] = c0 * x[j]
+            y[j] = c0 * xs[ub, ui, o + j]
     elif n_win == 2:
-        x = xf[2 * (base - 1):2 * (base + nk + 1)]
+        o = np.uint64(2 * (base - 1))
         for j in range(m):
-            y[j] = c0 * x[j + 2] + c1 * (x[j] + x[j + 4])
+            y[j] = c0 * xs[ub, ui, o + j + two] + c1 * (xs[ub, ui, o + j] + xs[ub, ui, o + j + np.uint64(4)])
     else:
-        x = xf[2 * (base - 2):2 * (base + nk + 2)]
+        o = np.uint64(2 * (base - 2))
         for j in range(m):
-            y[j] = c0 * x[j + 4] + c1 * (x[j + 2] + x[j + 6]) + c2 * (x[j] + x[j + 8])
-    for c in range(nk):
-        re = y[2 * c]
-        im = y[2 * c + 1]
-        vr = _fma32(re, f_r[c], -(im * f_i[c]))
-        vi = _fma32(re, f_i[c], im * f_r[c])
+            y[j] = (c0 * xs[ub, ui, o + j + np.uint64(4)] + c1 * (xs[ub, ui, o + j + two] + xs[ub, ui, o + j + np.uint64(6)])
+                    + c2 * (xs[ub, ui, o + j] + xs[ub, ui, o + j + np.uint64(8)]))
+    f0 = np.uint64(base)
+    for c in range(np.uint64(nk)):
+        re = y[two * c]
+        im = y[two * c + one]
+        a = fr[ui, f0 + c]
+        q = fi[ui, f0 + c]
+        vr = _fma32(re, a, -(im * q))
+        vi = _fma32(re, q, im * a)
         ps[c] += vr * vr + vi * vi
 
 
@@ -476,7 +509,7 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
     med32 = np.float32(med)
     ps_u = np.empty(wd, dtype=np.float32)
     ps_l = np.empty(wd, dtype=np.float32) if separate else ps_u
-    work = np.empty(2 * wd + 2, dtype=np.float32)
+    work = np.empty(4 * wd + 4, dtype=np.float32)
     hint = np.full(nt, np.float32(np.nan), dtype=np.float32)
     top = np.empty(max(preselect, 8), dtype=np.int64)  # >= preselect: _first_peak's ranked columns
     topv = np.empty(max(preselect, 8), dtype=np.float32)
@@ -500,27 +533,28 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
                 ps_u[c] = zero  # 0 + p == p: the channel sum is numpy's, starting from Rx 0
                 ps_l[c] = zero
             for i in range(n_rx):
-                _row_powers(up[b, i], fu_r[i], fu_i[i], base, n_t, n_win, c0, c1, c2, ps_u, y)
+                _row_powers(up, b, i, fu_r, fu_i, base, n_t, n_win, c0, c1, c2, ps_u, y)
                 if separate:
-                    _row_powers(lw[b, i], fl_r[i], fl_i[i], base, n_t, n_win, c0, c1, c2, ps_l, y)
+                    _row_powers(lw, b, i, fl_r, fl_i, base, n_t, n_win, c0, c1, c2, ps_l, y)
             m_t = _select_kth(ps_u, n_t, n_t // 2, hint[t], work)  # upper middle
             hint[t] = m_t if not hint[t] == hint[t] else np.float32(0.5) * (hint[t] + m_t)  # a running median
             noise[b, t] = m_t / med32
             best = np.float32(-1.0)
             for cand in range(2):
                 upper_first = cand == 0
-                if upper_first:  # the first peak's sideband and the partner's
-                    x1, f1r, f1i, s1r, s1i, ps1 = up, fu_r, fu_i, bu_r, bu_i, ps_u
-                    x2, f2r, f2i, s2r, s2i, ps2 = lw, fl_r, fl_i, bl_r, bl_i, ps_l
-                else:
-                    x1, f1r, f1i, s1r, s1i, ps1 = lw, fl_r, fl_i, bl_r, bl_i, ps_l
-                    x2, f2r, f2i, s2r, s2i, ps2 = up, fu_r, fu_i, bu_r, bu_i, ps_u
                 edge = centre[t] - tol[t] if upper_first else centre[t] + tol[t]
                 r_a, r_b = _region(base, n_t, edge, upper_first)
-                p1, i1, k1 = _first_peak(x1, b, f1r, f1i, s1r, s1i, ps1, base, r_a, r_b, wd, n_win, c0, c1, c2,
-                                         preselect, top, topv, vr, vi, acr, aci)
-                p2, k2 = _partner(x2, b, f2r, f2i, s2r, s2i, ps2, base, n_t, wd, k1, i1, centre[t], tol[t], guard,
-                                  upper_first, n_win, c0, c1, c2, vr, vi)
+                # the first peak's sideband and the partner's (no array aliases: each costs reference counting)
+                if upper_first:
+                    p1, i1, k1 = _first_peak(up, b, fu_r, fu_i, bu_r, bu_i, ps_u, base, r_a, r_b, wd, n_win, c0, c1,
+                                             c2, preselect, top, topv, vr, vi, acr, aci)
+                    p2, k2 = _partner(lw, b, fl_r, fl_i, bl_r, bl_i, ps_l, base, n_t, wd, k1, i1, centre[t], tol[t],
+                                      guard, upper_first, n_win, c0, c1, c2, vr, vi)
+                else:
+                    p1, i1, k1 = _first_peak(lw, b, fl_r, fl_i, bl_r, bl_i, ps_l, base, r_a, r_b, wd, n_win, c0, c1,
+                                             c2, preselect, top, topv, vr, vi, acr, aci)
+                    p2, k2 = _partner(up, b, fu_r, fu_i, bu_r, bu_i, ps_u, base, n_t, wd, k1, i1, centre[t], tol[t],
+                                      guard, upper_first, n_win, c0, c1, c2, vr, vi)
                 sc = min(p1, p2)
                 if cand == 0 or sc > best:
                     best = sc
