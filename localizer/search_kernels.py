@@ -174,7 +174,7 @@ def _select_kth(v, nv, kth, hint, work):
     return _kth_smallest(v[:nv], kth, work)
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
     """ps[c] += |v_c|^2, c < nk: v_c = (window of Rx i's spectrum at bin base + c) x (fr + i fi)[i, base + c].
 
@@ -272,7 +272,7 @@ def _region(base, n_t, edge, upper_first):
     return r_a, r_b
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _beams_of_bin(xs, b, fr, fi, k, n_win, c0, c1, c2, s_r, s_i, vr, vi, acr, aci, p1, i1):
     """The beamformed powers of bin k (every beam of s (n_rx, n_beams)); returns the first beam stronger than p1
     and its power, or (p1, i1) unchanged. acc += x s in complex64 as numba multiplies it, beams in parallel."""
@@ -439,7 +439,7 @@ def _partner_ok(kk, k1b, col, n_t, centre, tol, guard, upper_first):
     return ok and abs(mid - centre) <= tol + 0.5 and col < n_t
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _beam_power(xs, b, fr, fi, k, n_win, c0, c1, c2, s_r, s_i, beam, vr, vi):
     """|sum_i s_i x_i|^2 of bin k in one beam (acc += s x, complex64 as numba multiplies it)."""
     _bin_values(xs, b, fr, fi, k, n_win, c0, c1, c2, vr, vi)

@@ -413,9 +413,12 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         ``upper`` and ``lower`` are the unwindowed spectra: the search window's bins are derived from
         them (:func:`window_from_rect`, the same arithmetic; the pipeline's one-FFT path).
     compiled : bool
-        Fit the peaks with the compiled kernel (:func:`localizer.tone_fit.fit_peaks_compiled`, numba);
-        False: the numpy reference (:func:`localizer.tone_fit.fit_peaks_reference`). Same results to
-        ~1e-15 relative (the order of floating-point sums differs).
+        Search with :func:`localizer.search_kernels.search_windows` (with ``preselect``; numba: the
+        same decisions and noise bit for bit, computing only the powers and the few complex bins its
+        pruned search reads) and fit the peaks with the compiled kernel
+        (:func:`localizer.tone_fit.fit_peaks_compiled`); False: the numpy reference
+        (:func:`localizer.tone_fit.fit_peaks_reference`). Same results to ~1e-15 relative (the order
+        of floating-point sums differs).
 
     Returns
     -------
