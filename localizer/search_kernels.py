@@ -9,13 +9,20 @@ materialising them (issue 16 item 6, docs/localizer.md "Speed"):
    with FMA, as numpy computes it on x86-64-v3) and |.|^2 summed over the Rx in order -- one
    vectorized pass per Rx row over contiguous float32 data (:func:`_row_powers`);
 2. the noise per beamformed bin, the median of those powers over the window (:func:`_select_kth`: an
-   exact selection that brackets the median by the previous chirp's value, with quickselect as the
-   fallback);
-3. the pair search: the ``preselect`` bins of most power, their 24 beams, the partner in the same
-   beam. Only the few bins it reads get their complex values (:func:`_bin_values`, the same
-   arithmetic as step 1): the preselected bins whose power bound n_rx * sum|x|^2 (Cauchy-Schwarz,
-   |steering| = 1) can still beat the best cell, and the partner bins whose mid-frequency lies
-   within the tolerance of f_m (a few bins once the tag is tracked).
+   exact selection from a bracket about the running median of the same window over the chirps
+   before, narrowed by interpolation; quickselect when the bracket misses);
+3. the pair search (:func:`_first_peak`, :func:`_partner`): the ``preselect`` bins of most power,
+   their 24 beams, the partner in the same beam. Only the few bins it reads get their complex values
+   (:func:`_bin_values`, the same arithmetic as step 1): the bins whose power bound n_rx * sum|x|^2
+   (Cauchy-Schwarz, |steering| = 1) can still reach the best cell -- a tone's main lobe -- and the
+   partner bins whose mid-frequency can lie within the tolerance of f_m (~9 once the tag is tracked).
+
+Why fused and pruned (issue 16 item 6): the unfused kernels wrote the calibrated complex bins of
+every window (7 MB of fresh pages per 128-chirp block) and beamformed the partner over the whole
+window; the channel-summed powers are all the noise and the preselection need. Why the loop
+shapes: the windowed bin's stencil is the same on re and im, so it runs over the interleaved floats
+(no deinterleaving shuffles); indices are unsigned and no array views are made in the loops
+(negative-index wrapping blocks vectorization; a view's reference count is an atomic add).
 
 Every value is the numpy reference's bit for bit (the same float32 operations in the same order,
 only vectorized across bins or beams); the pruning skips only cells that cannot be chosen, so the
