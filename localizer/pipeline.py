@@ -437,9 +437,11 @@ class Localizer:
             # one unwindowed FFT; the search window's bins follow from it by a short convolution. Its result goes
             # into an array kept from block to block (a fresh one costs the zeroing of its pages)
             shape = xa.shape[:-1] + (self.n // 2 + 1,)
-            if self._spec_out is None or self._spec_out.shape != shape:
-                self._spec_out = np.empty(shape, dtype=np.complex64)
-            refine = raw_spectra(xa, "rect", out=self._spec_out)
+            buf = self._spec_out
+            if buf is None or buf.shape[1:] != shape[1:] or buf.shape[0] < shape[0]:
+                self._spec_out = buf = None  # the old one is released first: never two at once
+                self._spec_out = buf = np.empty(shape, dtype=np.complex64)
+            refine = raw_spectra(xa, "rect", out=buf[:shape[0]])  # a shorter block uses the array's head
             upper, lower = refine
         else:
             upper, lower = raw_spectra(xa, self.config.window)

@@ -15,7 +15,7 @@ materialising them (issue 16 item 6, docs/localizer.md "Speed"):
    their 24 beams, the partner in the same beam. Only the few bins it reads get their complex values
    (:func:`_bin_values`, the same arithmetic as step 1): the bins whose power bound n_rx * sum|x|^2
    (Cauchy-Schwarz, |steering| = 1) can still reach the best cell -- a tone's main lobe -- and the
-   partner bins whose mid-frequency can lie within the tolerance of f_m (~9 once the tag is tracked).
+   partner bins whose mid-frequency can lie within the tolerance of f_m (~10 once the tag is tracked).
 
 Why fused and pruned (issue 16 item 6): the unfused kernels wrote the calibrated complex bins of
 every window (7 MB of fresh pages per 128-chirp block) and beamformed the partner over the whole
