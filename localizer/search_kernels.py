@@ -151,7 +151,7 @@ def _select_kth(v, nv, kth, hint, work):
     for a noise floor); when the kth lies among them, the bracket is narrowed around the rank's place by
     interpolation (the values in it are nearly uniform) to a handful, selected by counting
     (:func:`_rank_select`). Whatever the pivots, the count below each bracket keeps the rank exact; a
-    bracket that misses falls back to quickselect (:func:`_kth_smallest`). ``work`` holds >= 4 nv + 4 values.
+    bracket that misses falls back to quickselect (:func:`_kth_smallest`). ``work`` holds >= 6 nv + 6 values.
     """
     if hint == hint and hint > 0:
         lo = np.float32(_BRACKET_LO) * hint
@@ -168,8 +168,8 @@ def _select_kth(v, nv, kth, hint, work):
                 p_a = np.float32(lo + (hi - lo) * max(f - d, 0.0))
                 p_b = np.float32(lo + (hi - lo) * min(f + d, 1.0))
                 c, m2 = _gather(work, base, m, p_a, p_b, work, base + m)
-                if not (c <= r < c + m2):
-                    break  # keep the bracket (any pivot keeps the count exact, a missed one just costs time)
+                if not (c <= r < c + m2) or m2 >= m:
+                    break  # keep the bracket (any pivot keeps the count exact; a miss or no progress costs time)
                 base += m
                 m = m2
                 r -= c
@@ -330,10 +330,10 @@ def _first_peak(xs, b, fr, fi, s_r, s_i, ps, base, r_a, r_b, wd, n_win, c0, c1, 
         k1 = col0
         p_0 = p1
         kb = n_rx * _BOUND
-        n_l = 0  # the columns whose bound can reach p_0 (col0 is one): counted branch-free
+        n_l = 0  # the other columns whose bound can reach p_0: counted branch-free
         for col in range(r_a, r_b):
-            n_l += not (kb * ps[col] < p_0)
-        if n_l <= 1:
+            n_l += (col != col0) & (not (kb * ps[col] < p_0))
+        if n_l == 0:
             return p1, i1, k1
         if n_l <= top.size:
             # those columns precede every other one in the reference's order (their ps is larger), col0 first:
@@ -512,7 +512,7 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
     med32 = np.float32(med)
     ps_u = np.empty(wd, dtype=np.float32)
     ps_l = np.empty(wd, dtype=np.float32) if separate else ps_u
-    work = np.empty(4 * wd + 4, dtype=np.float32)
+    work = np.empty(6 * wd + 6, dtype=np.float32)  # _select_kth's brackets
     hint = np.full(nt, np.float32(np.nan), dtype=np.float32)
     top = np.empty(max(preselect, 8), dtype=np.int64)  # >= preselect: _first_peak's ranked columns
     topv = np.empty(max(preselect, 8), dtype=np.float32)

@@ -64,7 +64,7 @@ def test_bracketed_median_is_np_partition():
     from localizer.search_kernels import _select_kth
 
     rng = np.random.default_rng(11)
-    work = np.empty(4 * 400 + 4, dtype=np.float32)
+    work = np.empty(6 * 400 + 6, dtype=np.float32)
     for n in (1, 2, 5, 13, 64, 220, 400):
         v = (rng.chisquare(16, n) / 16).astype(np.float32)
         v[: n // 4] = v[-1]  # ties
@@ -75,6 +75,8 @@ def test_bracketed_median_is_np_partition():
             assert _select_kth(v, n, k, np.float32(hint), work) == true, (n, hint)
         for kth in {0, n - 1, n // 3}:
             assert _select_kth(v, n, kth, np.float32(np.median(v)), work) == np.partition(v, kth)[kth]
+    flat = np.full(400, 0.75, dtype=np.float32)  # all in every bracket: the narrowing makes no progress
+    assert _select_kth(flat, 400, 200, np.float32(0.75), work) == np.float32(0.75)
 
 
 def test_spectrum_into_a_kept_array_is_the_same_spectrum():
