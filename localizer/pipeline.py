@@ -299,7 +299,7 @@ class Localizer:
         self.tag_array = [TagArrayState() for _ in self.tags]
         self.n_chirps = 0
         self.n_imbalanced = 0  # chirps whose sideband pair failed the power-balance gate
-        self._spec_out: np.ndarray | None = None  # the unwindowed spectra's array, reused by every block (process_block)
+        self._spec_out: np.ndarray | None = None  # the unwindowed spectra's array, kept for every block
         self.enbw = enbw_bins(config.window, n)
         # beamformed windowed-bin SNR minus the per-channel rectangular-window SNR (dB)
         self.snr_offset_db = 10 * math.log10(profile.n_rx) - 10 * math.log10(self.enbw)

@@ -188,8 +188,8 @@ def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
     xs (B, n_rx, 2 n_bins): the unwindowed spectra as float32 (re, im interleaved); fr, fi (n_rx, n_bins): the
     calibration-times-centring factors; y: work array (>= 2 nk). The windowed bin is c0 X_k +
     c1 (X_{k-1} + X_{k+1}) + c2 (X_{k-2} + X_{k+2}) for ``n_win`` = 2 or 3 window terms (X_k for 0; the
-    cosine-sum windows have 2 or 3, :data:`localizer.tone_fit.WINDOW_COEFFS`): the same operations on re and im, so it runs over the interleaved floats as one stencil
-    (no shuffles); then the product (:func:`_cmul64`'s) and the power, one deinterleave of y. Both loops
+    cosine-sum windows have 2 or 3, :data:`localizer.tone_fit.WINDOW_COEFFS`): the same operations on re
+    and im, so it runs over the interleaved floats as one stencil (no shuffles); then the product (:func:`_cmul64`'s) and the power, one deinterleave of y. Both loops
     run over contiguous data with no branch and unsigned indices (no negative-index wrap, no array views
     and their reference counts): they vectorize (8 floats per AVX2 operation).
     """
@@ -209,7 +209,8 @@ def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
     else:
         o = np.uint64(2 * (base - 2))
         for j in range(m):
-            y[j] = (c0 * xs[ub, ui, o + j + np.uint64(4)] + c1 * (xs[ub, ui, o + j + two] + xs[ub, ui, o + j + np.uint64(6)])
+            y[j] = (c0 * xs[ub, ui, o + j + np.uint64(4)]
+                    + c1 * (xs[ub, ui, o + j + two] + xs[ub, ui, o + j + np.uint64(6)])
                     + c2 * (xs[ub, ui, o + j] + xs[ub, ui, o + j + np.uint64(8)]))
     f0 = np.uint64(base)
     for c in range(np.uint64(nk)):
