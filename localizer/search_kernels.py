@@ -182,8 +182,8 @@ def _select_kth(v, nv, kth, hint, work):
 
 
 @njit(**_JIT)
-def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
-    """ps[c] += |v_c|^2, c < nk: v_c = (window of Rx i's spectrum at bin base + c) x (fr + i fi)[i, base + c].
+def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, t, y):
+    """ps[t, c] += |v_c|^2, c < nk: v_c = (window of Rx i's spectrum at bin base + c) x (fr + i fi)[i, base + c].
 
     xs (B, n_rx, 2 n_bins): the unwindowed spectra as float32 (re, im interleaved); fr, fi (n_rx, n_bins): the
     calibration-times-centring factors; y: work array (>= 2 nk). The windowed bin is c0 X_k +
@@ -213,6 +213,7 @@ def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
                     + c1 * (xs[ub, ui, o + j + two] + xs[ub, ui, o + j + np.uint64(6)])
                     + c2 * (xs[ub, ui, o + j] + xs[ub, ui, o + j + np.uint64(8)]))
     f0 = np.uint64(base)
+    ut = np.uint64(t)
     for c in range(np.uint64(nk)):
         re = y[two * c]
         im = y[two * c + one]
@@ -220,7 +221,7 @@ def _row_powers(xs, b, i, fr, fi, base, nk, n_win, c0, c1, c2, ps, y):
         q = fi[ui, f0 + c]
         vr = _fma32(re, a, -(im * q))
         vi = _fma32(re, q, im * a)
-        ps[c] += vr * vr + vi * vi
+        ps[ut, c] += vr * vr + vi * vi
 
 
 @njit(**_JIT)
@@ -511,8 +512,8 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
     sg_o = np.ones((bsz, nt), dtype=np.int64)
     noise = np.empty((bsz, nt), dtype=np.float32)
     med32 = np.float32(med)
-    ps_u = np.empty(wd, dtype=np.float32)
-    ps_l = np.empty(wd, dtype=np.float32) if separate else ps_u
+    ps_u2 = np.empty((nt, wd), dtype=np.float32)
+    ps_l2 = np.empty((nt, wd), dtype=np.float32) if separate else ps_u2
     work = np.empty(6 * wd + 6, dtype=np.float32)  # _select_kth's brackets
     hint = np.full(nt, np.float32(np.nan), dtype=np.float32)
     top = np.empty(max(preselect, 8), dtype=np.int64)  # >= preselect: _first_peak's ranked columns
@@ -530,16 +531,18 @@ def search_windows(up, lw, fu_r, fu_i, fl_r, fl_i, lo, nk, wd, separate, med, n_
             _prefetch_windows(up, b + 1, lo, nk, reach)
             if separate and lw.ctypes.data != up.ctypes.data:
                 _prefetch_windows(lw, b + 1, lo, nk, reach)
+        ps_u2[:, :] = zero
+        ps_l2[:, :] = zero
+        for i in range(n_rx):  # one sweep along each Rx row through all the windows
+            for t in range(nt):
+                _row_powers(up, b, i, fu_r, fu_i, lo[t], nk[t], n_win, c0, c1, c2, ps_u2, t, y)
+                if separate:
+                    _row_powers(lw, b, i, fl_r, fl_i, lo[t], nk[t], n_win, c0, c1, c2, ps_l2, t, y)
         for t in range(nt):
             n_t = nk[t]
             base = lo[t]
-            for c in range(n_t):
-                ps_u[c] = zero  # 0 + p == p: the channel sum is numpy's, starting from Rx 0
-                ps_l[c] = zero
-            for i in range(n_rx):
-                _row_powers(up, b, i, fu_r, fu_i, base, n_t, n_win, c0, c1, c2, ps_u, y)
-                if separate:
-                    _row_powers(lw, b, i, fl_r, fl_i, base, n_t, n_win, c0, c1, c2, ps_l, y)
+            ps_u = ps_u2[t]
+            ps_l = ps_l2[t]
             m_t = _select_kth(ps_u, n_t, n_t // 2, hint[t], work)  # upper middle
             hint[t] = m_t if not hint[t] == hint[t] else np.float32(0.5) * (hint[t] + m_t)  # a running median
             noise[b, t] = m_t / med32
