@@ -306,6 +306,7 @@ class Localizer:
         self.tag_array = [TagArrayState() for _ in self.tags]
         self.n_chirps = 0
         self.n_imbalanced = 0  # chirps whose sideband pair failed the power-balance gate
+        self._spec_out: np.ndarray | None = None  # the unwindowed spectra's array, kept for every block
         self.enbw = enbw_bins(config.window, n)
         # beamformed windowed-bin SNR minus the per-channel rectangular-window SNR (dB)
         self.snr_offset_db = 10 * math.log10(profile.n_rx) - 10 * math.log10(self.enbw)
@@ -440,8 +441,14 @@ class Localizer:
         refine = None
         from_rect = self.config.refine_window == "rect" and self.config.window != "rect"
         if from_rect:
-            # one unwindowed FFT; the search window's bins follow from it by a short convolution
-            refine = raw_spectra(xa, "rect")
+            # one unwindowed FFT; the search window's bins follow from it by a short convolution. Its result goes
+            # into an array kept from block to block (a fresh one costs the zeroing of its pages)
+            shape = xa.shape[:-1] + (self.n // 2 + 1,)
+            buf = self._spec_out
+            if buf is None or buf.shape[1:] != shape[1:] or buf.shape[0] < shape[0]:
+                self._spec_out = buf = None  # the old one is released first: never two at once
+                self._spec_out = buf = np.empty(shape, dtype=np.complex64)
+            refine = raw_spectra(xa, "rect", out=buf[:shape[0]])  # a shorter block uses the array's head
             upper, lower = refine
         else:
             upper, lower = raw_spectra(xa, self.config.window)
