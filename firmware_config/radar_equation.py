@@ -37,12 +37,13 @@ bistatic radar equation).
 from __future__ import annotations
 
 import numpy as np
-from scipy import constants
 
-C0 = constants.c
-"""Speed of light in vacuum (m/s), :data:`scipy.constants.c`."""
-K_BOLTZMANN = constants.k
-"""Boltzmann constant (J/K), :data:`scipy.constants.k`."""
+# exact by the definition of the SI (2019); written out rather than imported from scipy.constants, whose
+# import (~0.3 s: it loads numpy.testing) every command would pay. tests/test_radar_equation.py checks both.
+C0 = 299_792_458.0
+"""Speed of light in vacuum (m/s), exact (SI), equal to :data:`scipy.constants.c`."""
+K_BOLTZMANN = 1.380649e-23
+"""Boltzmann constant (J/K), exact (SI), equal to :data:`scipy.constants.k`."""
 T0_K = 290.0
 """Reference temperature of the noise-figure definition (K), IEEE Std 161: ``k T0`` = −173.98 dBm/Hz."""
 

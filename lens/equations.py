@@ -42,8 +42,6 @@ import math
 import warnings
 from dataclasses import dataclass
 
-from scipy.optimize import brentq
-
 from .errors import LensError, LensWarning
 
 RADIUS_RULES = ("eq13", "back_focal_distance", "effective_focal_length")
@@ -449,6 +447,8 @@ def lens_geometry(eps_r: float, focal_length_m: float, aperture_m: float, rim_m:
         r_hi *= 2.0
         if r_hi > 1e6 * a:  # pragma: no cover - unreachable for finite inputs
             raise LensError(f"cannot reach a {label} of {focal_length_m!r} m", "focal_length_m", focal_length_m, "finite")
+    from scipy.optimize import brentq  # on use: every CLI process imports this module, few solve a lens
+
     radius = brentq(resid, r_lo, r_hi, xtol=1e-15, rtol=1e-13, maxiter=200)
     return _build(eps_r, radius, aperture_m, rim_m, edge_thickness_m, center_thickness_m, focal_length_m,
                   radius_from, wavelength_m)

@@ -161,3 +161,12 @@ def test_coverage_angle_of_known_pattern():
     # a side lobe above half does not count if a dip below half separates it
     v2 = np.where(abs(ang) < 0.1, 1.0, 0.2) + np.where(abs(ang - 0.5) < 0.05, 0.8, 0.0)
     assert L.coverage_angle_rad(ang, v2) == pytest.approx(0.2, abs=2e-3)
+
+
+def test_physical_constants_are_scipys():
+    """C0 and k are written out (exact SI values, no scipy.constants import per command): they equal scipy's."""
+    from scipy import constants
+
+    from firmware_config.radar_equation import C0, K_BOLTZMANN
+
+    assert C0 == constants.c and K_BOLTZMANN == constants.k
