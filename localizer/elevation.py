@@ -190,8 +190,9 @@ class ElevationTracker:
     n_rx: int = 8
 
     compiled_startup = True
-    """The start-up's :func:`~localizer.algorithm1.algorithm1` runs its compiled loop (the same results);
-    False: its Python reference loop."""
+    """The start-up runs compiled (:func:`localizer.startup_kernels.startup_core`: the same results,
+    ~10x faster); False: its Python reference (:meth:`_initialise_reference`, with the Python loop of
+    :func:`~localizer.algorithm1.algorithm1`)."""
 
     def __post_init__(self) -> None:
         self.reset()
@@ -262,6 +263,62 @@ class ElevationTracker:
 
     # -- initialisation ------------------------------------------------------------------------
     def _initialise(self) -> list[ElevationOutput]:
+        """Settle the velocity branch from the buffered chirps and start the filters (or restart)."""
+        if self.compiled_startup:
+            out = self._initialise_compiled()
+            if out is not None:
+                return out
+        return self._initialise_reference()
+
+    def _reject_start(self) -> list[ElevationOutput]:
+        """No branch makes the Doppler-corrected ranges consistent: release the older half, start again later."""
+        self.n_restarts += 1
+        self.n_branch_rejects += 1
+        half = len(self.buffer) // 2
+        out = [ElevationOutput(b[0], math.nan, math.nan, b[3], False, b[5], math.nan)
+               for b in self.buffer[:half] if b[5] >= 0]
+        self.buffer = self.buffer[half:]
+        return out
+
+    def _initialise_compiled(self) -> list[ElevationOutput] | None:
+        """:meth:`_initialise_reference` on :func:`localizer.startup_kernels.startup_core`; None: the kernel
+        leaves this buffer (fewer than 8 usable chirps, non-finite values) to the reference."""
+        from . import startup_kernels as S
+        buf = self.buffer
+        a = np.array(buf, dtype=float)
+        t, th, r, snr = (np.ascontiguousarray(a[:, i]) for i in (0, 2, 3, 4))
+        tx, idx = a[:, 1].astype(np.int64), a[:, 5].astype(np.int64)
+        n = t.size
+        ok, vi, rng, se, sig = np.empty(n, np.bool_), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        res = np.empty(S.N_RESULTS)
+        S.startup_core(t, tx, th, r, snr, idx, S.startup_params(self), ok, vi, rng, se, sig, res)
+        status = res[S.R_STATUS]
+        if status < 0:
+            return None
+        if status == 0:
+            return self._reject_start()
+        r_last, v_now, acc, e_last, e_rate = (float(res[i]) for i in (S.R_RLAST, S.R_VNOW, S.R_ACC, S.R_ELAST,
+                                                                      S.R_ERATE))
+        self.recent.extend(zip(t[ok].tolist(), r[ok].tolist(), vi[ok].tolist()))
+        rs, ps = self._sigmas(float(res[S.R_SNR]))
+        p0 = (rs / math.sqrt(len(buf))) ** 2 + 1e-6
+        self.radial = RadialKalman(x=[r_last, v_now, acc], P=[[p0, 0.0, 0.0], [0.0, 0.02 ** 2, 0.0], [0.0, 0.0, 4.0]],
+                                   t_s=float(t[-1]), jerk_psd=self.config.jerk_psd)
+        self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
+                                    t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
+        self.prev_beta_rate = self.k_phase * v_now
+        self.last = {}
+        good = [b for b in buf if not math.isnan(b[2])]
+        for b in good:
+            self.last[b[1]] = (b[0], b[2])
+        self.prev = (good[-1][1], good[-1][0], good[-1][2])
+        out = [ElevationOutput(b[0], s_, v_, r_, False, b[5], r_, g_)
+               for b, s_, v_, r_, g_ in zip(buf, se.tolist(), vi.tolist(), rng.tolist(), sig.tolist()) if b[5] >= 0]
+        self.buffer = []
+        return out
+
+    def _initialise_reference(self) -> list[ElevationOutput]:
+        """The start-up in Python and numpy (the reference of :meth:`_initialise_compiled`)."""
         buf = self.buffer
         t = np.array([b[0] for b in buf])
         tx = np.array([b[1] for b in buf])

@@ -68,6 +68,7 @@ def test_a_wrong_running_branch_is_still_restarted(monkeypatch):
         return (j + 1 if len(calls) == 1 else j), m
 
     monkeypatch.setattr(ElevationTracker, "_branch", first_one_off)
+    monkeypatch.setattr(ElevationTracker, "compiled_startup", False)  # _branch is the Python reference's
     trk = _tracker()
     outs = _replay(trk, t, tx, th, r_meas, np.full(n, 30.0))
     idx = np.array([o.index for o in outs])
