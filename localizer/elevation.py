@@ -113,7 +113,7 @@ class ElevationConfig:
     robust_gap_unwrap: bool = True
 
 
-@dataclass
+@dataclass(slots=True)
 class ElevationOutput:
     """One chirp's result from :class:`ElevationTracker`.
 

@@ -154,7 +154,7 @@ class PipelineConfig:
     max_sideband_imbalance_db: float = 6.0
 
 
-@dataclass
+@dataclass(slots=True)
 class Fix:
     """One tag's 3D position on one chirp (SI and degrees, radar frame).
 
