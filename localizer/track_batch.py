@@ -123,20 +123,20 @@ def track_block(loc, pk: Any, t_s: np.ndarray, tx_index: np.ndarray, idx_all: np
 
         lists: list = []
 
-        def before(k: int, ti: int = ti, tr: Any = tr, ks: np.ndarray = ks, keys: np.ndarray = keys,
+        def before(k0: int, k1: int, ti: int = ti, tr: Any = tr, ks: np.ndarray = ks, keys: np.ndarray = keys,
                    lists: list = lists) -> None:
-            # the Python reference takes this chirp: its measurement waits in pending, as in the reference loop
+            # the Python reference takes chirps k0..k1-1: their measurements wait in pending, as in the reference loop
             if not lists:  # this tag's columns as Python floats, once per block
-                lists.extend([ks.tolist(), keys.tolist(), t_act.tolist(), tx_act.tolist()]
-                             + [a[:, ti].tolist() for a in (u_a, snr_a, fm_a, theta, sr_a, su_a)]
-                             + [truth_m[idx_all, ti].tolist() if truth_m is not None else None])
-            ksl, keyl, tl, txl, ul, snl, fml, thl, srl, sul, trl = lists
-            bi, key = ksl[k], keyl[k]
-            if key < 0:
-                return
-            truth = tuple(trl[bi]) if trl is not None else (math.nan, math.nan, math.nan)
-            tr.pending[key] = PendingMeasurement(tl[bi], txl[bi], ul[bi], snl[bi], fml[bi], truth, thl[bi], ti, srl[bi],
-                                                 sul[bi])
+                lists.append(keys.tolist())
+                lists.extend(a[ks].tolist() for a in (t_act, tx_act))
+                lists.extend(a[ks, ti].tolist() for a in (u_a, snr_a, fm_a))
+                lists.append(list(map(tuple, truth_m[idx_all[ks], ti].tolist())) if truth_m is not None
+                             else [(math.nan, math.nan, math.nan)] * ks.size)
+                lists.extend(a[ks, ti].tolist() for a in (theta, sr_a, su_a))
+            pend = tr.pending
+            for key, t_, tx_, u_, sn_, fm_, tru_, th_, sr_, su_ in zip(*(c[k0:k1] for c in lists)):
+                if key >= 0:
+                    pend[key] = PendingMeasurement(t_, tx_, u_, sn_, fm_, tru_, th_, ti, sr_, su_)
 
         out, valid, py = update_stream(tr.elevation, t_mid[ks], role[ks], np.where(meas, theta_t[ks, ti], np.nan),
                                        r_a[ks, ti], snr_a[ks, ti], keys, before)
@@ -160,8 +160,8 @@ def update_stream(trk, t: np.ndarray, role: np.ndarray, theta: np.ndarray, r_mea
         Updated in place (its state afterwards is the reference's).
     t, role, theta, r_meas, snr_db, index : ndarray, shape (K,)
         The arguments of each ``update`` call (theta NaN for a rejected chirp).
-    before : callable(k), optional
-        Called before the Python reference takes chirp k.
+    before : callable(k0, k1), optional
+        Called before the Python reference takes chirps k0..k1-1.
 
     Returns
     -------
@@ -199,8 +199,7 @@ def update_stream(trk, t: np.ndarray, role: np.ndarray, theta: np.ndarray, r_mea
             j = _buffer_run(trk, t, k)
             if j > k:
                 if before is not None:
-                    for kk in range(k, j):
-                        before(kk)
+                    before(k, j)
                 trk.buffer.extend(zip(t[k:j].tolist(), role[k:j].tolist(), theta[k:j].tolist(), r_meas[k:j].tolist(),
                                       snr_db[k:j].tolist(), np.asarray(index[k:j]).tolist()))
                 trk.last_t = float(t[j - 1])
@@ -208,7 +207,7 @@ def update_stream(trk, t: np.ndarray, role: np.ndarray, theta: np.ndarray, r_mea
                 continue
         # the Python reference for this chirp (start-up, gap, bias alarm, restart)
         if before is not None:
-            before(k)
+            before(k, k + 1)
         py.append((k, trk.update(float(t[k]), int(role[k]), float(theta[k]), float(r_meas[k]), float(snr_db[k]),
                                  int(index[k]))))
         k += 1

@@ -80,23 +80,16 @@ def tracker_params(trk) -> np.ndarray:
 def pack_tracker(trk, s: np.ndarray, hist: np.ndarray) -> None:
     """Copy an initialised :class:`ElevationTracker`'s state into ``s`` (N_STATE) and ``hist`` (N_HIST)."""
     kf, ef = trk.radial, trk.elev
-    s[KX:KX + 3] = kf.x
-    s[KP:KP + 9] = kf.P[0] + kf.P[1] + kf.P[2]
-    s[KT] = kf.t_s
-    s[EX:EX + 2] = ef.x
-    s[EP:EP + 4] = ef.P[0] + ef.P[1]
-    s[ET] = ef.t_s
-    s[LAST:LAST + 6] = 0.0
+    last = [0.0] * 6
     for r, (t, th) in trk.last.items():
-        s[LAST + 3 * r:LAST + 3 * r + 3] = (1.0, t, th)
-    s[PREV:PREV + 4] = (0.0, 0.0, 0.0, 0.0) if trk.prev is None else (1.0,) + tuple(trk.prev)
-    s[PBR:PBR + 2] = (0.0, 0.0) if trk.prev_beta_rate is None else (1.0, trk.prev_beta_rate)
-    s[BNM], s[NB], s[NR], s[ND] = trk.beta_noise_median, trk.noise_beta, trk.noise_range, trk.noise_delta
-    s[IM], s[IN] = trk.innov_mean, trk.innov_n
-    s[LT:LT + 2] = (0.0, 0.0) if trk.last_t is None else (1.0, trk.last_t)
-    s[NEXC] = 0.0
-    h = trk.beta_hist
-    s[HN] = len(h)
+        last[3 * r:3 * r + 3] = (1.0, t, th)
+    prev, pbr, lt, h = trk.prev, trk.prev_beta_rate, trk.last_t, trk.beta_hist
+    # one list in the layout of the KX... constants, copied at once
+    s[:] = (list(kf.x) + kf.P[0] + kf.P[1] + kf.P[2] + [kf.t_s] + list(ef.x) + ef.P[0] + ef.P[1] + [ef.t_s] + last
+            + ([0.0, 0.0, 0.0, 0.0] if prev is None else [1.0, prev[0], prev[1], prev[2]])
+            + ([0.0, 0.0] if pbr is None else [1.0, pbr])
+            + [trk.beta_noise_median, trk.noise_beta, trk.noise_range, trk.noise_delta, trk.innov_mean, trk.innov_n]
+            + ([0.0, 0.0] if lt is None else [1.0, lt]) + [0.0, len(h)])
     hist[:len(h)] = h
 
 
