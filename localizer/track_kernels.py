@@ -13,7 +13,8 @@ arithmetic on explicit state arrays, one call each per block:
   tag's chirps of the block, state packed as in :func:`pack_tracker`; it returns to Python on every
   rare event -- a gap, a running-bias alarm (the branch re-check), a restart -- *before* changing
   any state for that chirp, and the Python reference then handles the chirp; the start-up
-  (:meth:`ElevationTracker._initialise`) and flush stay in Python;
+  (:meth:`ElevationTracker._initialise`, its numeric core compiled in :mod:`localizer.startup_kernels`)
+  and flush are Python's;
 * :func:`fix_columns`: the virtual-array azimuth (:meth:`TagArrayState.pair_u`, :func:`combine_u`),
   the position solve (:func:`localizer.tracker.solve_positions`) and the angles and sigmas of the
   fixes.
