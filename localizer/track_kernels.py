@@ -126,17 +126,60 @@ def _nearest(meas, pred):
 
 
 @njit(**_HELP)
-def _kth(a, n, k):
-    """The k-th smallest of a[:n] (n <= N_HIST), by insertion sort of a copy (np.sort costs seconds to compile)."""
-    w = np.empty(N_HIST)
+def _hist_sort(hist, srt, n):
+    """srt[:n] = sorted(hist[:n]) by insertion sort (np.sort costs seconds to compile); srt[N_HIST] = 1.0 if
+    no value is NaN (the copy can then be kept sorted incrementally, :func:`_hist_push`), else 0.0."""
+    ok = 1.0
     for i in range(n):
-        v = a[i]
+        v = hist[i]
+        if math.isnan(v):
+            ok = 0.0
         j = i
-        while j > 0 and w[j - 1] > v:
-            w[j] = w[j - 1]
+        while j > 0 and srt[j - 1] > v:
+            srt[j] = srt[j - 1]
             j -= 1
-        w[j] = v
-    return w[k]
+        srt[j] = v
+    srt[N_HIST] = ok
+
+
+@njit(**_HELP)
+def _hist_push(hist, srt, n, value):
+    """Append ``value`` to the beta-noise history hist[:n] (the last N_HIST) and return (n, sorted(hist)[n // 2]).
+
+    ``srt`` (N_HIST + 1) holds a sorted copy of the history, valid while srt[N_HIST] = 1: the oldest
+    value is removed from it and the new one inserted (the same multiset, so the same order
+    statistic as sorting the history each chirp); otherwise it is rebuilt by :func:`_hist_sort`.
+    """
+    full = n == N_HIST
+    old = hist[0]
+    if full:
+        for j in range(N_HIST - 1):
+            hist[j] = hist[j + 1]
+        hist[N_HIST - 1] = value
+    else:
+        hist[n] = value
+        n += 1
+    keep = srt[N_HIST] != 0.0 and not math.isnan(value)
+    if keep and full:
+        p = -1
+        for i in range(N_HIST):
+            if srt[i] == old:
+                p = i
+                break
+        if p < 0:
+            keep = False
+        else:
+            for i in range(p, N_HIST - 1):
+                srt[i] = srt[i + 1]
+    if keep:
+        j = n - 1
+        while j > 0 and srt[j - 1] > value:
+            srt[j] = srt[j - 1]
+            j -= 1
+        srt[j] = value
+    else:
+        _hist_sort(hist, srt, n)
+    return n, srt[n // 2]
 
 
 @njit(**_HELP)
@@ -256,10 +299,11 @@ def _delta(s, tx, t, theta, beta, c):
 
 
 @njit(**_HELP)
-def _step(s, hist, c, t, tx, theta, r_meas, snr_db, out):
+def _step(s, hist, srt, c, t, tx, theta, r_meas, snr_db, out):
     """ElevationTracker._step on the packed state; False (state partly changed) where Python must decide.
 
-    ``out`` receives (sin_el, v, range, exception, range_chirp, sigma_sin).
+    ``out`` receives (sin_el, v, range, exception, range_chirp, sigma_sin); ``srt`` is the sorted copy of
+    ``hist`` (:func:`_hist_push`).
     """
     scale = 10.0 ** (-(snr_db - 20.0) / 20.0)
     rs = c[C_RS] * scale
@@ -318,16 +362,9 @@ def _step(s, hist, c, t, tx, theta, r_meas, snr_db, out):
                 s[KP + 8] += (dv / tc) ** two
         y, s_pred = _kf_innovation(s, h0, h1, h2, b - e_term, 0.0)
         s[NB] = _adapt(s[NB], y, s_pred, (PI / 2) ** 2, c[C_NA])
-        n_h = int(s[HN])
-        if n_h == N_HIST:
-            for j in range(N_HIST - 1):
-                hist[j] = hist[j + 1]
-            hist[N_HIST - 1] = abs(y)
-        else:
-            hist[n_h] = abs(y)
-            n_h += 1
-            s[HN] = n_h
-        s[BNM] = _kth(hist, n_h, n_h // 2) * 1.4826  # sorted(hist)[n // 2]
+        n_h, med = _hist_push(hist, srt, int(s[HN]), abs(y))
+        s[HN] = n_h
+        s[BNM] = med * 1.4826  # sorted(hist)[n // 2]
         if not (noisy and abs(y) > c[C_GATE]):
             _kf_update(s, h0, h1, h2, b - e_term, r_beta)
         s[PBR], s[PBR + 1] = 1.0, (b - e_term) / dt
@@ -401,6 +438,9 @@ def run_elevation(s, hist, c, t, role, theta, r_meas, snr_db, k0, out, valid):
     """
     snap = np.empty(N_STATE)
     snap_h = np.empty(N_HIST)
+    srt = np.empty(N_HIST + 1)  # the beta-noise history sorted (its median), kept up to date chirp by chirp (local:
+    # a chirp handed back to Python leaves with the function)
+    _hist_sort(hist, srt, int(s[HN]))
     n = t.size
     for k in range(k0, n):
         tk = t[k]
@@ -417,7 +457,7 @@ def run_elevation(s, hist, c, t, role, theta, r_meas, snr_db, k0, out, valid):
         for j in range(N_HIST):
             snap_h[j] = hist[j]
         s[LT], s[LT + 1] = 1.0, tk
-        if not _step(s, hist, c, tk, role[k], theta[k], r_meas[k], snr_db[k], out[k]):
+        if not _step(s, hist, srt, c, tk, role[k], theta[k], r_meas[k], snr_db[k], out[k]):
             for j in range(N_STATE):
                 s[j] = snap[j]
             for j in range(N_HIST):

@@ -134,3 +134,31 @@ def test_noisy_moving_start_ups_equal_the_reference(seed):
     t, tx, th, r, snr = _motion(80, rng.uniform(-3, 3), acc=rng.uniform(-8, 8), sin_deg=rng.uniform(-6, 6),
                                 seed=seed, sigma_r=0.02)
     _compare(_fill(_tracker(), t + 1.7, tx, th, r, snr))
+
+
+def test_the_kernels_running_median_of_the_beta_noise_equals_sorting_each_chirp():
+    # run_elevation keeps the beta-noise history sorted incrementally (track_kernels._hist_push): its median
+    # must be sorted(history)[n // 2] on every chirp, with ties, and again once a NaN has left the window
+    from numba import njit
+
+    from localizer.track_kernels import N_HIST, _hist_push, _hist_sort
+
+    @njit(cache=False)
+    def run(values, out):
+        hist = np.empty(N_HIST)
+        srt = np.empty(N_HIST + 1)
+        _hist_sort(hist, srt, 0)
+        n = 0
+        for i in range(values.size):
+            n, out[i] = _hist_push(hist, srt, n, values[i])
+
+    rng = np.random.default_rng(9)
+    vals = np.round(np.abs(rng.normal(0.0, 0.3, 400)), 2)  # many ties
+    vals[250] = np.nan
+    got = np.empty(vals.size)
+    run(vals, got)
+    for i in range(vals.size):
+        window = vals[max(0, i + 1 - N_HIST):i + 1]
+        if np.isnan(window).any():
+            continue
+        assert got[i] == sorted(window.tolist())[window.size // 2], i
