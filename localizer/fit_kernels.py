@@ -247,7 +247,7 @@ def _project_row(v, q_l, qc_l, t_d, out):
 
 @njit(**_JIT)
 def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak, known, rect_var_den, rows,
-              upper, a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn):
+              upper, sweep, a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn):
     """Fit every peak of a block: :func:`localizer.tone_fit.fit_peaks_reference`, pair by pair.
 
     Parameters
@@ -276,6 +276,9 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         Chirp of each peak (>= 0).
     upper : ndarray of bool, shape (P,)
         Upper-sideband peaks.
+    sweep : float
+        B_s / f_c: the leakage test's tones at each channel's beat frequency
+        (:func:`localizer.tone_fit.channel_offsets`); 0: one frequency for all channels.
     a, phr, phi : ndarray of float
         Refinement window coefficients and cos, sin (pi m / n).
     ct, st : ndarray of float
@@ -347,8 +350,9 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                 jo[n_jo] = j
                 n_jo += 1
                 break
-    pko = np.empty(nd, dtype=np.complex128)
-    pkq = np.empty(nd, dtype=np.complex128)
+    pko = np.empty((n_rx, nd), dtype=np.complex128)
+    pkq = np.empty((n_rx, nd), dtype=np.complex128)
+    pkk = np.empty(nd, dtype=np.complex128)
     t_d = np.empty(q_l.shape[1], dtype=np.complex128)
     thr = 1.0 + 4.0 / math.sqrt(dof)
     paired = npk > 0
@@ -424,13 +428,13 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                     s = 0j
                     for jj in range(jo.size):
                         s += proj[b, jo[jj]] * k[jo[jj]]
-                    pkq[b] = s
+                    pkk[b] = s
                 for i in range(n_rx):
                     wi = av[q, i] * (conv[p, i] if upper[q] != upper[p] else 1.0 + 0j)
                     for j in range(nj):
                         zf[e, i, j] -= wi * k[span - h + j]
                     for b in range(nd):
-                        cz[e, i, b] -= wi * pkq[b]
+                        cz[e, i, b] -= wi * pkk[b]
         # stage 1 (real sampling, or known tones removed): each sideband leaks into its partner's bins, so the
         # partner's fitted tone is subtracted, and the fit repeated from where it was
         if (npair == 2 and deflate) or known:
@@ -454,23 +458,41 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         # the test, in the leakage coefficients' space: c = proj (z - y_p K_p - conv y_q K_q) per channel
         for e in range(npair):
             p = pk[e]
-            _kernel_row(x_o[p], span, n, a, phr, phi, ct, st, k)
-            if npair == 2:
-                q = pk[1 - e]
-                _kernel_row((k0[q] + x_o[q]) - k0[p], span, n, a, phr, phi, ct, st, kp)
-            for b in range(nd):
-                s = 0j
-                s2 = 0j
-                for jj in range(jo.size):
-                    s += proj[b, jo[jj]] * k[jo[jj]]
-                    s2 += proj[b, jo[jj]] * kp[jo[jj]]
-                pko[b] = s
-                pkq[b] = s2
+            q = pk[1 - e]
+            # each channel's tone at its own beat frequency (tone_fit.channel_offsets) when sweep != 0: one kernel
+            # row per channel, else one for all
+            n_row = n_rx if sweep != 0.0 else 1
+            kbp = 0.0
+            kbq = 0.0
             for i in range(n_rx):
-                for b in range(nd):
-                    s = cz[e, i, b] - ys[p, i] * pko[b]
+                kbp += kappa[p, i]
+                kbq += kappa[q, i] if npair == 2 else 0.0
+            kbp /= n_rx
+            kbq /= n_rx
+            for i in range(n_row):
+                dxp = 0.0
+                dxq = 0.0
+                if sweep != 0.0:
+                    dxp = (-sweep / (2 * math.pi)) * (kappa[p, i] - kbp) * u_o[p]
                     if npair == 2:
-                        s -= (ys[pk[1 - e], i] * conv[p, i]) * pkq[b]
+                        dxq = (-sweep / (2 * math.pi)) * (kappa[q, i] - kbq) * u_o[q]
+                _kernel_row(x_o[p] + dxp, span, n, a, phr, phi, ct, st, k)
+                if npair == 2:
+                    _kernel_row(((k0[q] + x_o[q]) + dxq) - k0[p], span, n, a, phr, phi, ct, st, kp)
+                for b in range(nd):
+                    s = 0j
+                    s2 = 0j
+                    for jj in range(jo.size):
+                        s += proj[b, jo[jj]] * k[jo[jj]]
+                        s2 += proj[b, jo[jj]] * kp[jo[jj]]
+                    pko[i, b] = s
+                    pkq[i, b] = s2
+            for i in range(n_rx):
+                r_i = i if sweep != 0.0 else 0
+                for b in range(nd):
+                    s = cz[e, i, b] - ys[p, i] * pko[r_i, b]
+                    if npair == 2:
+                        s -= (ys[pk[1 - e], i] * conv[p, i]) * pkq[r_i, b]
                     coef[i, b] = s
             lp = 0.0
             for i in range(n_rx):
@@ -543,14 +565,14 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
 
 @njit(**_JIT)
 def fit_and_store(zs, k0, u0, kappa, partner, conv, noise, rows, upper, col, n, iterations, h, deflate, use_leak,
-                  rect_var_den, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o):
+                  rect_var_den, sweep, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o):
     """:func:`fit_peaks` on the peaks of :func:`localizer.peak_kernels.detect_peaks`, and the results written
     (frequency Hz, direction cosine, phase, SNR dB against noise plus the leakage left, measured leakage dB)
     into ``*_o[0]`` (upper) and ``*_o[1]`` (lower), shape (2, B, n_tags), at chirp rows[p] and column col[p // 2]."""
     npk, n_rx, _ = zs.shape
     (a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn) = consts
     x, u, amp, lm, lr = fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak,
-                                  use_leak, rect_var_den, rows, upper, a, phr, phi, ct, st, proj, gram, n_out, q_l,
+                                  use_leak, rect_var_den, rows, upper, sweep, a, phr, phi, ct, st, proj, gram, n_out, q_l,
                                   qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn)
     for p in range(npk):
         e = 0 if upper[p] else 1

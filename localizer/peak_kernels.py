@@ -59,7 +59,7 @@ def gather_bins(r_up, r_lo, rows, k0, upper_peak, span, g_u, g_l, cvec):
 
 
 def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up, r_lo, g_u, g_l, cvec, ugrid, xr,
-                   wavelength_m, conv_u, conv_l, paired, deflate, use_leak, span, n, iterations, h, rect_var_den,
+                   wavelength_m, conv_u, conv_l, paired, deflate, use_leak, span, n, iterations, h, rect_var_den, sweep,
                    sample_rate_hz, k0c, consts, det_o, f_o, u_o, ph_o, snr_o, leak_o):
     """Detection, peak bins, fit and results of :func:`localizer.spectrum.measure_peaks` after :func:`localizer.search_kernels.search_windows`.
 
@@ -81,7 +81,7 @@ def detect_and_fit(score, i1, k1, k2, sgnf, noise_a, lo, tags, min_snr_db, r_up,
         conv_u, conv_l, paired, span, det_o)
     if zs.shape[0]:
         fit_and_store(zs, k0, u0, kappa, partner, conv, noise, rows, upper, col, n, iterations, h, deflate and paired,
-                      use_leak, rect_var_den, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o)
+                      use_leak, rect_var_den, sweep, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o)
 
 
 @njit(**_JIT)

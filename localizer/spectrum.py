@@ -354,7 +354,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                   iterations: int = 3, calibration: np.ndarray | None = None, centred: bool = True,
                   refine: tuple[np.ndarray, np.ndarray] | None = None, refine_window: str | None = None,
                   deflate: bool = True, preselect: int = 4, leakage_span: int = 12, compiled: bool = True,
-                  search_from_rect: bool = False) -> PeakPairs:
+                  search_from_rect: bool = False, sweep_fraction: float = 0.0) -> PeakPairs:
     """Find and interpolate every tag's two sideband peaks in a batch of chirps.
 
     Parameters
@@ -413,6 +413,12 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     search_from_rect : bool
         ``upper`` and ``lower`` are the unwindowed spectra: the search window's bins are derived from
         them (:func:`window_from_rect`, the same arithmetic; the pipeline's one-FFT path).
+    sweep_fraction : float
+        B_s / f_c: the bandwidth swept over the N samples (chirp slope times N / f_S) over the
+        centre frequency. With it the leakage test models each Rx channel's tone at that channel's
+        beat frequency (:func:`localizer.tone_fit.channel_offsets`: the Rx positions shift the delay,
+        hence the beat frequency, by a few thousandths of a bin), which a strong clean tag otherwise
+        leaves in the outer bins as a false "leakage"; 0: one beat frequency for all channels.
     compiled : bool
         Search with :func:`localizer.search_kernels.search_windows` (with ``preselect``; numba: the
         same decisions and noise bit for bit, computing only the powers and the few complex bins its
@@ -491,7 +497,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
                 tol_a[:, 0].astype(float), bur, bui, blr, bli, int(preselect), int(guard_bins))
             return _detect_and_fit_compiled(out, res, cand, noise_a, lo_a[:, 0], tags, min_snr_db, refine, upper,
                                             lower, gu, gl, cvec, ugrid, xr, wavelength_m, g, same, deflate, use_leak,
-                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz)
+                                            span, n_samples, iterations, h, window, refine_window, sample_rate_hz,
+                                            float(sweep_fraction))
         if n_win:  # the numpy search reads windowed arrays
             upper, lower = _windowed_windows(upper, lower, window, windows, half_bins)
             same = lower is upper
@@ -613,7 +620,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         conv = np.where(sgn[partner][:, None] < 0, (g / np.conj(g))[None, :], (np.conj(g) / g)[None, :])
     fit = fit_peaks_compiled if compiled else fit_peaks_reference
     x, u, amp, leak_meas, leak_ratio = fit(zs, k0, u, kappa, partner, conv, noise, n_samples, window, search_window,
-                                           iterations, h, same and deflate, use_leak, rows_p, sgn < 0)
+                                           iterations, h, same and deflate, use_leak, rows_p, sgn < 0, float(sweep_fraction))
     k0c = _peak_gain(int(n_samples), search_window)  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise * (1.0 + leak_ratio), 1e-30))
@@ -629,7 +636,7 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
 
 def _detect_and_fit_compiled(out, res, cand, noise_a, los, tags, min_snr_db, refine, upper, lower, gu, gl, cvec, ugrid,
                              xr, wavelength_m, g, same, deflate, use_leak, span, n_samples, iterations, h, window,
-                             refine_window, sample_rate_hz) -> PeakPairs:
+                             refine_window, sample_rate_hz, sweep) -> PeakPairs:
     """The compiled rest of :func:`measure_peaks` after the pair search (:func:`localizer.peak_kernels.detect_and_fit`)."""
     from .peak_kernels import detect_and_fit
     from .tone_fit import _compiled_constants, _mean_square
@@ -641,7 +648,7 @@ def _detect_and_fit_compiled(out, res, cand, noise_a, los, tags, min_snr_db, ref
     detect_and_fit(*cand, noise_a, los.astype(np.int64), np.array(tags, dtype=np.int64), float(min_snr_db),
                    c(r_up, dtype=np.complex64), c(r_lo, dtype=np.complex64), c(gu[:, 0]), c(gl[:, 0]), cvec, ugrid, xr,
                    float(wavelength_m), conv_u, conv_l, bool(same), bool(deflate), bool(use_leak), int(span),
-                   int(n_samples), int(iterations), int(h), float(g.size * _mean_square(search_window)),
+                   int(n_samples), int(iterations), int(h), float(g.size * _mean_square(search_window)), float(sweep),
                    float(sample_rate_hz), _peak_gain(int(n_samples), search_window),
                    _compiled_constants(int(n_samples), fit_window, int(h), int(span), bool(use_leak)),
                    out.detected, *res)  # the results are written into out's arrays (views of res)

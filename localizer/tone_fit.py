@@ -341,7 +341,7 @@ def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iteration
 def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
                         conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
                         h: int, deflate: bool, use_leak: bool, rows: np.ndarray | None = None,
-                        upper: np.ndarray | None = None
+                        upper: np.ndarray | None = None, sweep: float = 0.0
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The interpolation stage of :func:`localizer.spectrum.measure_peaks` for a block of peaks, in numpy.
 
@@ -382,6 +382,9 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         Chirp of each peak (default: every peak its own chirp, no other tags' tones).
     upper : ndarray of bool, shape (P,), optional
         Whether each peak is an upper sideband (needed with ``rows``).
+    sweep : float
+        B_s / f_c: the bandwidth swept over the N samples over the centre frequency (0: one beat
+        frequency for all channels); the test's tones at each channel's beat frequency (:func:`channel_offsets`).
 
     Returns
     -------
@@ -438,10 +441,13 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         n_out = int(outer.sum())
         dof = proj.shape[0] * n_rx
         # the test: the peak's and its partner's tones removed with their per-channel amplitudes y
-        resid = zs - y[:, :, None] * window_kernel(x[:, None] - jspan, n, window)[:, None, :]
+        # each channel's tone at its own beat frequency (:func:`channel_offsets`; none with sweep = 0)
+        dxc = channel_offsets(kappa, u, sweep)[:, :, None]
+        resid = zs - y[:, :, None] * window_kernel(x[:, None, None] + dxc - jspan, n, window)
         if paired:
-            kq = window_kernel((k0[partner] + x[partner])[:, None] - (k0[:, None] + jspan), n, window)
-            resid = resid - (y[partner] * conv)[:, :, None] * kq[:, None, :]
+            kq = window_kernel((k0[partner] + x[partner])[:, None, None] + dxc[partner] - (k0[:, None, None] + jspan),
+                               n, window)
+            resid = resid - (y[partner] * conv)[:, :, None] * kq
         coef = resid @ proj.T  # (P, n_rx, D)
         fitted = coef @ basis[outer].T
         lp = np.sum(fitted.real ** 2 + fitted.imag ** 2, axis=(1, 2))  # fitted leakage power, outer bins
@@ -463,6 +469,31 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         # what is left below the test's threshold stays in the floor
         leak_ratio = np.where(on, 0.0, np.maximum(excess - 1.0, 0.0) * dof / (n_rx * n_out))
     return x, u, amp, leak_meas, leak_ratio
+
+
+def channel_offsets(kappa: np.ndarray, u: np.ndarray, sweep: float) -> np.ndarray:
+    """Each Rx channel's beat-frequency offset from the array's mean (bins), shape (P, n_rx).
+
+    Rx n's path differs by x_n u from the reference's, so its delay by dtau_n and its beat
+    frequency by S dtau_n (S the chirp slope): in bins, B_s dtau_n with B_s = S N / f_S the bandwidth
+    swept over the N samples. The same delay gives the steering phase -kappa_n u = 2 pi f_c dtau_n
+    (either sideband: both flip sign together), so the offset is -(B_s / f_c) kappa_n u / (2 pi);
+    the mean over the channels is the fitted frequency itself. A few thousandths of a bin at 15 deg for
+    8 Rx at lambda/2 and B_s / f_c ~ 1 %, it leaves a residual in the leakage test's outer bins that
+    stands out of the noise above ~50 dB per-chirp SNR (docs/localizer.md "Clutter leakage"). Known from
+    the geometry, it adds no degree of freedom: the test's noise law is unchanged.
+
+    Parameters
+    ----------
+    kappa : ndarray, shape (P, n_rx)
+        -sign 2 pi x_n / lambda (rad per unit direction cosine).
+    u : ndarray, shape (P,)
+        Direction cosines.
+    sweep : float
+        B_s / f_c (dimensionless).
+    """
+    kc = kappa - kappa.mean(axis=1, keepdims=True)
+    return (-sweep / (2 * np.pi)) * kc * np.asarray(u, dtype=float)[:, None]
 
 
 def known_pairs(rows: np.ndarray, upper: np.ndarray, partner: np.ndarray, paired: bool, freq: np.ndarray,
@@ -509,7 +540,7 @@ def _mean_square(window: str) -> float:
 def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
                        conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
                        h: int, deflate: bool, use_leak: bool, rows: np.ndarray | None = None,
-                       upper: np.ndarray | None = None
+                       upper: np.ndarray | None = None, sweep: float = 0.0
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`fit_peaks_reference`, compiled (:func:`localizer.fit_kernels.fit_peaks`; same arguments and results)."""
     from .fit_kernels import fit_peaks  # numba: imported (and compiled or loaded from its cache) on first use
@@ -523,7 +554,7 @@ def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np
     return fit_peaks(c(zs, dtype=np.complex128), c(k0, dtype=float), c(u0, dtype=float), c(kappa, dtype=float),
                      c(partner, dtype=np.int64), c(conv, dtype=np.complex128), c(noise, dtype=np.float32), int(n),
                      int(iterations), int(h), bool(deflate), bool(use_leak), known,
-                     float(n_rx * _mean_square(search_window)), rows, upper,
+                     float(n_rx * _mean_square(search_window)), rows, upper, float(sweep),
                      *_compiled_constants(int(n), window, int(h), int(span), bool(use_leak)))
 
 
