@@ -6,7 +6,8 @@ decisions and noise figures bit for bit (the complex64 products reproduce numpy'
 the same fitted frequencies, direction cosines, phases and SNRs to ~1e-12 (only the order of the
 double-precision sums differs). Cases: real sampling with a strong clutter tone (the leakage model's
 joint fit fires), a calibration with phases (separate lower-sideband bins), complex sampling (no
-partner deflation), and a Hann refinement window (no leakage model, three-term kernel).
+partner deflation), a Hann refinement window (no leakage model, three-term kernel), and the leakage
+test with each channel's tone at its own beat frequency (``sweep_fraction``).
 """
 
 from __future__ import annotations
@@ -45,24 +46,27 @@ def _chirps(complex_sampling=False, gains=None, seed=0):
     return np.array(out)
 
 
-def _both(x, refine_window="rect", calibration=None):
+def _both(x, refine_window="rect", calibration=None, sweep_fraction=0.0):
     up, lo = raw_spectra(x)
     ref = raw_spectra(x, refine_window)
-    kw = dict(centred=False, refine=ref, refine_window=refine_window, calibration=calibration, min_snr_db=15.0)
+    kw = dict(centred=False, refine=ref, refine_window=refine_window, calibration=calibration, min_snr_db=15.0,
+              sweep_fraction=sweep_fraction)
     a = measure_peaks(up, lo, _windows(), PR.rx_array()[:, 0], LAM_C, PR.sample_rate_hz, PR.n_samples, compiled=False, **kw)
     b = measure_peaks(up, lo, _windows(), PR.rx_array()[:, 0], LAM_C, PR.sample_rate_hz, PR.n_samples, compiled=True, **kw)
     return a, b
 
 
-@pytest.mark.parametrize("case", ["real-clutter", "calibration-phases", "complex", "hann-refine"])
+@pytest.mark.parametrize("case", ["real-clutter", "calibration-phases", "complex", "hann-refine", "channel-offsets"])
 def test_compiled_peaks_equal_the_numpy_reference(case):
     g = None
     if case == "calibration-phases":
         g = np.exp(1j * np.linspace(-0.6, 0.8, PR.n_rx))
     x = _chirps(complex_sampling=(case == "complex"))
-    a, b = _both(x, refine_window="hann" if case == "hann-refine" else "rect", calibration=g)
+    # channel-offsets: the leakage test's tones at each channel's beat frequency (B_s / f_c of the profile)
+    sweep = PR.bandwidth_hz / PR.center_frequency_hz if case == "channel-offsets" else 0.0
+    a, b = _both(x, refine_window="hann" if case == "hann-refine" else "rect", calibration=g, sweep_fraction=sweep)
     assert a.detected.all() and np.array_equal(a.detected, b.detected)
-    if case == "real-clutter":  # the leakage model fired: the joint fit is exercised
+    if case in ("real-clutter", "channel-offsets"):  # the leakage model fired: the joint fit is exercised
         assert np.isfinite(a.leak_up_db).any() or np.isfinite(a.leak_lo_db).any()
     for name, tol in (("f_up_hz", 1e-9), ("f_lo_hz", 1e-9), ("u_up", 1e-12), ("u_lo", 1e-12),
                       ("snr_up_db", 1e-9), ("snr_lo_db", 1e-9), ("leak_up_db", 1e-9), ("leak_lo_db", 1e-9)):
