@@ -69,6 +69,27 @@ def _kernel_row(x0, half, n, a, phr, phi, ct, st, out):
 
 
 @njit(**_JIT)
+def _rect_proj(x0, span, n, ct, st, jo, proj, out):
+    """out[b] = sum_jj proj[b, jo[jj]] K(x0 - (jo[jj] - span)): the leakage coefficients of a rectangular-window
+    tone's kernel (:func:`_kernel_row` with a = (1,): real), from its outer bins jo only."""
+    t0 = (ct.size - 1) // 2
+    sx = math.sin(math.pi * x0)
+    sa = math.sin(math.pi * x0 / n)
+    ca = math.cos(math.pi * x0 / n)
+    for b in range(out.size):
+        out[b] = 0j
+    for jj in range(jo.size):
+        c = jo[jj]
+        j = c - span
+        num = -sx if (j & 1) else sx
+        den = sa * ct[t0 + j] - ca * st[t0 + j]
+        kv = float(n) if abs(den) < 1e-12 else num / den
+        for b in range(out.size):
+            pb = proj[b, c]
+            out[b] += complex(pb.real * kv, pb.imag * kv)
+
+
+@njit(**_JIT)
 def _tone_sub(out, e, amp, x, ev, base_q, base_p, conv, half, n, a, phr, phi, ct, st, w, k):
     """out[e, i, s] -= amp exp(-i kappa_i u) conv_i K((base_q + x) - (base_p + s)), s = -half..half: the partner's
     fitted tone (coarse bin base_q) in a peak's bins (coarse bin base_p); ev = exp(i kappa u) (n_rx,).
@@ -476,17 +497,9 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                     dxp = (-sweep / (2 * math.pi)) * (kappa[p, i] - kbp) * u_o[p]
                     if npair == 2:
                         dxq = (-sweep / (2 * math.pi)) * (kappa[q, i] - kbq) * u_o[q]
-                _kernel_row(x_o[p] + dxp, span, n, a, phr, phi, ct, st, k)
+                _rect_proj(x_o[p] + dxp, span, n, ct, st, jo, proj, pko[i])
                 if npair == 2:
-                    _kernel_row(((k0[q] + x_o[q]) + dxq) - k0[p], span, n, a, phr, phi, ct, st, kp)
-                for b in range(nd):
-                    s = 0j
-                    s2 = 0j
-                    for jj in range(jo.size):
-                        s += proj[b, jo[jj]] * k[jo[jj]]
-                        s2 += proj[b, jo[jj]] * kp[jo[jj]]
-                    pko[i, b] = s
-                    pkq[i, b] = s2
+                    _rect_proj(((k0[q] + x_o[q]) + dxq) - k0[p], span, n, ct, st, jo, proj, pkq[i])
             for i in range(n_rx):
                 r_i = i if sweep != 0.0 else 0
                 for b in range(nd):

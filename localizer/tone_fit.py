@@ -545,6 +545,9 @@ def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np
     """:func:`fit_peaks_reference`, compiled (:func:`localizer.fit_kernels.fit_peaks`; same arguments and results)."""
     from .fit_kernels import fit_peaks  # numba: imported (and compiled or loaded from its cache) on first use
 
+    if use_leak and window != "rect":
+        raise LocalizerError(f"window = {window!r} with the leakage model; allowed: 'rect' (the model is of an "
+                             "unwindowed spectrum)")
     npk, n_rx, m = zs.shape
     span = (m - 1) // 2
     c = np.ascontiguousarray
