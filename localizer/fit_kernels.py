@@ -69,24 +69,41 @@ def _kernel_row(x0, half, n, a, phr, phi, ct, st, out):
 
 
 @njit(**_JIT)
-def _rect_proj(x0, span, n, ct, st, jo, proj, out):
-    """out[b] = sum_jj proj[b, jo[jj]] K(x0 - (jo[jj] - span)): the leakage coefficients of a rectangular-window
-    tone's kernel (:func:`_kernel_row` with a = (1,): real), from its outer bins jo only."""
+def _rect_proj3(x0, span, n, ct, st, jo, proj, out):
+    """out[r, b] = sum_jj proj[b, jo[jj]] K^(r)(x0 - (jo[jj] - span)), r = 0, 1, 2: the leakage coefficients of the
+    rectangular-window kernel K(t) = sin(pi t) / sin(pi t / n) and of its first two derivatives in t, from the outer
+    bins jo only (:func:`localizer.tone_fit.rect_kernel_derivatives`, the same formulas)."""
     t0 = (ct.size - 1) // 2
     sx = math.sin(math.pi * x0)
+    cx = math.cos(math.pi * x0)
     sa = math.sin(math.pi * x0 / n)
     ca = math.cos(math.pi * x0 / n)
-    for b in range(out.size):
-        out[b] = 0j
+    w = math.pi / n
+    for r in range(3):
+        for b in range(out.shape[1]):
+            out[r, b] = 0j
     for jj in range(jo.size):
         c = jo[jj]
         j = c - span
-        num = -sx if (j & 1) else sx
-        den = sa * ct[t0 + j] - ca * st[t0 + j]
-        kv = float(n) if abs(den) < 1e-12 else num / den
-        for b in range(out.size):
+        f = -sx if (j & 1) else sx
+        f1 = math.pi * (-cx if (j & 1) else cx)
+        g = sa * ct[t0 + j] - ca * st[t0 + j]  # sin(pi (x0 - j) / n)
+        if abs(g) < 1e-12:  # the tone on this bin: the limits
+            k0v = float(n)
+            k1v = 0.0
+            k2v = -(math.pi ** 2) * n / 3.0 * (1.0 - 1.0 / (n * n))
+        else:
+            g1 = w * (ca * ct[t0 + j] + sa * st[t0 + j])  # d/dt sin(pi t / n)
+            ig = 1.0 / g
+            k0v = f / g
+            k1v = (f1 - k0v * g1) * ig
+            # f'' = -pi^2 f, g'' = -w^2 g: K'' = (f'' - 2 K' g' - K g'') / g
+            k2v = (-(math.pi ** 2) * f - 2.0 * k1v * g1 + k0v * (w * w) * g) * ig
+        for b in range(out.shape[1]):
             pb = proj[b, c]
-            out[b] += complex(pb.real * kv, pb.imag * kv)
+            out[0, b] += complex(pb.real * k0v, pb.imag * k0v)
+            out[1, b] += complex(pb.real * k1v, pb.imag * k1v)
+            out[2, b] += complex(pb.real * k2v, pb.imag * k2v)
 
 
 @njit(**_JIT)
@@ -371,8 +388,8 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                 jo[n_jo] = j
                 n_jo += 1
                 break
-    pko = np.empty((n_rx, nd), dtype=np.complex128)
-    pkq = np.empty((n_rx, nd), dtype=np.complex128)
+    p3 = np.empty((3, nd), dtype=np.complex128)
+    q3 = np.empty((3, nd), dtype=np.complex128)
     pkk = np.empty(nd, dtype=np.complex128)
     t_d = np.empty(q_l.shape[1], dtype=np.complex128)
     thr = 1.0 + 4.0 / math.sqrt(dof)
@@ -482,7 +499,8 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
             q = pk[1 - e]
             # each channel's tone at its own beat frequency (tone_fit.channel_offsets) when sweep != 0: one kernel
             # row per channel, else one for all
-            n_row = n_rx if sweep != 0.0 else 1
+            # each channel's tone at its own beat frequency x + d_i (tone_fit.channel_offsets), to second order in
+            # d_i (|d_i| < 0.02 bin): the coefficients of K, K' and K'' once per peak
             kbp = 0.0
             kbq = 0.0
             for i in range(n_rx):
@@ -490,22 +508,18 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                 kbq += kappa[q, i] if npair == 2 else 0.0
             kbp /= n_rx
             kbq /= n_rx
-            for i in range(n_row):
-                dxp = 0.0
-                dxq = 0.0
-                if sweep != 0.0:
-                    dxp = (-sweep / (2 * math.pi)) * (kappa[p, i] - kbp) * u_o[p]
-                    if npair == 2:
-                        dxq = (-sweep / (2 * math.pi)) * (kappa[q, i] - kbq) * u_o[q]
-                _rect_proj(x_o[p] + dxp, span, n, ct, st, jo, proj, pko[i])
-                if npair == 2:
-                    _rect_proj(((k0[q] + x_o[q]) + dxq) - k0[p], span, n, ct, st, jo, proj, pkq[i])
+            _rect_proj3(x_o[p], span, n, ct, st, jo, proj, p3)
+            if npair == 2:
+                _rect_proj3((k0[q] + x_o[q]) - k0[p], span, n, ct, st, jo, proj, q3)
             for i in range(n_rx):
-                r_i = i if sweep != 0.0 else 0
+                dp = (-sweep / (2 * math.pi)) * (kappa[p, i] - kbp) * u_o[p]
+                dq = (-sweep / (2 * math.pi)) * (kappa[q, i] - kbq) * u_o[q] if npair == 2 else 0.0
+                hp = 0.5 * dp * dp
+                hq = 0.5 * dq * dq
                 for b in range(nd):
-                    s = cz[e, i, b] - ys[p, i] * pko[r_i, b]
+                    s = cz[e, i, b] - ys[p, i] * ((p3[0, b] + dp * p3[1, b]) + hp * p3[2, b])
                     if npair == 2:
-                        s -= (ys[pk[1 - e], i] * conv[p, i]) * pkq[r_i, b]
+                        s -= (ys[pk[1 - e], i] * conv[p, i]) * ((q3[0, b] + dq * q3[1, b]) + hq * q3[2, b])
                     coef[i, b] = s
             lp = 0.0
             for i in range(n_rx):

@@ -393,6 +393,9 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         mid-chirp), the measured leakage over the noise per bin (dB, -inf if none) and the leakage
         left in the floor (fraction of the noise per bin).
     """
+    if use_leak and window != "rect":
+        raise LocalizerError(f"window = {window!r} with the leakage model; allowed: 'rect' (the model is of an "
+                             "unwindowed spectrum)")
     npk, n_rx, m = zs.shape
     span = (m - 1) // 2
     j = np.arange(-h, h + 1)
@@ -441,12 +444,16 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         n_out = int(outer.sum())
         dof = proj.shape[0] * n_rx
         # the test: the peak's and its partner's tones removed with their per-channel amplitudes y
-        # each channel's tone at its own beat frequency (:func:`channel_offsets`; none with sweep = 0)
-        dxc = channel_offsets(kappa, u, sweep)[:, :, None]
-        resid = zs - y[:, :, None] * window_kernel(x[:, None, None] + dxc - jspan, n, window)
+        # each channel's tone at its own beat frequency x + d_n (:func:`channel_offsets`), to second order in d_n
+        d = channel_offsets(kappa, u, sweep)[:, :, None]
+
+        def shifted(t: np.ndarray, dd: np.ndarray) -> np.ndarray:
+            k, k1, k2 = rect_kernel_derivatives(t, n)
+            return (k[:, None, :] + dd * k1[:, None, :]) + (0.5 * dd * dd) * k2[:, None, :]
+
+        resid = zs - y[:, :, None] * shifted(x[:, None] - jspan, d)
         if paired:
-            kq = window_kernel((k0[partner] + x[partner])[:, None, None] + dxc[partner] - (k0[:, None, None] + jspan),
-                               n, window)
+            kq = shifted((k0[partner] + x[partner])[:, None] - (k0[:, None] + jspan), d[partner])
             resid = resid - (y[partner] * conv)[:, :, None] * kq
         coef = resid @ proj.T  # (P, n_rx, D)
         fitted = coef @ basis[outer].T
@@ -469,6 +476,29 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         # what is left below the test's threshold stays in the floor
         leak_ratio = np.where(on, 0.0, np.maximum(excess - 1.0, 0.0) * dof / (n_rx * n_out))
     return x, u, amp, leak_meas, leak_ratio
+
+
+def rect_kernel_derivatives(t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rectangular window's kernel K(t) = sin(pi t) / sin(pi t / n) (:func:`window_kernel` of ``rect``, real)
+    and its first two derivatives in t (per bin of frequency), at any t; at t = 0 their limits n, 0 and
+    -pi^2 n (1 - 1/n^2) / 3.
+
+    With g = sin(pi t / n), g' = (pi / n) cos(pi t / n), f = sin(pi t): K' = (f' - K g') / g,
+    K'' = (f'' - 2 K' g' - K g'') / g, f'' = -pi^2 f, g'' = -(pi / n)^2 g.
+    """
+    t = np.asarray(t, dtype=float)
+    w = np.pi / n
+    f = np.sin(np.pi * t)
+    f1 = np.pi * np.cos(np.pi * t)
+    g = np.sin(w * t)
+    g1 = w * np.cos(w * t)
+    small = np.abs(g) < 1e-12
+    gs = np.where(small, 1.0, g)
+    k = f / gs
+    k1 = (f1 - k * g1) / gs
+    k2 = (-(np.pi ** 2) * f - 2.0 * k1 * g1 + k * (w * w) * g) / gs
+    return (np.where(small, float(n), k), np.where(small, 0.0, k1),
+            np.where(small, -(np.pi ** 2) * n / 3.0 * (1.0 - 1.0 / (n * n)), k2))
 
 
 def channel_offsets(kappa: np.ndarray, u: np.ndarray, sweep: float) -> np.ndarray:
