@@ -14,8 +14,11 @@ up to the order of the double-precision sums and algebraically equal forms (~1e-
 3. the partner sideband's tone subtracted (real sampling) and the fit repeated from where it was;
 4. the chi-square test of the local leakage model on the outer bins, the peak's and its partner's
    tones removed with their per-channel amplitudes (an array-model mismatch of a strong tag --
-   wavefront curvature, calibration residual -- is not leakage), computed in the leakage
-   coefficients' space (three numbers per channel, no projected bins);
+   wavefront curvature, calibration residual -- is not leakage) and, with ``sweep`` = B_s / f_c, each
+   channel's tone at its own beat frequency x + d_n (:func:`localizer.tone_fit.channel_offsets`: the Rx
+   positions shift the delay, hence the beat frequency; to second order in d_n from the coefficients of
+   K, K' and K'', :func:`_rect_proj3`), computed in the leakage coefficients' space (three numbers per
+   channel, no projected bins);
 5. only where it fires, the joint tone-and-leakage fit on the projected 2L+1 bins (grid start, two
    passes), and once more where both sidebands of a pair fired, each with its partner's refitted tone.
 

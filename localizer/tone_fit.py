@@ -6,7 +6,10 @@ analytic DTFT (:func:`window_kernel`), the Newton refinements of a peak's freque
 the clutter's leakage into an unwindowed spectrum with the joint tone-and-leakage fit
 (:func:`leakage_basis`, :func:`fit_tone_with_leakage`; issue 16, docs/localizer.md), and the other
 tags' fitted tones that are subtracted from each peak's bins before the leakage test: known, not
-leakage (:func:`known_tones`). The pipeline runs the same computations compiled, peak pair by peak
+leakage (:func:`known_tones`); the test's tone in each Rx channel sits at that channel's own beat
+frequency, offset from the array's by the geometry (:func:`channel_offsets`, to second order with
+:func:`rect_kernel_derivatives`): a strong clean tag no longer reads as leakage, and the offsets,
+known, add no degree of freedom to the test. The pipeline runs the same computations compiled, peak pair by peak
 pair (:mod:`localizer.fit_kernels`); these are the reference they are tested against, and the
 building blocks of the other users.
 
