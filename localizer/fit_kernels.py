@@ -72,6 +72,20 @@ def _kernel_row(x0, half, n, a, phr, phi, ct, st, out):
 
 
 @njit(**_JIT)
+def _rect_row(x0, half, n, ct, st, out):
+    """out[c] = K(x0 - j), j = c - half: :func:`_kernel_row` of the rectangular window (a = (1,)), real."""
+    t0 = (ct.size - 1) // 2
+    sx = math.sin(math.pi * x0)
+    sa = math.sin(math.pi * x0 / n)
+    ca = math.cos(math.pi * x0 / n)
+    for c in range(2 * half + 1):
+        j = c - half
+        num = -sx if (j & 1) else sx
+        den = sa * ct[t0 + j] - ca * st[t0 + j]
+        out[c] = float(n) if abs(den) < 1e-12 else num / den
+
+
+@njit(**_JIT)
 def _rect_proj3(x0, span, n, ct, st, jo, proj, out):
     """out[r, b] = sum_jj proj[b, jo[jj]] K^(r)(x0 - (jo[jj] - span)), r = 0, 1, 2: the leakage coefficients of the
     rectangular-window kernel K(t) = sin(pi t) / sin(pi t / n) and of its first two derivatives in t, from the outer
@@ -394,6 +408,7 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     p3 = np.empty((3, nd), dtype=np.complex128)
     q3 = np.empty((3, nd), dtype=np.complex128)
     pkk = np.empty(nd, dtype=np.complex128)
+    kr = np.empty(m)
     t_d = np.empty(q_l.shape[1], dtype=np.complex128)
     thr = 1.0 + 4.0 / math.sqrt(dof)
     paired = npk > 0
@@ -464,16 +479,20 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                 if (q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p])
                         or abs(f0[q] - f0[p]) < min_sep):
                     continue  # (closer than the fit's bins: one tone found twice)
-                _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
+                # the rectangular kernel is real: complex-by-real products (the same values as by complex(k, 0))
+                _rect_row(f0[q] - k0[p], span, n, ct, st, kr)
                 for b in range(nd):
                     s = 0j
                     for jj in range(jo.size):
-                        s += proj[b, jo[jj]] * k[jo[jj]]
+                        pb = proj[b, jo[jj]]
+                        kv = kr[jo[jj]]
+                        s += complex(pb.real * kv, pb.imag * kv)
                     pkk[b] = s
                 for i in range(n_rx):
-                    wi = av[q, i] * (conv[p, i] if upper[q] != upper[p] else 1.0 + 0j)
+                    wi = av[q, i] * conv[p, i] if upper[q] != upper[p] else av[q, i]
                     for j in range(nj):
-                        zf[e, i, j] -= wi * k[span - h + j]
+                        kv = kr[span - h + j]
+                        zf[e, i, j] -= complex(wi.real * kv, wi.imag * kv)
                     for b in range(nd):
                         cz[e, i, b] -= wi * pkk[b]
         # stage 1 (real sampling, or known tones removed): each sideband leaks into its partner's bins, so the
@@ -565,11 +584,11 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                         if (q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p])
                                 or abs(f0[q] - f0[p]) < min_sep):
                             continue
-                        _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
+                        _rect_row(f0[q] - k0[p], span, n, ct, st, kr)
                         for i in range(n_rx):
-                            wi = av[q, i] * (conv[p, i] if upper[q] != upper[p] else 1.0 + 0j)
+                            wi = av[q, i] * conv[p, i] if upper[q] != upper[p] else av[q, i]
                             for c in range(m):
-                                zc[e, i, c] -= wi * k[c]
+                                zc[e, i, c] -= complex(wi.real * kr[c], wi.imag * kr[c])
                     for i in range(n_rx):
                         _project_row(zc[e, i], q_l, qc_l, t_d, pz[e, i])
                 for i in range(n_rx):
@@ -602,8 +621,8 @@ def fit_and_store(zs, k0, u0, kappa, partner, conv, noise, rows, upper, col, n, 
     npk, n_rx, _ = zs.shape
     (a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn) = consts
     x, u, amp, lm, lr = fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak,
-                                  use_leak, rect_var_den, rows, upper, sweep, a, phr, phi, ct, st, proj, gram, n_out, q_l,
-                                  qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn)
+                                  use_leak, rect_var_den, rows, upper, sweep, a, phr, phi, ct, st, proj, gram, n_out,
+                                  q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn)
     for p in range(npk):
         e = 0 if upper[p] else 1
         b = rows[p]

@@ -620,7 +620,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
         conv = np.where(sgn[partner][:, None] < 0, (g / np.conj(g))[None, :], (np.conj(g) / g)[None, :])
     fit = fit_peaks_compiled if compiled else fit_peaks_reference
     x, u, amp, leak_meas, leak_ratio = fit(zs, k0, u, kappa, partner, conv, noise, n_samples, window, search_window,
-                                           iterations, h, same and deflate, use_leak, rows_p, sgn < 0, float(sweep_fraction))
+                                           iterations, h, same and deflate, use_leak, rows_p, sgn < 0,
+                                           float(sweep_fraction))
     k0c = _peak_gain(int(n_samples), search_window)  # SNR in the search spectrum's units
     peak_power = np.abs(amp * k0c * n_rx) ** 2
     snr = 10 * np.log10(np.maximum(peak_power, 1e-30) / np.maximum(noise * (1.0 + leak_ratio), 1e-30))
