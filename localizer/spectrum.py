@@ -41,6 +41,7 @@ channels, zero padded to 16384 x 1024).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -436,6 +437,8 @@ def measure_peaks(upper: np.ndarray, lower: np.ndarray, windows: list[TagWindow]
     ----------
     DragonFly paper, eq. 3 and Figure 2.
     """
+    if not (math.isfinite(sweep_fraction) and abs(sweep_fraction) < 1.0):
+        raise LocalizerError(f"sweep_fraction = {sweep_fraction!r}; allowed: |B_s / f_c| < 1 (finite)")
     if upper.ndim == 2:
         upper, lower = upper[None], lower[None]
     same = lower is upper

@@ -62,3 +62,14 @@ def test_strong_clean_tone_does_not_fire_the_test_with_channel_offsets():
         fired.append(int(np.isfinite(lm).sum()))
     assert fired[0] >= 40  # one frequency for all channels: ~25 % (a deterministic residual, not leakage)
     assert fired[1] <= 3  # designed 4.6e-4 per peak
+
+
+def test_bad_sweep_fraction_is_one_clear_error():
+    import pytest
+
+    from localizer.errors import LocalizerError
+    from localizer.spectrum import TagWindow, measure_peaks
+
+    z = np.zeros((1, N_RX, 64), dtype=complex)
+    with pytest.raises(LocalizerError, match="sweep_fraction"):
+        measure_peaks(z, z, [TagWindow(10, 50, 30.0, 2.0)], XR, LAM, FS, N, sweep_fraction=float("nan"))
