@@ -72,17 +72,25 @@ def _kernel_row(x0, half, n, a, phr, phi, ct, st, out):
 
 
 @njit(**_JIT)
-def _rect_row(x0, half, n, ct, st, out):
-    """out[c] = K(x0 - j), j = c - half: :func:`_kernel_row` of the rectangular window (a = (1,)), real."""
+def _rect_row(sx, sa, ca, half, n, ct, st, out):
+    """out[c] = K(x0 - j), j = c - half: :func:`_kernel_row` of the rectangular window (a = (1,)), real; sx =
+    sin(pi x0), sa, ca = sin and cos(pi x0 / n)."""
     t0 = (ct.size - 1) // 2
-    sx = math.sin(math.pi * x0)
-    sa = math.sin(math.pi * x0 / n)
-    ca = math.cos(math.pi * x0 / n)
     for c in range(2 * half + 1):
         j = c - half
         num = -sx if (j & 1) else sx
         den = sa * ct[t0 + j] - ca * st[t0 + j]
         out[c] = float(n) if abs(den) < 1e-12 else num / den
+
+
+@njit(**_JIT)
+def _known_trig(f0q, k0q, k0p, tq, tp):
+    """(sin(pi x0), sin(pi x0 / n), cos(pi x0 / n)) for x0 = f0q - k0p, the known tone q's offset from peak p's coarse
+    bin, from per-peak sines (no library call per pair): tq = (sin(pi (f0q - k0q)), sin, cos(pi f0q / n)), tp = (sin,
+    cos(pi k0p / n)); k0q - k0p is an integer (its parity flips sin(pi x0)). Equal to the direct sines to ~1e-13
+    relative (the direct ones lose that much in the argument pi (f0q - k0p) ~ 1e3 rad)."""
+    sx = -tq[0] if (int(k0q - k0p) & 1) else tq[0]
+    return sx, tq[1] * tp[1] - tq[2] * tp[0], tq[2] * tp[1] + tq[1] * tp[0]
 
 
 @njit(**_JIT)
@@ -440,10 +448,17 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     order = np.empty(npk if known else 0, dtype=np.int64)
     av = np.empty((npk if known else 0, n_rx), dtype=np.complex128)
     f0 = np.empty(npk if known else 0)
+    trq = np.empty((npk if known else 0, 3))  # the sines of _known_trig, per peak
+    trp = np.empty((npk if known else 0, 2))
     if known:
         for p in range(npk):
             start[rows[p] + 1] += 1
             f0[p] = k0[p] + x_o[p]
+            trq[p, 0] = math.sin(math.pi * (f0[p] - k0[p]))
+            trq[p, 1] = math.sin(math.pi * f0[p] / n)
+            trq[p, 2] = math.cos(math.pi * f0[p] / n)
+            trp[p, 0] = math.sin(math.pi * k0[p] / n)
+            trp[p, 1] = math.cos(math.pi * k0[p] / n)
             for i in range(n_rx):
                 av[p, i] = a_o[p] * evs[p, i].conjugate()
         for r in range(nrow):
@@ -480,7 +495,8 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                         or abs(f0[q] - f0[p]) < min_sep):
                     continue  # (closer than the fit's bins: one tone found twice)
                 # the rectangular kernel is real: complex-by-real products (the same values as by complex(k, 0))
-                _rect_row(f0[q] - k0[p], span, n, ct, st, kr)
+                sx, sa, ca = _known_trig(f0[q], k0[q], k0[p], trq[q], trp[p])
+                _rect_row(sx, sa, ca, span, n, ct, st, kr)
                 for b in range(nd):
                     s = 0j
                     for jj in range(jo.size):
@@ -519,8 +535,6 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         for e in range(npair):
             p = pk[e]
             q = pk[1 - e]
-            # each channel's tone at its own beat frequency (tone_fit.channel_offsets) when sweep != 0: one kernel
-            # row per channel, else one for all
             # each channel's tone at its own beat frequency x + d_i (tone_fit.channel_offsets), to second order in
             # d_i (|d_i| < 0.02 bin): the coefficients of K, K' and K'' once per peak
             kbp = 0.0
@@ -584,7 +598,8 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                         if (q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p])
                                 or abs(f0[q] - f0[p]) < min_sep):
                             continue
-                        _rect_row(f0[q] - k0[p], span, n, ct, st, kr)
+                        sx, sa, ca = _known_trig(f0[q], k0[q], k0[p], trq[q], trp[p])
+                        _rect_row(sx, sa, ca, span, n, ct, st, kr)
                         for i in range(n_rx):
                             wi = av[q, i] * conv[p, i] if upper[q] != upper[p] else av[q, i]
                             for c in range(m):
