@@ -145,6 +145,15 @@ def _tone_sub(out, e, amp, x, ev, base_q, base_p, conv, half, n, a, phr, phi, ct
 
 
 @njit(**_JIT)
+def _small_sin_cos(a):
+    """sin(a), cos(a) for |a| < 0.1 by their series (to the last bits of a double: the next terms are < 1e-19)."""
+    a2 = a * a
+    sn = a * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (1.0 - a2 / 72.0))))
+    cs = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0 * (1.0 - a2 / 90.0))))
+    return sn, cs
+
+
+@njit(**_JIT)
 def _fit_tone(zz, e, x, u, ev, kappa, half, passes, use_grid, project, leak_norm, q_l, qc_l, grid, kgc, kgn, iterations,
               n, a, phr, phi, ct, st, d, zb, k, y, t_d):
     """Least-squares fit of one tone to the bins zz[e] (n_rx, 2 half + 1), from (x, u); returns (x, u, amp).
@@ -265,11 +274,7 @@ def _fit_tone(zz, e, x, u, ev, kappa, half, passes, use_grid, project, leak_norm
             b1 = 0j
             b2 = 0j
             for i in range(n_rx):
-                if it == 0:
-                    ei = ev[i]  # u unchanged since the beamforming
-                else:
-                    t = kappa[i] * u
-                    ei = complex(math.cos(t), math.sin(t))
+                ei = ev[i]  # exp(i kappa_i u) at the current u (kept up to date below)
                 b0 += y[i] * ei
                 b1 += complex(-kappa[i] * y[i].imag, kappa[i] * y[i].real) * ei
                 b2 += (-(kappa[i] ** 2) * y[i]) * ei
@@ -281,10 +286,21 @@ def _fit_tone(zz, e, x, u, ev, kappa, half, passes, use_grid, project, leak_norm
                 step = -f1 / f2
             else:
                 step = 0.05 if f1 > 0 else (-0.05 if f1 < 0 else 0.0)
-            u = min(max(u + min(max(step, -0.1), 0.1), -1.0), 1.0)
-        for i in range(n_rx):
-            t = kappa[i] * u
-            ev[i] = complex(math.cos(t), math.sin(t))
+            u_new = min(max(u + min(max(step, -0.1), 0.1), -1.0), 1.0)
+            du = u_new - u
+            u = u_new
+            # the steering factors at the new u: a small turn exp(i kappa_i du) by its series (Newton's late steps),
+            # else afresh (the same values to ~1e-15; one pair of library sines per channel and step saved)
+            for i in range(n_rx):
+                a_i = kappa[i] * du
+                if a_i == 0.0:
+                    continue
+                if abs(a_i) < 0.1:
+                    sn, cs = _small_sin_cos(a_i)
+                    ev[i] = ev[i] * complex(cs, sn)
+                else:
+                    t = kappa[i] * u
+                    ev[i] = complex(math.cos(t), math.sin(t))
     amp = 0j
     for i in range(n_rx):
         amp += y[i] * ev[i]
