@@ -14,8 +14,11 @@ up to the order of the double-precision sums and algebraically equal forms (~1e-
 3. the partner sideband's tone subtracted (real sampling) and the fit repeated from where it was;
 4. the chi-square test of the local leakage model on the outer bins, the peak's and its partner's
    tones removed with their per-channel amplitudes (an array-model mismatch of a strong tag --
-   wavefront curvature, calibration residual -- is not leakage), computed in the leakage
-   coefficients' space (three numbers per channel, no projected bins);
+   wavefront curvature, calibration residual -- is not leakage) and, with ``sweep`` = B_s / f_c, each
+   channel's tone at its own beat frequency x + d_n (:func:`localizer.tone_fit.channel_offsets`: the Rx
+   positions shift the delay, hence the beat frequency; to second order in d_n from the coefficients of
+   K, K' and K'', :func:`_rect_proj3`), computed in the leakage coefficients' space (three numbers per
+   channel, no projected bins);
 5. only where it fires, the joint tone-and-leakage fit on the projected 2L+1 bins (grid start, two
    passes), and once more where both sidebands of a pair fired, each with its partner's refitted tone.
 
@@ -69,6 +72,66 @@ def _kernel_row(x0, half, n, a, phr, phi, ct, st, out):
 
 
 @njit(**_JIT)
+def _rect_row(sx, sa, ca, half, n, ct, st, out):
+    """out[c] = K(x0 - j), j = c - half: :func:`_kernel_row` of the rectangular window (a = (1,)), real; sx =
+    sin(pi x0), sa, ca = sin and cos(pi x0 / n)."""
+    t0 = (ct.size - 1) // 2
+    for c in range(2 * half + 1):
+        j = c - half
+        num = -sx if (j & 1) else sx
+        den = sa * ct[t0 + j] - ca * st[t0 + j]
+        out[c] = float(n) if abs(den) < 1e-12 else num / den
+
+
+@njit(**_JIT)
+def _known_trig(f0q, k0q, k0p, tq, tp):
+    """(sin(pi x0), sin(pi x0 / n), cos(pi x0 / n)) for x0 = f0q - k0p, the known tone q's offset from peak p's coarse
+    bin, from per-peak sines (no library call per pair): tq = (sin(pi (f0q - k0q)), sin, cos(pi f0q / n)), tp = (sin,
+    cos(pi k0p / n)); k0q - k0p is an integer (its parity flips sin(pi x0)). Equal to the direct sines to ~1e-13
+    relative (the direct ones lose that much in the argument pi (f0q - k0p) ~ 1e3 rad)."""
+    sx = -tq[0] if (int(k0q - k0p) & 1) else tq[0]
+    return sx, tq[1] * tp[1] - tq[2] * tp[0], tq[2] * tp[1] + tq[1] * tp[0]
+
+
+@njit(**_JIT)
+def _rect_proj3(x0, span, n, ct, st, jo, proj, out):
+    """out[r, b] = sum_jj proj[b, jo[jj]] K^(r)(x0 - (jo[jj] - span)), r = 0, 1, 2: the leakage coefficients of the
+    rectangular-window kernel K(t) = sin(pi t) / sin(pi t / n) and of its first two derivatives in t, from the outer
+    bins jo only (:func:`localizer.tone_fit.rect_kernel_derivatives`, the same formulas)."""
+    t0 = (ct.size - 1) // 2
+    sx = math.sin(math.pi * x0)
+    cx = math.cos(math.pi * x0)
+    sa = math.sin(math.pi * x0 / n)
+    ca = math.cos(math.pi * x0 / n)
+    w = math.pi / n
+    for r in range(3):
+        for b in range(out.shape[1]):
+            out[r, b] = 0j
+    for jj in range(jo.size):
+        c = jo[jj]
+        j = c - span
+        f = -sx if (j & 1) else sx
+        f1 = math.pi * (-cx if (j & 1) else cx)
+        g = sa * ct[t0 + j] - ca * st[t0 + j]  # sin(pi (x0 - j) / n)
+        if abs(g) < 1e-12:  # the tone on this bin: the limits
+            k0v = float(n)
+            k1v = 0.0
+            k2v = -(math.pi ** 2) * n / 3.0 * (1.0 - 1.0 / (n * n))
+        else:
+            g1 = w * (ca * ct[t0 + j] + sa * st[t0 + j])  # d/dt sin(pi t / n)
+            ig = 1.0 / g
+            k0v = f / g
+            k1v = (f1 - k0v * g1) * ig
+            # f'' = -pi^2 f, g'' = -w^2 g: K'' = (f'' - 2 K' g' - K g'') / g
+            k2v = (-(math.pi ** 2) * f - 2.0 * k1v * g1 + k0v * (w * w) * g) * ig
+        for b in range(out.shape[1]):
+            pb = proj[b, c]
+            out[0, b] += complex(pb.real * k0v, pb.imag * k0v)
+            out[1, b] += complex(pb.real * k1v, pb.imag * k1v)
+            out[2, b] += complex(pb.real * k2v, pb.imag * k2v)
+
+
+@njit(**_JIT)
 def _tone_sub(out, e, amp, x, ev, base_q, base_p, conv, half, n, a, phr, phi, ct, st, w, k):
     """out[e, i, s] -= amp exp(-i kappa_i u) conv_i K((base_q + x) - (base_p + s)), s = -half..half: the partner's
     fitted tone (coarse bin base_q) in a peak's bins (coarse bin base_p); ev = exp(i kappa u) (n_rx,).
@@ -79,6 +142,15 @@ def _tone_sub(out, e, amp, x, ev, base_q, base_p, conv, half, n, a, phr, phi, ct
     for i in range(out.shape[1]):
         for s in range(2 * half + 1):
             out[e, i, s] -= w[i] * k[s]
+
+
+@njit(**_JIT)
+def _small_sin_cos(a):
+    """sin(a), cos(a) for |a| < 0.1 by their series (to the last bits of a double: the next terms are < 1e-19)."""
+    a2 = a * a
+    sn = a * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (1.0 - a2 / 72.0))))
+    cs = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0 * (1.0 - a2 / 90.0))))
+    return sn, cs
 
 
 @njit(**_JIT)
@@ -202,11 +274,7 @@ def _fit_tone(zz, e, x, u, ev, kappa, half, passes, use_grid, project, leak_norm
             b1 = 0j
             b2 = 0j
             for i in range(n_rx):
-                if it == 0:
-                    ei = ev[i]  # u unchanged since the beamforming
-                else:
-                    t = kappa[i] * u
-                    ei = complex(math.cos(t), math.sin(t))
+                ei = ev[i]  # exp(i kappa_i u) at the current u (kept up to date below)
                 b0 += y[i] * ei
                 b1 += complex(-kappa[i] * y[i].imag, kappa[i] * y[i].real) * ei
                 b2 += (-(kappa[i] ** 2) * y[i]) * ei
@@ -218,10 +286,21 @@ def _fit_tone(zz, e, x, u, ev, kappa, half, passes, use_grid, project, leak_norm
                 step = -f1 / f2
             else:
                 step = 0.05 if f1 > 0 else (-0.05 if f1 < 0 else 0.0)
-            u = min(max(u + min(max(step, -0.1), 0.1), -1.0), 1.0)
-        for i in range(n_rx):
-            t = kappa[i] * u
-            ev[i] = complex(math.cos(t), math.sin(t))
+            u_new = min(max(u + min(max(step, -0.1), 0.1), -1.0), 1.0)
+            du = u_new - u
+            u = u_new
+            # the steering factors at the new u: a small turn exp(i kappa_i du) by its series (Newton's late steps),
+            # else afresh (the same values to ~1e-15; one pair of library sines per channel and step saved)
+            for i in range(n_rx):
+                a_i = kappa[i] * du
+                if a_i == 0.0:
+                    continue
+                if abs(a_i) < 0.1:
+                    sn, cs = _small_sin_cos(a_i)
+                    ev[i] = ev[i] * complex(cs, sn)
+                else:
+                    t = kappa[i] * u
+                    ev[i] = complex(math.cos(t), math.sin(t))
     amp = 0j
     for i in range(n_rx):
         amp += y[i] * ev[i]
@@ -247,7 +326,7 @@ def _project_row(v, q_l, qc_l, t_d, out):
 
 @njit(**_JIT)
 def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak, known, rect_var_den, rows,
-              upper, a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn):
+              upper, sweep, a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn):
     """Fit every peak of a block: :func:`localizer.tone_fit.fit_peaks_reference`, pair by pair.
 
     Parameters
@@ -276,6 +355,9 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         Chirp of each peak (>= 0).
     upper : ndarray of bool, shape (P,)
         Upper-sideband peaks.
+    sweep : float
+        B_s / f_c: the leakage test's tones at each channel's beat frequency
+        (:func:`localizer.tone_fit.channel_offsets`); 0: one frequency for all channels.
     a, phr, phi : ndarray of float
         Refinement window coefficients and cos, sin (pi m / n).
     ct, st : ndarray of float
@@ -347,8 +429,10 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                 jo[n_jo] = j
                 n_jo += 1
                 break
-    pko = np.empty(nd, dtype=np.complex128)
-    pkq = np.empty(nd, dtype=np.complex128)
+    p3 = np.empty((3, nd), dtype=np.complex128)
+    q3 = np.empty((3, nd), dtype=np.complex128)
+    pkk = np.empty(nd, dtype=np.complex128)
+    kr = np.empty(m)
     t_d = np.empty(q_l.shape[1], dtype=np.complex128)
     thr = 1.0 + 4.0 / math.sqrt(dof)
     paired = npk > 0
@@ -380,10 +464,17 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
     order = np.empty(npk if known else 0, dtype=np.int64)
     av = np.empty((npk if known else 0, n_rx), dtype=np.complex128)
     f0 = np.empty(npk if known else 0)
+    trq = np.empty((npk if known else 0, 3))  # the sines of _known_trig, per peak
+    trp = np.empty((npk if known else 0, 2))
     if known:
         for p in range(npk):
             start[rows[p] + 1] += 1
             f0[p] = k0[p] + x_o[p]
+            trq[p, 0] = math.sin(math.pi * (f0[p] - k0[p]))
+            trq[p, 1] = math.sin(math.pi * f0[p] / n)
+            trq[p, 2] = math.cos(math.pi * f0[p] / n)
+            trp[p, 0] = math.sin(math.pi * k0[p] / n)
+            trp[p, 1] = math.cos(math.pi * k0[p] / n)
             for i in range(n_rx):
                 av[p, i] = a_o[p] * evs[p, i].conjugate()
         for r in range(nrow):
@@ -419,18 +510,23 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                 if (q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p])
                         or abs(f0[q] - f0[p]) < min_sep):
                     continue  # (closer than the fit's bins: one tone found twice)
-                _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
+                # the rectangular kernel is real: complex-by-real products (the same values as by complex(k, 0))
+                sx, sa, ca = _known_trig(f0[q], k0[q], k0[p], trq[q], trp[p])
+                _rect_row(sx, sa, ca, span, n, ct, st, kr)
                 for b in range(nd):
                     s = 0j
                     for jj in range(jo.size):
-                        s += proj[b, jo[jj]] * k[jo[jj]]
-                    pkq[b] = s
+                        pb = proj[b, jo[jj]]
+                        kv = kr[jo[jj]]
+                        s += complex(pb.real * kv, pb.imag * kv)
+                    pkk[b] = s
                 for i in range(n_rx):
-                    wi = av[q, i] * (conv[p, i] if upper[q] != upper[p] else 1.0 + 0j)
+                    wi = av[q, i] * conv[p, i] if upper[q] != upper[p] else av[q, i]
                     for j in range(nj):
-                        zf[e, i, j] -= wi * k[span - h + j]
+                        kv = kr[span - h + j]
+                        zf[e, i, j] -= complex(wi.real * kv, wi.imag * kv)
                     for b in range(nd):
-                        cz[e, i, b] -= wi * pkq[b]
+                        cz[e, i, b] -= wi * pkk[b]
         # stage 1 (real sampling, or known tones removed): each sideband leaks into its partner's bins, so the
         # partner's fitted tone is subtracted, and the fit repeated from where it was
         if (npair == 2 and deflate) or known:
@@ -454,23 +550,28 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
         # the test, in the leakage coefficients' space: c = proj (z - y_p K_p - conv y_q K_q) per channel
         for e in range(npair):
             p = pk[e]
-            _kernel_row(x_o[p], span, n, a, phr, phi, ct, st, k)
-            if npair == 2:
-                q = pk[1 - e]
-                _kernel_row((k0[q] + x_o[q]) - k0[p], span, n, a, phr, phi, ct, st, kp)
-            for b in range(nd):
-                s = 0j
-                s2 = 0j
-                for jj in range(jo.size):
-                    s += proj[b, jo[jj]] * k[jo[jj]]
-                    s2 += proj[b, jo[jj]] * kp[jo[jj]]
-                pko[b] = s
-                pkq[b] = s2
+            q = pk[1 - e]
+            # each channel's tone at its own beat frequency x + d_i (tone_fit.channel_offsets), to second order in
+            # d_i (|d_i| < 0.02 bin): the coefficients of K, K' and K'' once per peak
+            kbp = 0.0
+            kbq = 0.0
             for i in range(n_rx):
+                kbp += kappa[p, i]
+                kbq += kappa[q, i] if npair == 2 else 0.0
+            kbp /= n_rx
+            kbq /= n_rx
+            _rect_proj3(x_o[p], span, n, ct, st, jo, proj, p3)
+            if npair == 2:
+                _rect_proj3((k0[q] + x_o[q]) - k0[p], span, n, ct, st, jo, proj, q3)
+            for i in range(n_rx):
+                dp = (-sweep / (2 * math.pi)) * (kappa[p, i] - kbp) * u_o[p]
+                dq = (-sweep / (2 * math.pi)) * (kappa[q, i] - kbq) * u_o[q] if npair == 2 else 0.0
+                hp = 0.5 * dp * dp
+                hq = 0.5 * dq * dq
                 for b in range(nd):
-                    s = cz[e, i, b] - ys[p, i] * pko[b]
+                    s = cz[e, i, b] - ys[p, i] * ((p3[0, b] + dp * p3[1, b]) + hp * p3[2, b])
                     if npair == 2:
-                        s -= (ys[pk[1 - e], i] * conv[p, i]) * pkq[b]
+                        s -= (ys[pk[1 - e], i] * conv[p, i]) * ((q3[0, b] + dq * q3[1, b]) + hq * q3[2, b])
                     coef[i, b] = s
             lp = 0.0
             for i in range(n_rx):
@@ -513,11 +614,12 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
                         if (q == p or (paired and q == partner[p]) or (not paired and upper[q] != upper[p])
                                 or abs(f0[q] - f0[p]) < min_sep):
                             continue
-                        _kernel_row(f0[q] - k0[p], span, n, a, phr, phi, ct, st, k)
+                        sx, sa, ca = _known_trig(f0[q], k0[q], k0[p], trq[q], trp[p])
+                        _rect_row(sx, sa, ca, span, n, ct, st, kr)
                         for i in range(n_rx):
-                            wi = av[q, i] * (conv[p, i] if upper[q] != upper[p] else 1.0 + 0j)
+                            wi = av[q, i] * conv[p, i] if upper[q] != upper[p] else av[q, i]
                             for c in range(m):
-                                zc[e, i, c] -= wi * k[c]
+                                zc[e, i, c] -= complex(wi.real * kr[c], wi.imag * kr[c])
                     for i in range(n_rx):
                         _project_row(zc[e, i], q_l, qc_l, t_d, pz[e, i])
                 for i in range(n_rx):
@@ -543,15 +645,15 @@ def fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate
 
 @njit(**_JIT)
 def fit_and_store(zs, k0, u0, kappa, partner, conv, noise, rows, upper, col, n, iterations, h, deflate, use_leak,
-                  rect_var_den, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o):
+                  rect_var_den, sweep, sample_rate_hz, k0c, consts, f_o, u_o, ph_o, snr_o, leak_o):
     """:func:`fit_peaks` on the peaks of :func:`localizer.peak_kernels.detect_peaks`, and the results written
     (frequency Hz, direction cosine, phase, SNR dB against noise plus the leakage left, measured leakage dB)
     into ``*_o[0]`` (upper) and ``*_o[1]`` (lower), shape (2, B, n_tags), at chirp rows[p] and column col[p // 2]."""
     npk, n_rx, _ = zs.shape
     (a, phr, phi, ct, st, proj, gram, n_out, q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn) = consts
     x, u, amp, lm, lr = fit_peaks(zs, k0, u0, kappa, partner, conv, noise, n, iterations, h, deflate, use_leak,
-                                  use_leak, rect_var_den, rows, upper, a, phr, phi, ct, st, proj, gram, n_out, q_l,
-                                  qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn)
+                                  use_leak, rect_var_den, rows, upper, sweep, a, phr, phi, ct, st, proj, gram, n_out,
+                                  q_l, qc_l, lgrid, lkgc, lkgn, grid, kgc, kgn)
     for p in range(npk):
         e = 0 if upper[p] else 1
         b = rows[p]

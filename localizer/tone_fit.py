@@ -6,7 +6,10 @@ analytic DTFT (:func:`window_kernel`), the Newton refinements of a peak's freque
 the clutter's leakage into an unwindowed spectrum with the joint tone-and-leakage fit
 (:func:`leakage_basis`, :func:`fit_tone_with_leakage`; issue 16, docs/localizer.md), and the other
 tags' fitted tones that are subtracted from each peak's bins before the leakage test: known, not
-leakage (:func:`known_tones`). The pipeline runs the same computations compiled, peak pair by peak
+leakage (:func:`known_tones`); the test's tone in each Rx channel sits at that channel's own beat
+frequency, offset from the array's by the geometry (:func:`channel_offsets`, to second order with
+:func:`rect_kernel_derivatives`): a strong clean tag no longer reads as leakage, and the offsets,
+known, add no degree of freedom to the test. The pipeline runs the same computations compiled, peak pair by peak
 pair (:mod:`localizer.fit_kernels`); these are the reference they are tested against, and the
 building blocks of the other users.
 
@@ -341,7 +344,7 @@ def refine_direction(y: np.ndarray, u0: np.ndarray, kappa: np.ndarray, iteration
 def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
                         conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
                         h: int, deflate: bool, use_leak: bool, rows: np.ndarray | None = None,
-                        upper: np.ndarray | None = None
+                        upper: np.ndarray | None = None, sweep: float = 0.0
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The interpolation stage of :func:`localizer.spectrum.measure_peaks` for a block of peaks, in numpy.
 
@@ -382,6 +385,9 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         Chirp of each peak (default: every peak its own chirp, no other tags' tones).
     upper : ndarray of bool, shape (P,), optional
         Whether each peak is an upper sideband (needed with ``rows``).
+    sweep : float
+        B_s / f_c: the bandwidth swept over the N samples over the centre frequency (0: one beat
+        frequency for all channels); the test's tones at each channel's beat frequency (:func:`channel_offsets`).
 
     Returns
     -------
@@ -390,6 +396,9 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         mid-chirp), the measured leakage over the noise per bin (dB, -inf if none) and the leakage
         left in the floor (fraction of the noise per bin).
     """
+    if use_leak and window != "rect":
+        raise LocalizerError(f"window = {window!r} with the leakage model; allowed: 'rect' (the model is of an "
+                             "unwindowed spectrum)")
     npk, n_rx, m = zs.shape
     span = (m - 1) // 2
     j = np.arange(-h, h + 1)
@@ -438,10 +447,17 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         n_out = int(outer.sum())
         dof = proj.shape[0] * n_rx
         # the test: the peak's and its partner's tones removed with their per-channel amplitudes y
-        resid = zs - y[:, :, None] * window_kernel(x[:, None] - jspan, n, window)[:, None, :]
+        # each channel's tone at its own beat frequency x + d_n (:func:`channel_offsets`), to second order in d_n
+        d = channel_offsets(kappa, u, sweep)[:, :, None]
+
+        def shifted(t: np.ndarray, dd: np.ndarray) -> np.ndarray:
+            k, k1, k2 = rect_kernel_derivatives(t, n)
+            return (k[:, None, :] + dd * k1[:, None, :]) + (0.5 * dd * dd) * k2[:, None, :]
+
+        resid = zs - y[:, :, None] * shifted(x[:, None] - jspan, d)
         if paired:
-            kq = window_kernel((k0[partner] + x[partner])[:, None] - (k0[:, None] + jspan), n, window)
-            resid = resid - (y[partner] * conv)[:, :, None] * kq[:, None, :]
+            kq = shifted((k0[partner] + x[partner])[:, None] - (k0[:, None] + jspan), d[partner])
+            resid = resid - (y[partner] * conv)[:, :, None] * kq
         coef = resid @ proj.T  # (P, n_rx, D)
         fitted = coef @ basis[outer].T
         lp = np.sum(fitted.real ** 2 + fitted.imag ** 2, axis=(1, 2))  # fitted leakage power, outer bins
@@ -463,6 +479,54 @@ def fit_peaks_reference(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: n
         # what is left below the test's threshold stays in the floor
         leak_ratio = np.where(on, 0.0, np.maximum(excess - 1.0, 0.0) * dof / (n_rx * n_out))
     return x, u, amp, leak_meas, leak_ratio
+
+
+def rect_kernel_derivatives(t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rectangular window's kernel K(t) = sin(pi t) / sin(pi t / n) (:func:`window_kernel` of ``rect``, real)
+    and its first two derivatives in t (per bin of frequency), at any t; at t = 0 their limits n, 0 and
+    -pi^2 n (1 - 1/n^2) / 3.
+
+    With g = sin(pi t / n), g' = (pi / n) cos(pi t / n), f = sin(pi t): K' = (f' - K g') / g,
+    K'' = (f'' - 2 K' g' - K g'') / g, f'' = -pi^2 f, g'' = -(pi / n)^2 g.
+    """
+    t = np.asarray(t, dtype=float)
+    w = np.pi / n
+    f = np.sin(np.pi * t)
+    f1 = np.pi * np.cos(np.pi * t)
+    g = np.sin(w * t)
+    g1 = w * np.cos(w * t)
+    small = np.abs(g) < 1e-12
+    gs = np.where(small, 1.0, g)
+    k = f / gs
+    k1 = (f1 - k * g1) / gs
+    k2 = (-(np.pi ** 2) * f - 2.0 * k1 * g1 + k * (w * w) * g) / gs
+    return (np.where(small, float(n), k), np.where(small, 0.0, k1),
+            np.where(small, -(np.pi ** 2) * n / 3.0 * (1.0 - 1.0 / (n * n)), k2))
+
+
+def channel_offsets(kappa: np.ndarray, u: np.ndarray, sweep: float) -> np.ndarray:
+    """Each Rx channel's beat-frequency offset from the array's mean (bins), shape (P, n_rx).
+
+    Rx n's path differs by x_n u from the reference's, so its delay by dtau_n and its beat
+    frequency by S dtau_n (S the chirp slope): in bins, B_s dtau_n with B_s = S N / f_S the bandwidth
+    swept over the N samples. The same delay gives the steering phase -kappa_n u = 2 pi f_c dtau_n
+    (either sideband: both flip sign together), so the offset is -(B_s / f_c) kappa_n u / (2 pi);
+    the mean over the channels is the fitted frequency itself. A few thousandths of a bin at 15 deg for
+    8 Rx at lambda/2 and B_s / f_c ~ 1 %, it leaves a residual in the leakage test's outer bins that
+    stands out of the noise above ~50 dB per-chirp SNR (docs/localizer.md "Clutter leakage"). Known from
+    the geometry, it adds no degree of freedom: the test's noise law is unchanged.
+
+    Parameters
+    ----------
+    kappa : ndarray, shape (P, n_rx)
+        -sign 2 pi x_n / lambda (rad per unit direction cosine).
+    u : ndarray, shape (P,)
+        Direction cosines.
+    sweep : float
+        B_s / f_c (dimensionless).
+    """
+    kc = kappa - kappa.mean(axis=1, keepdims=True)
+    return (-sweep / (2 * np.pi)) * kc * np.asarray(u, dtype=float)[:, None]
 
 
 def known_pairs(rows: np.ndarray, upper: np.ndarray, partner: np.ndarray, paired: bool, freq: np.ndarray,
@@ -509,11 +573,14 @@ def _mean_square(window: str) -> float:
 def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np.ndarray, partner: np.ndarray,
                        conv: np.ndarray, noise: np.ndarray, n: int, window: str, search_window: str, iterations: int,
                        h: int, deflate: bool, use_leak: bool, rows: np.ndarray | None = None,
-                       upper: np.ndarray | None = None
+                       upper: np.ndarray | None = None, sweep: float = 0.0
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`fit_peaks_reference`, compiled (:func:`localizer.fit_kernels.fit_peaks`; same arguments and results)."""
     from .fit_kernels import fit_peaks  # numba: imported (and compiled or loaded from its cache) on first use
 
+    if use_leak and window != "rect":
+        raise LocalizerError(f"window = {window!r} with the leakage model; allowed: 'rect' (the model is of an "
+                             "unwindowed spectrum)")
     npk, n_rx, m = zs.shape
     span = (m - 1) // 2
     c = np.ascontiguousarray
@@ -523,7 +590,7 @@ def fit_peaks_compiled(zs: np.ndarray, k0: np.ndarray, u0: np.ndarray, kappa: np
     return fit_peaks(c(zs, dtype=np.complex128), c(k0, dtype=float), c(u0, dtype=float), c(kappa, dtype=float),
                      c(partner, dtype=np.int64), c(conv, dtype=np.complex128), c(noise, dtype=np.float32), int(n),
                      int(iterations), int(h), bool(deflate), bool(use_leak), known,
-                     float(n_rx * _mean_square(search_window)), rows, upper,
+                     float(n_rx * _mean_square(search_window)), rows, upper, float(sweep),
                      *_compiled_constants(int(n), window, int(h), int(span), bool(use_leak)))
 
 
