@@ -583,7 +583,9 @@ class Localizer:
                                  n_beams=self.config.n_beams, half_bins=self.config.interp_half_bins,
                                  guard_bins=self.config.guard_bins, iterations=self.config.newton_iterations,
                                  calibration=cal, centred=False, refine=rf, refine_window=self.config.refine_window,
-                                 search_from_rect=from_rect)
+                                 search_from_rect=from_rect,
+                                 # each Rx channel's own beat frequency in the leakage test (docs/localizer.md)
+                                 sweep_fraction=self.slope * self.n / self.fs / self.f_c)
         if self.vcal is None:
             return run(slice(None), self.cal)
         base = np.ones(self.profile.n_rx, dtype=complex) if self.cal is None else self.cal
