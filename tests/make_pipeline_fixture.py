@@ -9,7 +9,10 @@ say so in the commit. Regenerated from main 58506f4 (the joint tone-and-leakage 
 before any of the speed work), then from branch h41-leak 3a58f0a (a deliberate change of the fit:
 the other tags' tones subtracted before the leakage test, the test with per-channel tone amplitudes;
 the accuracy benchmarks unchanged; the fixes moved by <= 0.43 mm, 0.005 deg azimuth, 0.007 deg
-elevation and 0.51 dB of SNR on the clean capture, <= 0.04 mm and 0.0012 deg with clutter).
+elevation and 0.51 dB of SNR on the clean capture, <= 0.04 mm and 0.0012 deg with clutter), then
+from main's integration of h44-fit (a deliberate change of the leakage test: each Rx channel's tone at
+its own beat frequency; the accuracy benchmarks unchanged; the clean fixes moved by <= 0.30 mm, 0.007
+deg azimuth, 0.005 deg elevation and 0.50 dB of SNR, the cluttered ones by <= 1e-12).
 """
 
 from __future__ import annotations
