@@ -300,18 +300,7 @@ class ElevationTracker:
         r_last, v_now, acc, e_last, e_rate = (float(res[i]) for i in (S.R_RLAST, S.R_VNOW, S.R_ACC, S.R_ELAST,
                                                                       S.R_ERATE))
         self.recent.extend(zip(t[ok].tolist(), r[ok].tolist(), vi[ok].tolist()))
-        rs, ps = self._sigmas(float(res[S.R_SNR]))
-        p0 = (rs / math.sqrt(len(buf))) ** 2 + 1e-6
-        self.radial = RadialKalman(x=[r_last, v_now, acc], P=[[p0, 0.0, 0.0], [0.0, 0.02 ** 2, 0.0], [0.0, 0.0, 4.0]],
-                                   t_s=float(t[-1]), jerk_psd=self.config.jerk_psd)
-        self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
-                                    t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
-        self.prev_beta_rate = self.k_phase * v_now
-        self.last = {}
-        good = [b for b in buf if not math.isnan(b[2])]
-        for b in good:
-            self.last[b[1]] = (b[0], b[2])
-        self.prev = (good[-1][1], good[-1][0], good[-1][2])
+        self._start_filters(buf, float(t[-1]), float(res[S.R_SNR]), r_last, v_now, acc, e_last, e_rate)
         out = [ElevationOutput(b[0], s_, v_, r_, False, b[5], r_, g_)
                for b, s_, v_, r_, g_ in zip(buf, se.tolist(), vi.tolist(), rng.tolist(), sig.tolist()) if b[5] >= 0]
         self.buffer = []
@@ -367,21 +356,11 @@ class ElevationTracker:
         # range at the last chirp from a fit of the corrected ranges against the integrated velocity
         integ = np.concatenate([[0.0], np.cumsum(0.5 * (vi[1:] + vi[:-1]) * np.diff(t))])
         r_last = float(np.mean(rng - integ) + integ[-1])
-        rs, ps = self._sigmas(float(np.median([b[4] for b in buf])))
-        p0 = (rs / math.sqrt(len(buf))) ** 2 + 1e-6
-        self.radial = RadialKalman(x=[r_last, v_now, acc], P=[[p0, 0.0, 0.0], [0.0, 0.02 ** 2, 0.0], [0.0, 0.0, 4.0]],
-                                   t_s=float(t[-1]), jerk_psd=self.config.jerk_psd)
         d_ok = ~np.isnan(res.delta)
         e_last = float(res.delta[d_ok][-1]) if d_ok.any() else prior
         e_rate = (float(np.polyfit(t[d_ok][-22:], res.delta[d_ok][-22:], 1)[0]) if d_ok.sum() > 3 else 0.0)
-        self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
-                                    t_s=float(t[-1]), accel_psd=self.config.elevation_accel_psd)
-        self.prev_beta_rate = self.k_phase * v_now
-        self.last = {}
-        good = [b for b in buf if not math.isnan(b[2])]
-        for b in good:
-            self.last[b[1]] = (b[0], b[2])
-        self.prev = (good[-1][1], good[-1][0], good[-1][2])
+        self._start_filters(buf, float(t[-1]), float(np.median([b[4] for b in buf])), r_last, v_now, acc, e_last,
+                            e_rate)
         sin_all = np.asarray(res.sin_elevation, float).copy()
         fin = np.isfinite(sin_all)
         if self.d_tx_m > 0 and fin.any() and not fin.all():
@@ -456,6 +435,36 @@ class ElevationTracker:
         if best is None or best[0] > tol:
             return None, m0
         return best[1], best[2]
+
+    def _start_filters(self, buf: list, t_end_s: float, snr_db: float, r_last: float, v_now: float, acc: float,
+                       e_last: float, e_rate: float) -> None:
+        """The two Kalman filters and the per-Tx phase memory at the end of a start-up (both start-up paths).
+
+        Parameters
+        ----------
+        buf : list of tuple
+            The start-up's buffered chirps (t_s, tx, theta, range_m, snr_db, index).
+        t_end_s : float
+            Time of the last buffered chirp (s).
+        snr_db : float
+            Median SNR of the buffer (dB): the filters' measurement sigmas.
+        r_last, v_now, acc : float
+            Range (m), radial velocity (m/s) and acceleration (m/s^2) at ``t_end_s``.
+        e_last, e_rate : float
+            Elevation phase delta (rad) and its rate (rad/s) at ``t_end_s``.
+        """
+        rs, ps = self._sigmas(snr_db)
+        p0 = (rs / math.sqrt(len(buf))) ** 2 + 1e-6
+        self.radial = RadialKalman(x=[r_last, v_now, acc], P=[[p0, 0.0, 0.0], [0.0, 0.02 ** 2, 0.0], [0.0, 0.0, 4.0]],
+                                   t_s=t_end_s, jerk_psd=self.config.jerk_psd)
+        self.elev = ElevationKalman(x=[e_last, e_rate], P=[[ps ** 2 * 2, 0.0], [0.0, 4.0]],
+                                    t_s=t_end_s, accel_psd=self.config.elevation_accel_psd)
+        self.prev_beta_rate = self.k_phase * v_now
+        self.last = {}
+        good = [b for b in buf if not math.isnan(b[2])]
+        for b in good:
+            self.last[b[1]] = (b[0], b[2])
+        self.prev = (good[-1][1], good[-1][0], good[-1][2])
 
     def _running_branch_is_best(self) -> bool:
         """True if the running velocity branch fits the recent ranges at least as well as j +- 1.
